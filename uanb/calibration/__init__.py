@@ -1,0 +1,50 @@
+"""Calibration of discrete action heads: temperature scaling, metrics, neighbourhood events.
+
+Public API (numpy arrays or torch tensors in; only numpy and scipy needed):
+
+- :func:`fit_temperature`, :class:`TemperatureFit`, :class:`TemperatureScaler`,
+  :func:`apply_temperature`, :func:`iter_row_chunks`
+- :func:`expected_calibration_error`, :func:`maximum_calibration_error`,
+  :func:`debiased_calibration_error`, :func:`negative_log_likelihood`, :func:`brier_score`,
+  :func:`bootstrap_interval`, :func:`reliability_bins`, :func:`calibration_summary`
+- :func:`top_label_pairs`, :func:`neighbourhood_pairs`
+"""
+
+from .metrics import (
+    ReliabilityBins,
+    bootstrap_interval,
+    brier_score,
+    calibration_summary,
+    debiased_calibration_error,
+    expected_calibration_error,
+    maximum_calibration_error,
+    negative_log_likelihood,
+    reliability_bins,
+)
+from .neighbourhood import neighbourhood_pairs, top_label_pairs
+from .temperature import (
+    TemperatureFit,
+    TemperatureScaler,
+    apply_temperature,
+    fit_temperature,
+    iter_row_chunks,
+)
+
+__all__ = [
+    "ReliabilityBins",
+    "TemperatureFit",
+    "TemperatureScaler",
+    "apply_temperature",
+    "bootstrap_interval",
+    "brier_score",
+    "calibration_summary",
+    "debiased_calibration_error",
+    "expected_calibration_error",
+    "fit_temperature",
+    "iter_row_chunks",
+    "maximum_calibration_error",
+    "negative_log_likelihood",
+    "neighbourhood_pairs",
+    "reliability_bins",
+    "top_label_pairs",
+]

@@ -1,0 +1,476 @@
+"""Temperature scaling (Guo et al., 2017) fitted exactly, in one pass per Newton step.
+
+The calibrated model is p̃ = softmax(f / T). T is chosen to minimise the mean negative
+log-likelihood (cross-entropy) of the calibration targets. Written in β = 1/T, the loss of
+one sample with logits z and target distribution q (one-hot for an index target) is
+
+    ℓ(β) = (Σ_k q_k) · logsumexp(β z) − β Σ_k q_k z_k,
+
+whose derivatives are ℓ'(β) = E_{p_β}[z] − E_q[z] and ℓ''(β) = Var_{p_β}[z] ≥ 0. So the
+loss is convex in β, and a safeguarded Newton iteration on β (bisection inside a shrinking
+bracket whenever a Newton step leaves it) converges in a handful of passes and keeps T > 0.
+
+Each pass streams the logits in chunks of at most ``chunk_elements`` values, computing the
+three per-row sums Σ e^{βu}, Σ u e^{βu}, Σ u² e^{βu} with u = z − max z, so a head of a few
+million cells never needs an N×K float64 copy. Logits may be arrays, memory-mapped arrays,
+torch tensors, or re-iterable sources of ``(logits, targets)`` chunks.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .._arrays import is_torch_tensor, to_numpy
+
+DEFAULT_BOUNDS = (1e-2, 1e2)
+"""Temperatures searched by default: T ∈ [0.01, 100]."""
+
+_LOSS_RTOL = 1e-13
+"""Stop when the loss is certified within this fraction (per sample) of its minimum."""
+
+CHUNK_ELEMENTS = 1 << 20
+"""Logit values processed at once (4 MiB of float32): bounds the working memory of a fit."""
+
+
+# ----------------------------------------------------------------------------- data sources
+@dataclass
+class _Chunk:
+    logits: np.ndarray  # (n, K) float32 or float64, C-contiguous
+    index_targets: np.ndarray | None  # (n,) int64, or None
+    dist_targets: np.ndarray | None  # (n, K), or None
+
+
+class _HeadSource:
+    """One action head's calibration data, readable any number of times in row chunks."""
+
+    def __init__(self, logits: Any, targets: Any, head: int, chunk_elements: int) -> None:
+        self.head = head
+        self.chunk_elements = chunk_elements
+        self._factory: Callable[[], Iterator[tuple[Any, Any]]]
+        self.event_shape: tuple[int, ...] | None = None
+        if targets is None:
+            self._factory = _chunk_factory(logits, head)
+        else:
+            arr = to_numpy(logits, "logits")
+            if arr.ndim < 2:
+                raise ValueError(
+                    f"logits of head {head} must have shape (N, K) or (N, *grid); got shape "
+                    f"{arr.shape}. For a single sample add a leading axis: logits[None]."
+                )
+            self.event_shape = tuple(arr.shape[1:])
+            self._factory = lambda: iter(((arr, targets),))
+
+    def chunks(self) -> Iterator[_Chunk]:
+        """Row chunks of (logits as (n, K), targets), validated for shape and range."""
+        for logits, targets in self._factory():
+            arr = to_numpy(logits, "logits")
+            if arr.ndim < 2:
+                raise ValueError(
+                    f"each chunk of head {self.head} must have logits of shape (n, *grid); "
+                    f"got {arr.shape}"
+                )
+            shape = tuple(arr.shape[1:])
+            if self.event_shape is None:
+                self.event_shape = shape
+            elif shape != self.event_shape:
+                raise ValueError(
+                    f"head {self.head}: chunk logits have action shape {shape}, expected "
+                    f"{self.event_shape} as in earlier chunks"
+                )
+            if arr.dtype.kind not in "fiu":
+                raise ValueError(f"logits of head {self.head} must be real numbers, got {arr.dtype}")
+            n = arr.shape[0]
+            k = int(np.prod(shape))
+            flat = arr.reshape(n, k)
+            idx, dist = _check_targets(targets, n, shape, self.head)
+            rows = max(1, self.chunk_elements // max(k, 1))
+            for start in range(0, n, rows):
+                stop = min(n, start + rows)
+                part = flat[start:stop]
+                dtype = np.float64 if part.dtype == np.float64 else np.float32
+                part = np.ascontiguousarray(part, dtype=dtype)
+                yield _Chunk(
+                    part,
+                    None if idx is None else idx[start:stop],
+                    None if dist is None else np.ascontiguousarray(dist[start:stop], dtype=dtype),
+                )
+
+
+def _chunk_factory(source: Any, head: int) -> Callable[[], Iterator[tuple[Any, Any]]]:
+    """A zero-argument function giving a fresh iterator of (logits, targets) chunks."""
+    if callable(source):
+        return lambda: iter(source())
+    if isinstance(source, np.ndarray) or is_torch_tensor(source):
+        raise ValueError(
+            f"head {head}: logits given without targets; pass targets=..., or pass an iterable "
+            f"of (logits, targets) chunks"
+        )
+    try:
+        probe = iter(source)
+    except TypeError as exc:
+        raise ValueError(
+            f"head {head}: expected logits with targets, or an iterable of (logits, targets) "
+            f"chunks; got {type(source).__name__}"
+        ) from exc
+    if probe is source:
+        raise ValueError(
+            f"head {head}: a one-shot iterator cannot be read more than once, and fitting T "
+            f"needs several passes; pass a list of chunks or a zero-argument function that "
+            f"returns a fresh iterator"
+        )
+    return lambda: iter(source)
+
+
+def _check_targets(
+    targets: Any, n: int, event_shape: tuple[int, ...], head: int
+) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """Validate targets: flat indices (n,) or distributions of shape (n, *event_shape)."""
+    t = to_numpy(targets, "targets")
+    k = int(np.prod(event_shape))
+    if t.shape == (n,):
+        if t.dtype.kind not in "iu":
+            if t.dtype.kind == "f" and np.all(np.isfinite(t)) and np.all(t == np.round(t)):
+                t = t.astype(np.int64)
+            else:
+                raise ValueError(
+                    f"head {head}: targets of shape ({n},) must be integer flat indices, got "
+                    f"dtype {t.dtype}"
+                )
+        t = t.astype(np.int64, copy=False)
+        if n and (t.min() < 0 or t.max() >= k):
+            bad = int(t[(t < 0) | (t >= k)][0])
+            raise ValueError(
+                f"head {head}: target index {bad} is out of range for {k} actions "
+                f"(action shape {event_shape})"
+            )
+        return t, None
+    if t.shape == (n, *event_shape) and event_shape != ():
+        if t.dtype.kind != "f":
+            raise ValueError(f"head {head}: target distributions must be floats, got {t.dtype}")
+        q = t.reshape(n, k)
+        if not np.all(np.isfinite(q)) or (q.size and q.min() < 0):
+            raise ValueError(f"head {head}: target distributions must be finite and non-negative")
+        sums = q.sum(axis=1, dtype=np.float64)
+        if n and np.max(np.abs(sums - 1.0)) > 1e-3:
+            i = int(np.argmax(np.abs(sums - 1.0)))
+            raise ValueError(
+                f"head {head}: target distribution of sample {i} sums to {sums[i]:.6g}, not 1; "
+                f"normalise targets before fitting"
+            )
+        return None, q
+    raise ValueError(
+        f"head {head}: targets must be flat indices of shape ({n},) or distributions of shape "
+        f"{(n, *event_shape)} like the logits; got shape {t.shape}"
+    )
+
+
+# ----------------------------------------------------------------------------- the loss
+@dataclass
+class _PassResult:
+    loss: float  # Σ over samples and heads of ℓ_i(β)
+    grad: float
+    hess: float
+    n_samples: list[int] = field(default_factory=list)  # per head
+
+
+def _row_constants(chunk: _Chunk) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per row: max logit m, target mass Σq, and target logit Σ q z (shifted by m)."""
+    z = chunk.logits
+    m = z.max(axis=1).astype(np.float64)
+    if chunk.index_targets is not None:
+        rows = np.arange(z.shape[0])
+        tz = z[rows, chunk.index_targets].astype(np.float64) - m
+        mass = np.ones(z.shape[0])
+    else:
+        q = chunk.dist_targets
+        mass = q.sum(axis=1, dtype=np.float64)
+        tz = np.einsum("ij,ij->i", q, z, dtype=np.float64) - mass * m
+    return m, mass, tz
+
+
+def _loss_pass(sources: Sequence[_HeadSource], beta: float, validate: bool) -> _PassResult:
+    """ℓ, ℓ' and ℓ'' summed over every sample of every head, at β."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        return _loss_pass_unchecked(sources, beta, validate)
+
+
+def _loss_pass_unchecked(sources: Sequence[_HeadSource], beta: float, validate: bool) -> _PassResult:
+    loss = grad = hess = 0.0
+    counts = []
+    for src in sources:
+        n_head = 0
+        u = w = None
+        for chunk in src.chunks():
+            z = chunk.logits
+            if u is None or u.shape != z.shape or u.dtype != z.dtype:
+                u = np.empty_like(z)
+                w = np.empty_like(z)
+            m, mass, tz = _row_constants(chunk)
+            np.subtract(z, m.astype(z.dtype)[:, None], out=u)
+            np.multiply(u, z.dtype.type(beta), out=w)
+            np.exp(w, out=w)
+            s0 = w.sum(axis=1, dtype=np.float64)
+            s1 = np.einsum("ij,ij->i", w, u, dtype=np.float64)
+            np.multiply(w, u, out=w)
+            s2 = np.einsum("ij,ij->i", w, u, dtype=np.float64)
+            if validate and not (
+                np.all(np.isfinite(m)) and np.all(np.isfinite(s1)) and np.all(np.isfinite(s2))
+            ):
+                bad = int(np.flatnonzero(~(np.isfinite(m) & np.isfinite(s1) & np.isfinite(s2)))[0])
+                raise ValueError(
+                    f"logits of head {src.head} contain NaN or inf values "
+                    f"(sample {n_head + bad} of that head)"
+                )
+            mean_u = s1 / s0
+            # ℓ_i = Σq·(βm + log s0) − β Σqz; with z shifted by m the βm terms cancel.
+            loss += float(np.sum(mass * np.log(s0) - beta * tz))
+            grad += float(np.sum(mass * mean_u - tz))
+            hess += float(np.sum(mass * np.maximum(s2 / s0 - mean_u**2, 0.0)))
+            n_head += z.shape[0]
+        counts.append(n_head)
+    return _PassResult(loss, grad, hess, counts)
+
+
+# ----------------------------------------------------------------------------- the result
+@dataclass(frozen=True)
+class TemperatureFit:
+    """A fitted temperature: p̃ = softmax(logits / T).
+
+    ``nll_before`` and ``nll_after`` are mean negative log-likelihoods per calibration sample
+    (nats, summed over heads when several share T) at T = 1 and at the fitted T.
+    """
+
+    temperature: float
+    nll_before: float
+    nll_after: float
+    n_samples: int
+    iterations: int
+    converged: bool
+    at_bound: bool
+    event_shapes: tuple[tuple[int, ...], ...]
+
+    @property
+    def beta(self) -> float:
+        """Inverse temperature β = 1/T."""
+        return 1.0 / self.temperature
+
+    def apply(self, logits: Any, event_ndim: int | None = None) -> Any:
+        """Calibrated probabilities softmax(logits / T) over the action axes.
+
+        The action axes are the trailing ``event_ndim`` axes; by default as many as the fitted
+        head whose action shape matches the trailing shape of ``logits``. Numpy in, numpy out;
+        a torch tensor in gives a torch tensor out (same device and dtype).
+        """
+        return apply_temperature(logits, self.temperature, self._event_ndim(logits, event_ndim))
+
+    def _event_ndim(self, logits: Any, event_ndim: int | None) -> int:
+        if event_ndim is not None:
+            return event_ndim
+        shape = tuple(logits.shape)
+        for ev in self.event_shapes:
+            if len(ev) <= len(shape) and shape[len(shape) - len(ev):] == ev:
+                return len(ev)
+        raise ValueError(
+            f"logits of shape {shape} match none of the fitted action shapes "
+            f"{list(self.event_shapes)}; pass event_ndim explicitly"
+        )
+
+
+def apply_temperature(logits: Any, temperature: float, event_ndim: int = 1) -> Any:
+    """softmax(logits / T) over the trailing ``event_ndim`` axes (numpy or torch)."""
+    if not temperature > 0 or not math.isfinite(temperature):
+        raise ValueError(f"temperature must be a positive finite number, got {temperature}")
+    shape = tuple(logits.shape)
+    if not 1 <= event_ndim <= len(shape):
+        raise ValueError(f"event_ndim must be in 1..{len(shape)} for shape {shape}, got {event_ndim}")
+    lead = shape[: len(shape) - event_ndim]
+    if is_torch_tensor(logits):
+        flat = (logits / temperature).reshape(*lead, -1)
+        return flat.softmax(dim=-1).reshape(shape)
+    arr = np.asarray(logits)
+    if not np.all(np.isfinite(arr)):
+        raise ValueError("logits contain NaN or inf values")
+    dtype = np.float64 if arr.dtype == np.float64 else np.float32
+    flat = arr.reshape(*lead, -1).astype(dtype) / dtype(temperature)
+    flat -= flat.max(axis=-1, keepdims=True)
+    np.exp(flat, out=flat)
+    flat /= flat.sum(axis=-1, keepdims=True)
+    return flat.reshape(shape)
+
+
+# ----------------------------------------------------------------------------- the fit
+def fit_temperature(
+    logits: Any,
+    targets: Any = None,
+    *,
+    bounds: tuple[float, float] = DEFAULT_BOUNDS,
+    rtol: float = 1e-7,
+    max_iter: int = 60,
+    chunk_elements: int = CHUNK_ELEMENTS,
+) -> TemperatureFit:
+    """Fit one temperature T minimising the calibration set's mean NLL of softmax(logits / T).
+
+    Parameters
+    ----------
+    logits
+        ``(N, K)`` or ``(N, *grid)`` array, memmap or tensor; or a re-iterable of
+        ``(logits_chunk, targets_chunk)`` pairs (a list, or a zero-argument function returning
+        a fresh iterator) with ``targets=None``; or a list of either, one per action head, to
+        fit one T shared by all heads (the loss is the sum of the heads' NLLs).
+    targets
+        Flat action indices ``(N,)``, or target distributions shaped like the logits (e.g.
+        Gaussian heatmaps); a list matching ``logits`` when several heads share T.
+    bounds
+        Range of temperatures searched, ``(T_min, T_max)``, both > 0.
+    rtol
+        Stop when the Newton step changes β by less than ``rtol · β``.
+    """
+    sources = _make_sources(logits, targets, chunk_elements)
+    t_min, t_max = _check_bounds(bounds)
+    lo, hi = 1.0 / t_max, 1.0 / t_min
+    first = _loss_pass(sources, 1.0, validate=True)
+    n = _sample_count(first.n_samples)
+    if first.grad == 0 and first.hess == 0:
+        raise ValueError("every calibration sample has constant logits: no temperature fits them")
+    nll_before = first.loss / n
+
+    beta = min(max(1.0, lo), hi)
+    current = first if beta == 1.0 else _loss_pass(sources, beta, validate=False)
+    converged = False
+    at_bound = False
+    iterations = 1 if beta == 1.0 else 2
+    for _ in range(max_iter):
+        g, h = current.grad, current.hess
+        if g > 0:
+            hi = beta
+        elif g < 0:
+            lo = beta
+        else:
+            converged = True
+            break
+        if (hi - lo) <= rtol * beta:
+            converged = True
+            break
+        # Convexity certifies f(β) − min f ≤ |ℓ'(β)| · (hi − lo): stop once that is negligible.
+        if abs(g) * (hi - lo) <= _LOSS_RTOL * max(n, abs(current.loss)):
+            bound = 1.0 / t_min if g < 0 else 1.0 / t_max
+            if (g < 0 and hi == bound) or (g > 0 and lo == bound):
+                # The loss is flat towards an open search bound: is the optimum on it?
+                edge = _loss_pass(sources, bound, validate=False)
+                iterations += 1
+                if edge.grad * g >= 0:
+                    beta, current, at_bound, converged = bound, edge, True, True
+                    break
+                lo, hi = (beta, bound) if g < 0 else (bound, beta)
+            else:
+                converged = True
+                break
+        newton = beta - g / h if h > 0 else math.nan
+        if lo < newton < hi:
+            step = newton
+        else:
+            step = math.sqrt(lo * hi) if lo > 0 else 0.5 * (lo + hi)
+        if abs(step - beta) <= rtol * beta:
+            converged = True
+            break
+        beta = step
+        current = _loss_pass(sources, beta, validate=False)
+        iterations += 1
+    if at_bound:
+        warnings.warn(
+            f"the fitted temperature {1.0 / beta:.4g} lies on the search bound {bounds}; the "
+            f"calibration set may be too easy (every target already most likely) or too small",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+    return TemperatureFit(
+        temperature=1.0 / beta,
+        nll_before=nll_before,
+        nll_after=current.loss / n,
+        n_samples=n,
+        iterations=iterations,
+        converged=converged,
+        at_bound=at_bound,
+        event_shapes=tuple(s.event_shape or () for s in sources),
+    )
+
+
+def _make_sources(logits: Any, targets: Any, chunk_elements: int) -> list[_HeadSource]:
+    if chunk_elements < 1:
+        raise ValueError(f"chunk_elements must be positive, got {chunk_elements}")
+    heads_given = isinstance(logits, (list, tuple)) and (
+        isinstance(targets, (list, tuple)) or targets is None and _looks_like_head_list(logits)
+    )
+    if heads_given:
+        tlist = list(targets) if targets is not None else [None] * len(logits)
+        if len(tlist) != len(logits):
+            raise ValueError(
+                f"got {len(logits)} heads of logits but {len(tlist)} heads of targets"
+            )
+        if not logits:
+            raise ValueError("the list of heads is empty")
+        return [_HeadSource(lg, tg, i, chunk_elements) for i, (lg, tg) in enumerate(zip(logits, tlist))]
+    return [_HeadSource(logits, targets, 0, chunk_elements)]
+
+
+def _looks_like_head_list(logits: Sequence[Any]) -> bool:
+    """A list whose items are chunk sources themselves (callables or lists of pairs)."""
+    return bool(logits) and all(
+        callable(x) or (isinstance(x, (list, tuple)) and x and isinstance(x[0], tuple)) for x in logits
+    )
+
+
+def _check_bounds(bounds: tuple[float, float]) -> tuple[float, float]:
+    t_min, t_max = (float(b) for b in bounds)
+    if not (0 < t_min < t_max < math.inf):
+        raise ValueError(f"bounds must satisfy 0 < T_min < T_max < inf, got {bounds}")
+    return t_min, t_max
+
+
+def _sample_count(counts: list[int]) -> int:
+    if not counts or min(counts) == 0:
+        raise ValueError("the calibration set is empty: at least one sample is needed")
+    if len(set(counts)) > 1:
+        raise ValueError(
+            f"heads sharing a temperature must have the same number of samples; got {counts}"
+        )
+    return counts[0]
+
+
+class TemperatureScaler:
+    """scikit-learn style wrapper: ``TemperatureScaler().fit(logits, y).transform(logits)``.
+
+    Fitted state carries a trailing underscore (``temperature_``, ``fit_``); using the scaler
+    before ``fit`` raises.
+    """
+
+    def __init__(self, bounds: tuple[float, float] = DEFAULT_BOUNDS) -> None:
+        self.bounds = bounds
+
+    def fit(self, logits: Any, targets: Any = None) -> "TemperatureScaler":
+        self.fit_ = fit_temperature(logits, targets, bounds=self.bounds)
+        self.temperature_ = self.fit_.temperature
+        return self
+
+    def transform(self, logits: Any, event_ndim: int | None = None) -> Any:
+        if not hasattr(self, "fit_"):
+            raise RuntimeError("this TemperatureScaler is not fitted yet; call fit(logits, targets)")
+        return self.fit_.apply(logits, event_ndim)
+
+
+def iter_row_chunks(logits: Any, targets: Any, rows: int) -> Callable[[], Iterable[tuple[Any, Any]]]:
+    """A re-iterable chunk source over (memory-mapped) arrays, ``rows`` samples at a time."""
+    if rows < 1:
+        raise ValueError(f"rows must be positive, got {rows}")
+
+    def chunks() -> Iterator[tuple[Any, Any]]:
+        for start in range(0, len(logits), rows):
+            yield logits[start:start + rows], targets[start:start + rows]
+
+    return chunks

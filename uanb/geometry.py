@@ -1,0 +1,129 @@
+"""Grid geometry of a discrete action head: shape, spacing, units, periodic axes, distances.
+
+A head's logits live on a regular grid 𝒜 of shape (n_1, …, n_d). The distance between two
+actions a, a' is computed from per-axis offsets δ_k = s_k · |a_k − a'_k| (s_k the spacing in
+the axis' unit: metres, pixels, degrees), wrapped on periodic axes to
+s_k · min(|a_k − a'_k|, n_k − |a_k − a'_k|), and combined by the chosen metric:
+
+    l2: sqrt(Σ δ_k²),   linf: max_k δ_k,   l1: Σ δ_k.
+
+Selection, neighbourhood calibration and plotting all read geometry from here.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+Metric = Literal["l2", "linf", "l1"]
+METRICS: tuple[str, ...] = ("l2", "linf", "l1")
+
+
+def _per_axis(value: float | bool | Sequence, ndim: int, name: str) -> tuple:
+    if isinstance(value, (list, tuple, np.ndarray)):
+        if len(value) != ndim:
+            raise ValueError(f"{name} has {len(value)} entries for a grid with {ndim} axes")
+        return tuple(value)
+    return (value,) * ndim
+
+
+@dataclass(frozen=True)
+class Grid:
+    """A regular action grid: ``Grid(shape=(36, 320, 160), spacing=(10.0, 1, 1), periodic=(True, False, False))``."""
+
+    shape: tuple[int, ...]
+    spacing: tuple[float, ...] = ()
+    units: tuple[str, ...] = ()
+    periodic: tuple[bool, ...] = ()
+
+    def __post_init__(self) -> None:
+        shape = tuple(int(n) for n in self.shape)
+        if not shape or min(shape) < 1:
+            raise ValueError(f"grid shape must be non-empty with positive sizes, got {self.shape}")
+        nd = len(shape)
+        spacing = tuple(float(s) for s in _per_axis(self.spacing or 1.0, nd, "spacing"))
+        if not all(np.isfinite(s) and s > 0 for s in spacing):
+            raise ValueError(f"spacing must be positive and finite, got {spacing}")
+        units = tuple(str(u) for u in _per_axis(self.units or "cell", nd, "units"))
+        periodic = tuple(bool(p) for p in _per_axis(self.periodic or False, nd, "periodic"))
+        object.__setattr__(self, "shape", shape)
+        object.__setattr__(self, "spacing", spacing)
+        object.__setattr__(self, "units", units)
+        object.__setattr__(self, "periodic", periodic)
+
+    @classmethod
+    def of(
+        cls,
+        shape: Sequence[int],
+        spacing: float | Sequence[float] = 1.0,
+        periodic: bool | Sequence[bool] = False,
+        units: str | Sequence[str] = "cell",
+    ) -> "Grid":
+        """A grid from scalar-or-per-axis settings."""
+        nd = len(shape)
+        return cls(
+            tuple(shape),
+            _per_axis(spacing, nd, "spacing"),
+            _per_axis(units, nd, "units"),
+            _per_axis(periodic, nd, "periodic"),
+        )
+
+    @property
+    def ndim(self) -> int:
+        return len(self.shape)
+
+    @property
+    def size(self) -> int:
+        return int(np.prod(self.shape))
+
+    def unravel(self, flat_index: int | np.ndarray) -> tuple:
+        """Grid index tuple(s) of flat index(es), C order."""
+        return np.unravel_index(flat_index, self.shape)
+
+    def axis_offsets(self, index: Sequence[int]) -> list[np.ndarray]:
+        """Per-axis physical offsets |a_k − index_k| · s_k (wrapped on periodic axes)."""
+        if len(index) != self.ndim:
+            raise ValueError(f"index {tuple(index)} has {len(index)} entries, grid has {self.ndim} axes")
+        out = []
+        for k, (n, s, p, c) in enumerate(zip(self.shape, self.spacing, self.periodic, index)):
+            if not 0 <= int(c) < n:
+                raise ValueError(f"index {tuple(index)} is outside the grid {self.shape} on axis {k}")
+            d = np.abs(np.arange(n) - int(c))
+            if p:
+                d = np.minimum(d, n - d)
+            out.append(d * s)
+        return out
+
+    def distance_from(self, index: Sequence[int], metric: Metric = "l2") -> np.ndarray:
+        """d(a, index) for every action a of the grid, as an array of the grid's shape."""
+        return combine_offsets(self.axis_offsets(index), metric)
+
+    def distance(self, a: Sequence[int], b: Sequence[int], metric: Metric = "l2") -> float:
+        """d(a, b) between two grid indices."""
+        offs = [o[int(bk)] for o, bk in zip(self.axis_offsets(a), b)]
+        return float(combine_offsets([np.asarray(o) for o in offs], metric))
+
+
+def check_metric(metric: str) -> None:
+    """Raise ValueError unless ``metric`` is one of l2, linf, l1."""
+    if metric not in METRICS:
+        raise ValueError(f"metric must be one of {METRICS}, got {metric!r}")
+
+
+def combine_offsets(offsets: Sequence[np.ndarray], metric: Metric) -> np.ndarray:
+    """Broadcast per-axis offset vectors into the grid of distances under ``metric``."""
+    check_metric(metric)
+    nd = len(offsets)
+    shaped = [np.reshape(o, (-1,) + (1,) * (nd - k - 1)) if o.ndim else o for k, o in enumerate(offsets)]
+    if metric == "l2":
+        total = sum(o.astype(np.float64) ** 2 for o in shaped)
+        return np.sqrt(total)
+    if metric == "l1":
+        return sum(o.astype(np.float64) for o in shaped)
+    out = shaped[0].astype(np.float64)
+    for o in shaped[1:]:
+        out = np.maximum(out, o)
+    return out
