@@ -1,0 +1,34 @@
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+MODE ?= quick
+WHAT ?= calibration
+ARGS ?=
+
+.PHONY: help bootstrap reproduce test test-slow lab bench
+.DEFAULT_GOAL := help
+
+help:
+	@echo "uanb targets:"
+	@echo "  make bootstrap                            create .venv from environment.txt (no-op when up to date)"
+	@echo "  make reproduce [MODE=quick|paper]         execute the notebooks, write figures/<mode>/"
+	@echo "  make test                                 fast tests + notebooks through nbval"
+	@echo "  make test-slow                            heavier tests marked slow"
+	@echo "  make lab                                  register the uanb kernel and start JupyterLab"
+	@echo "  make bench [WHAT=calibration] [ARGS=...]  run a benchmark (python -m uanb.bench)"
+
+bootstrap:
+	$(PYTHON) -m uanb bootstrap
+
+reproduce: bootstrap
+	.venv/bin/python -m uanb reproduce --mode $(MODE)
+
+test: bootstrap
+	.venv/bin/python -m uanb test
+
+test-slow: bootstrap
+	.venv/bin/python -m uanb test --slow
+
+lab: bootstrap
+	.venv/bin/python -m uanb lab
+
+bench: bootstrap
+	.venv/bin/python -m uanb bench $(WHAT) $(ARGS)

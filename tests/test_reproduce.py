@@ -1,0 +1,150 @@
+"""The papermill reproduction driver (uanb.reproduce), on tiny throwaway notebooks."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from uanb import reproduce
+from uanb.reproduce import NotebookSpec, ReproductionError
+
+PARAMETERS = 'mode = "quick"\noutput_dir = "."\nn_simulations = 1\n'
+
+WRITE_OUTPUTS = """
+import os
+from matplotlib.figure import Figure
+from uanb import artifacts
+prov = artifacts.provenance(mode, "00_tiny", n_simulations=n_simulations,
+                            cwd=os.getcwd(), headless=os.environ.get("UANB_HEADLESS"))
+fig = Figure(figsize=(1, 1))
+fig.add_subplot().plot([0, 1])
+artifacts.save_figure(fig, output_dir, "00_fig.png", prov)
+artifacts.save_table([{"n": n_simulations, "value": 0.5}], output_dir, "00_table", prov)
+artifacts.save_key_numbers({"n_simulations": n_simulations, "value": 0.5}, output_dir,
+                           "00_tiny", prov)
+"""
+
+
+def _spec(path: Path, figures: tuple[str, ...] = ("00_fig.png",),
+          key_numbers: tuple[str, ...] = ("n_simulations", "value")) -> NotebookSpec:
+    return NotebookSpec(name="00_tiny", path=path,
+                        parameters={"quick": {"n_simulations": 3}, "paper": {"n_simulations": 30}},
+                        figures=figures, key_numbers=key_numbers)
+
+
+def test_manifest_names_are_unique_and_every_mode_has_parameters() -> None:
+    names = [spec.name for spec in reproduce.MANIFEST]
+    assert len(names) == len(set(names))
+    for spec in reproduce.MANIFEST:
+        assert spec.path == Path("notebooks") / f"{spec.name}.ipynb"
+        assert set(spec.parameters) == set(reproduce.MODES)
+        assert spec.figures and all(f.startswith(spec.name[:3]) for f in spec.figures)
+
+
+def test_unknown_only_name_lists_valid_names(capsys: pytest.CaptureFixture[str],
+                                             tmp_path: Path) -> None:
+    manifest = (_spec(tmp_path / "a.ipynb"), NotebookSpec(name="01_other", parameters={}))
+    with pytest.raises(SystemExit) as exit_info:
+        reproduce.main(["--only", "nope"], manifest=manifest, figures_root=tmp_path / "f",
+                       runs_root=tmp_path / "r")
+    assert exit_info.value.code != 0
+    err = capsys.readouterr().err
+    assert "nope" in err and "00_tiny" in err and "01_other" in err
+    assert not (tmp_path / "f").exists() and not (tmp_path / "r").exists()
+
+
+def test_only_selects_in_manifest_order() -> None:
+    a, b = NotebookSpec("a", {}), NotebookSpec("b", {})
+    assert reproduce.select((a, b), ["b", "a"]) == [a, b]
+    assert reproduce.select((a, b), []) == [a, b]
+
+
+def test_promises_require_every_figure_and_finite_key_numbers(tmp_path: Path) -> None:
+    spec = _spec(tmp_path / "x.ipynb", figures=("a.png", "b.png"), key_numbers=("x", "y", "z"))
+    (tmp_path / "a.png").write_bytes(b"png")
+    assert reproduce.check_promises(spec, tmp_path) == [
+        "missing figure b.png", "missing key-numbers file 00_tiny.json"]
+    (tmp_path / "00_tiny.json").write_text(
+        json.dumps({"numbers": {"x": 1.0, "y": "text"}}).replace("1.0", "NaN"))
+    problems = reproduce.check_promises(spec, tmp_path)
+    assert "key number 'x' is not a finite number: nan" in problems
+    assert "key number 'y' is not a finite number: 'text'" in problems
+    assert "missing key number 'z'" in problems
+
+
+def test_successful_run_moves_staged_files_and_verifies_promises(
+        make_notebook, kernel_can_import_uanb, tmp_path: Path,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    notebook = make_notebook("00_tiny", PARAMETERS, [WRITE_OUTPUTS])
+    figures = tmp_path / "figures"
+    (figures / "quick").mkdir(parents=True)
+    (figures / "quick" / "provenance.json").write_text(
+        json.dumps({"99_kept.png": {"sha256": "x", "provenance": {}}}))
+
+    code = reproduce.main(["--mode", "quick"], manifest=(_spec(notebook),),
+                          figures_root=figures, runs_root=tmp_path / "runs", log_progress=False)
+
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert "[1/1] 00_tiny (quick) ..." in out and "done in" in out and "5 files" in out
+    published = figures / "quick"
+    assert sorted(p.name for p in published.iterdir()) == [
+        "00_fig.png", "00_table.csv", "00_table.md", "00_table.tex", "00_tiny.json",
+        "provenance.json"]
+    assert not (published / ".staging").exists()
+    index = json.loads((published / "provenance.json").read_text())
+    assert "99_kept.png" in index and "00_fig.png" in index
+    numbers = json.loads((published / "00_tiny.json").read_text())
+    assert numbers["numbers"]["n_simulations"] == 3  # the spec's quick parameter was injected
+    prov = numbers["provenance"]
+    assert prov["mode"] == "quick"
+    assert prov["headless"] == "1"
+    assert Path(prov["cwd"]) == notebook.parent
+    executed = tmp_path / "runs" / "quick" / "00_tiny.ipynb"
+    assert executed.is_file() and not (executed.parent / "00_tiny.failed.ipynb").exists()
+
+
+def test_failed_notebook_error_names_cell_and_keeps_previous_figures(
+        make_notebook, kernel_can_import_uanb, tmp_path: Path,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    notebook = make_notebook("00_tiny", PARAMETERS, [
+        WRITE_OUTPUTS,
+        "raise ZeroDivisionError('deliberate failure')",
+    ])
+    published = tmp_path / "figures" / "quick"
+    published.mkdir(parents=True)
+    (published / "00_fig.png").write_bytes(b"previous good figure")
+
+    code = reproduce.main([], manifest=(_spec(notebook),), figures_root=tmp_path / "figures",
+                          runs_root=tmp_path / "runs", log_progress=False)
+
+    err = capsys.readouterr().err
+    assert code == 1
+    # cells: 0 parameters, 1 injected parameters, 2 writes outputs, 3 raises
+    assert "00_tiny" in err and "cell 3" in err and "execution count 4" in err
+    assert "ZeroDivisionError: deliberate failure" in err
+    failed = tmp_path / "runs" / "quick" / "00_tiny.failed.ipynb"
+    assert failed.is_file() and str(failed) in err
+    assert not (tmp_path / "runs" / "quick" / "00_tiny.ipynb").exists()
+    assert "keeps its previous files" in err
+    assert (published / "00_fig.png").read_bytes() == b"previous good figure"
+    assert sorted(p.name for p in published.iterdir()) == [".staging", "00_fig.png"]
+
+
+def test_missing_promised_figure_is_reported(make_notebook, kernel_can_import_uanb,
+                                             tmp_path: Path) -> None:
+    notebook = make_notebook("00_tiny", PARAMETERS, [WRITE_OUTPUTS])
+    spec = _spec(notebook, figures=("00_fig.png", "00_never_written.png"),
+                 key_numbers=("value", "not_computed"))
+    with pytest.raises(ReproductionError) as info:
+        reproduce.run_notebook(spec, "paper", tmp_path / "out", tmp_path / "runs" / "x.ipynb",
+                               log_progress=False)
+    message = str(info.value)
+    assert "00_tiny" in message
+    assert "missing figure 00_never_written.png" in message
+    assert "missing key number 'not_computed'" in message
+    assert "missing figure 00_fig.png" not in message  # delivered, so not reported
+    assert json.loads((tmp_path / "out" / "00_tiny.json").read_text())["numbers"][
+        "n_simulations"] == 30

@@ -1,0 +1,129 @@
+"""Command line of the kit: ``python -m uanb {bootstrap,reproduce,test,lab,bench}``.
+
+Only the standard library is imported at module level, so ``python -m uanb bootstrap``
+works under a bare Python; heavy modules are imported inside the subcommands.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+PYTEST_NO_TESTS_COLLECTED = 5
+
+
+def _repo_root() -> Path:
+    from uanb.bootstrap import repo_root
+
+    return repo_root()
+
+
+def cmd_bootstrap(args: argparse.Namespace) -> int:
+    """Create or refresh ``.venv`` from ``environment.txt``."""
+    from uanb import bootstrap
+
+    return bootstrap.main([])
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    """Execute the notebooks with papermill and publish figures/tables."""
+    from uanb import reproduce
+
+    argv = ["--mode", args.mode]
+    for name in args.only or ():
+        argv += ["--only", name]
+    return reproduce.main(argv)
+
+
+def cmd_test(args: argparse.Namespace) -> int:
+    """Run pytest (and the notebooks through nbval) with the current interpreter."""
+    root = _repo_root()
+    if args.slow:
+        command = [sys.executable, "-m", "pytest", "-m", "slow", "tests"]
+    else:
+        paths = [p for p in ("tests", "notebooks") if (root / p).is_dir()]
+        command = [
+            sys.executable, "-m", "pytest", "-m", "not slow",
+            "--nbval-lax", "--nbval-current-env", *paths,
+        ]
+    print("$ " + " ".join(command), flush=True)
+    env = dict(os.environ, UANB_HEADLESS="1")
+    code = subprocess.run(command, cwd=root, env=env, check=False).returncode
+    if code == PYTEST_NO_TESTS_COLLECTED:
+        print("uanb test: FAILED: pytest collected no tests (exit code 5).", file=sys.stderr)
+        return 1
+    return code
+
+
+def cmd_lab(args: argparse.Namespace) -> int:
+    """Register the ``uanb`` kernel in this environment, then exec JupyterLab in notebooks/."""
+    root = _repo_root()
+    if sys.prefix == sys.base_prefix:
+        print(
+            f"uanb lab: WARNING: {sys.executable} is not a virtual environment; "
+            "the kernel spec goes into the system prefix. Prefer `make lab`.",
+            file=sys.stderr,
+        )
+    install = [
+        sys.executable, "-m", "ipykernel", "install", "--sys-prefix",
+        "--name", "uanb", "--display-name", "Python (uanb)",
+    ]
+    if subprocess.run(install, check=False).returncode != 0:
+        print("uanb lab: FAILED: could not install the 'uanb' kernel spec.", file=sys.stderr)
+        return 1
+    notebooks = root / "notebooks"
+    notebooks.mkdir(exist_ok=True)
+    os.chdir(notebooks)
+    jupyter = Path(sys.executable).with_name("jupyter")
+    program = str(jupyter) if jupyter.exists() else (shutil.which("jupyter") or "jupyter")
+    os.execvp(program, [program, "lab"])
+    return 0  # not reached: execvp replaces this process
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    """Forward to ``python -m uanb.bench WHAT ...``."""
+    command = [sys.executable, "-m", "uanb.bench", args.what, *args.rest]
+    return subprocess.run(command, cwd=_repo_root(), check=False).returncode
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``python -m uanb`` argument parser."""
+    parser = argparse.ArgumentParser(
+        prog="python -m uanb", description="uanb kit: bootstrap, reproduce, test, lab, bench.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("bootstrap", help="create .venv and install the pinned environment")
+    p.set_defaults(func=cmd_bootstrap)
+
+    p = sub.add_parser("reproduce", help="execute the notebooks and write figures/<mode>/")
+    p.add_argument("--mode", choices=("quick", "paper"), default="quick")
+    p.add_argument("--only", action="extend", nargs="+", metavar="NAME",
+                   help="run only these notebooks (repeatable)")
+    p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser("test", help="run the test suite and the notebooks (nbval)")
+    p.add_argument("--slow", action="store_true", help="run only the tests marked slow")
+    p.set_defaults(func=cmd_test)
+
+    p = sub.add_parser("lab", help="install the 'uanb' kernel and start JupyterLab")
+    p.set_defaults(func=cmd_lab)
+
+    p = sub.add_parser("bench", help="run a benchmark: python -m uanb.bench WHAT ...")
+    p.add_argument("what", metavar="WHAT")
+    p.add_argument("rest", nargs=argparse.REMAINDER, metavar="ARGS")
+    p.set_defaults(func=cmd_bench)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Parse ``argv`` and run the chosen subcommand; returns its exit code."""
+    args = build_parser().parse_args(argv)
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,292 @@
+"""Reproduction driver: execute the notebooks with papermill, publish figures and tables.
+
+``python -m uanb reproduce [--mode quick|paper] [--only NAME ...]`` runs every notebook of
+:data:`MANIFEST` in order. Executed notebooks go to ``runs/<mode>/``. Each notebook writes its
+outputs into ``figures/<mode>/.staging/<name>/``; only after it succeeded *and* delivered every
+promised figure and key number are those files moved into ``figures/<mode>/``, so a failed
+run never replaces the published files with partial ones.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import math
+import os
+import shutil
+import sys
+import time
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from uanb.artifacts import INDEX_NAME, merge_index, repo_root
+
+MODES = ("quick", "paper")
+STAGING_NAME = ".staging"
+
+
+@dataclass(frozen=True)
+class NotebookSpec:
+    """One notebook of the reproduction and what it promises to write into ``output_dir``."""
+
+    name: str
+    parameters: Mapping[str, Mapping[str, Any]]
+    figures: tuple[str, ...] = ()
+    key_numbers: tuple[str, ...] = ()
+    path: Path | None = None  # defaults to notebooks/<name>.ipynb
+
+    def __post_init__(self) -> None:
+        if self.path is None:
+            object.__setattr__(self, "path", Path("notebooks") / f"{self.name}.ipynb")
+
+    def resolved_path(self) -> Path:
+        """Absolute notebook path (relative paths are taken from the repository root)."""
+        path = Path(self.path)
+        return path if path.is_absolute() else repo_root() / path
+
+    @property
+    def key_numbers_file(self) -> str:
+        """File name of the key-numbers JSON the notebook writes with ``save_key_numbers``."""
+        return f"{self.name}.json"
+
+
+MANIFEST: tuple[NotebookSpec, ...] = (
+    NotebookSpec(
+        name="01_calibration_and_ece",
+        parameters={
+            "quick": {"n_simulations": 200},
+            "paper": {"n_simulations": 2000},
+        },
+        figures=(
+            "01_reliability_classifier.png",
+            "01_ece_bias.png",
+            "01_nll_convexity.png",
+            "01_reliability_heatmap.png",
+            "01_temperature_sweep.png",
+        ),
+        key_numbers=(
+            "classifier_temperature",
+            "classifier_ece_before",
+            "classifier_ece_after",
+            "heatmap_temperature",
+            "heatmap_ece_before",
+            "heatmap_ece_after",
+        ),
+    ),
+)
+
+
+class ReproductionError(RuntimeError):
+    """A notebook failed or did not deliver what its spec promises."""
+
+
+@dataclass
+class NotebookRun:
+    """Outcome of one successful notebook execution."""
+
+    name: str
+    seconds: float
+    executed_path: Path
+    output_dir: Path
+    files: tuple[str, ...] = field(default_factory=tuple)
+
+
+@contextlib.contextmanager
+def _headless_env() -> Iterator[None]:
+    previous = os.environ.get("UANB_HEADLESS")
+    os.environ["UANB_HEADLESS"] = "1"
+    try:
+        yield
+    finally:
+        if previous is None:
+            os.environ.pop("UANB_HEADLESS", None)
+        else:
+            os.environ["UANB_HEADLESS"] = previous
+
+
+def _is_finite_number(value: Any) -> bool:
+    return (isinstance(value, (int, float)) and not isinstance(value, bool)
+            and math.isfinite(value))
+
+
+def check_promises(spec: NotebookSpec, output_dir: str | os.PathLike[str]) -> list[str]:
+    """Problems with what ``spec`` promised in ``output_dir`` (empty list: all delivered)."""
+    output_dir = Path(output_dir)
+    problems = [f"missing figure {f}" for f in spec.figures if not (output_dir / f).is_file()]
+    if not spec.key_numbers:
+        return problems
+    numbers_path = output_dir / spec.key_numbers_file
+    try:
+        numbers = json.loads(numbers_path.read_text(encoding="utf-8"))["numbers"]
+    except FileNotFoundError:
+        return problems + [f"missing key-numbers file {spec.key_numbers_file}"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        return problems + [f"unreadable key-numbers file {spec.key_numbers_file}: {exc}"]
+    for key in spec.key_numbers:
+        if key not in numbers:
+            problems.append(f"missing key number {key!r}")
+        elif not _is_finite_number(numbers[key]):
+            problems.append(f"key number {key!r} is not a finite number: {numbers[key]!r}")
+    return problems
+
+
+def _files_under(directory: Path) -> tuple[str, ...]:
+    return tuple(sorted(str(p.relative_to(directory)) for p in directory.rglob("*")
+                        if p.is_file()))
+
+
+def run_notebook(spec: NotebookSpec, mode: str, output_dir: str | os.PathLike[str],
+                 executed_path: str | os.PathLike[str], log_progress: bool = True) -> NotebookRun:
+    """Execute ``spec`` with papermill in ``mode``, writing into ``output_dir``; verify promises."""
+    import papermill
+
+    if mode not in MODES:
+        raise ReproductionError(f"unknown mode {mode!r}; valid modes: {', '.join(MODES)}")
+    output_dir = Path(output_dir).resolve()
+    output_dir.mkdir(parents=True, exist_ok=True)
+    executed_path = Path(executed_path).resolve()
+    executed_path.parent.mkdir(parents=True, exist_ok=True)
+    running_path = executed_path.with_name(f".{spec.name}.running.ipynb")
+    failed_path = executed_path.with_name(f"{spec.name}.failed.ipynb")
+    notebook = spec.resolved_path()
+    if not notebook.is_file():
+        raise ReproductionError(f"notebook {spec.name}: {notebook} does not exist")
+    parameters = {**spec.parameters.get(mode, {}), "mode": mode, "output_dir": str(output_dir)}
+
+    start = time.perf_counter()
+    try:
+        with _headless_env():
+            papermill.execute_notebook(
+                str(notebook), str(running_path), parameters=parameters,
+                cwd=str(notebook.parent), kernel_name="python3", language="python",
+                progress_bar=log_progress,
+            )
+    except papermill.PapermillExecutionError as exc:
+        where = _keep_failed(running_path, failed_path)
+        raise ReproductionError(
+            f"notebook {spec.name} ({mode}) failed in cell {exc.cell_index} "
+            f"(execution count {exc.exec_count}): {exc.ename}: {exc.evalue}\n"
+            f"The executed notebook with the traceback is {where}"
+        ) from exc
+    except Exception as exc:
+        where = _keep_failed(running_path, failed_path)
+        raise ReproductionError(
+            f"notebook {spec.name} ({mode}) could not be executed: "
+            f"{type(exc).__name__}: {exc}\nPartial executed notebook: {where}"
+        ) from exc
+    seconds = time.perf_counter() - start
+    os.replace(running_path, executed_path)
+    failed_path.unlink(missing_ok=True)
+
+    problems = check_promises(spec, output_dir)
+    if problems:
+        raise ReproductionError(
+            f"notebook {spec.name} ({mode}) ran but did not deliver what the manifest "
+            f"promises in {output_dir}:\n  - " + "\n  - ".join(problems)
+        )
+    return NotebookRun(spec.name, seconds, executed_path, output_dir, _files_under(output_dir))
+
+
+def _keep_failed(running_path: Path, failed_path: Path) -> str:
+    if running_path.exists():
+        os.replace(running_path, failed_path)
+        return str(failed_path)
+    return "(none written)"
+
+
+def publish(staging_dir: Path, final_dir: Path) -> list[str]:
+    """Merge the staged provenance index into ``final_dir``, then move files one by one."""
+    final_dir.mkdir(parents=True, exist_ok=True)
+    staged_index = staging_dir / INDEX_NAME
+    if staged_index.is_file():
+        merge_index(final_dir, json.loads(staged_index.read_text(encoding="utf-8")))
+    moved = []
+    for relative in _files_under(staging_dir):
+        if relative == INDEX_NAME:
+            continue
+        target = final_dir / relative
+        target.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(staging_dir / relative, target)
+        moved.append(relative)
+    shutil.rmtree(staging_dir)
+    return moved
+
+
+def select(manifest: Sequence[NotebookSpec], only: Sequence[str] | None) -> list[NotebookSpec]:
+    """The specs named in ``only`` (all when empty), in manifest order; ValueError if unknown."""
+    if not only:
+        return list(manifest)
+    valid = [spec.name for spec in manifest]
+    unknown = [name for name in only if name not in valid]
+    if unknown:
+        raise ValueError(f"unknown notebook name(s): {', '.join(unknown)}. "
+                         f"Valid names: {', '.join(valid)}")
+    return [spec for spec in manifest if spec.name in only]
+
+
+def _display(path: Path) -> str:
+    try:
+        return str(path.relative_to(Path.cwd())) + os.sep
+    except ValueError:
+        return str(path) + os.sep
+
+
+def _print_summary(runs: list[NotebookRun]) -> None:
+    if not runs:
+        return
+    width = max(len("notebook"), *(len(run.name) for run in runs))
+    print(f"\n{'notebook':<{width}}  {'seconds':>8}  files")
+    for run in runs:
+        print(f"{run.name:<{width}}  {run.seconds:>8.1f}  {len(run.files)}")
+    print(f"{'total':<{width}}  {sum(run.seconds for run in runs):>8.1f}")
+
+
+def main(argv: Sequence[str] | None = None, *, manifest: Sequence[NotebookSpec] = MANIFEST,
+         figures_root: str | os.PathLike[str] | None = None,
+         runs_root: str | os.PathLike[str] | None = None, log_progress: bool = True) -> int:
+    """Run the reproduction; returns 0 on success and 1 when a notebook fails."""
+    parser = argparse.ArgumentParser(prog="python -m uanb reproduce", description=__doc__)
+    parser.add_argument("--mode", choices=MODES, default="quick")
+    parser.add_argument("--only", action="extend", nargs="+", metavar="NAME", default=[],
+                        help="run only this notebook (repeatable)")
+    args = parser.parse_args(argv)
+    try:
+        specs = select(manifest, args.only)
+    except ValueError as exc:
+        parser.error(str(exc))
+
+    figures_dir = Path(figures_root or repo_root() / "figures").resolve() / args.mode
+    runs_dir = Path(runs_root or repo_root() / "runs").resolve() / args.mode
+    staging_root = figures_dir / STAGING_NAME
+    runs: list[NotebookRun] = []
+    for i, spec in enumerate(specs, start=1):
+        print(f"[{i}/{len(specs)}] {spec.name} ({args.mode}) ...", flush=True)
+        staging = staging_root / spec.name
+        if staging.exists():
+            shutil.rmtree(staging)
+        try:
+            run = run_notebook(spec, args.mode, staging, runs_dir / f"{spec.name}.ipynb",
+                               log_progress=log_progress)
+        except ReproductionError as exc:
+            print(f"\nFAILED: {exc}", file=sys.stderr)
+            print(f"{_display(figures_dir)} keeps its previous files; partial outputs of this "
+                  f"run are in {_display(staging)}", file=sys.stderr)
+            _print_summary(runs)
+            return 1
+        moved = publish(staging, figures_dir)
+        run.output_dir, run.files = figures_dir, tuple(moved)
+        runs.append(run)
+        print(f"    done in {run.seconds:.1f} s, {len(moved)} files", flush=True)
+    with contextlib.suppress(OSError):
+        staging_root.rmdir()
+    _print_summary(runs)
+    print(f"\nFigures and tables: {_display(figures_dir)}  executed notebooks: "
+          f"{_display(runs_dir)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
