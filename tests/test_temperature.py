@@ -230,3 +230,17 @@ def test_bad_bounds_and_mismatched_heads_are_refused():
         fit_temperature([logits, logits], [labels])
     with pytest.raises(ValueError, match="positive"):
         apply_temperature(logits, -1.0)
+
+
+def test_nll_profile_matches_the_reference_nll_and_its_minimum_is_the_fit():
+    from uanb.calibration import nll_profile
+
+    rng = np.random.default_rng(11)
+    logits = rng.normal(scale=3.0, size=(200, 8))
+    labels = sample_labels(logits, 1.7, rng)
+    temps = [0.5, 1.0, 2.0]
+    prof = nll_profile(logits, labels, temps)
+    assert np.allclose(prof, [reference_nll(logits, labels, t) for t in temps], rtol=1e-10)
+    fit = fit_temperature(logits, labels)
+    around = nll_profile(logits, labels, [fit.temperature * 0.99, fit.temperature, fit.temperature * 1.01])
+    assert around[1] <= around[0] and around[1] <= around[2]

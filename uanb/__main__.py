@@ -90,6 +90,13 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return subprocess.run(command, cwd=_repo_root(), check=False).returncode
 
 
+def cmd_refresh_outputs(args: argparse.Namespace) -> int:
+    """Re-execute notebooks; keep only the outputs that nbval checks."""
+    from uanb import notebook_outputs
+
+    return notebook_outputs.main(args.names)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``python -m uanb`` argument parser."""
     parser = argparse.ArgumentParser(
@@ -116,6 +123,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("what", metavar="WHAT")
     p.add_argument("rest", nargs=argparse.REMAINDER, metavar="ARGS")
     p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("refresh-outputs", help="store the outputs nbval checks in the notebooks")
+    p.add_argument("names", nargs="*", metavar="NAME")
+    p.set_defaults(func=cmd_refresh_outputs)
     return parser
 
 

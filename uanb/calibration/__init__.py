@@ -3,7 +3,7 @@
 Public API (numpy arrays or torch tensors in; only numpy and scipy needed):
 
 - :func:`fit_temperature`, :class:`TemperatureFit`, :class:`TemperatureScaler`,
-  :func:`apply_temperature`, :func:`iter_row_chunks`
+  :func:`apply_temperature`, :func:`iter_row_chunks`, :func:`nll_profile`
 - :func:`expected_calibration_error`, :func:`maximum_calibration_error`,
   :func:`debiased_calibration_error`, :func:`negative_log_likelihood`, :func:`brier_score`,
   :func:`bootstrap_interval`, :func:`reliability_bins`, :func:`calibration_summary`
@@ -28,6 +28,7 @@ from .temperature import (
     apply_temperature,
     fit_temperature,
     iter_row_chunks,
+    nll_profile,
 )
 
 __all__ = [
@@ -45,6 +46,7 @@ __all__ = [
     "maximum_calibration_error",
     "negative_log_likelihood",
     "neighbourhood_pairs",
+    "nll_profile",
     "reliability_bins",
     "top_label_pairs",
 ]

@@ -401,6 +401,24 @@ def fit_temperature(
     )
 
 
+def nll_profile(
+    logits: Any,
+    targets: Any = None,
+    temperatures: Sequence[float] = (1.0,),
+    *,
+    chunk_elements: int = CHUNK_ELEMENTS,
+) -> np.ndarray:
+    """Mean NLL per sample of softmax(logits / T) at each T (same inputs as fit_temperature)."""
+    sources = _make_sources(logits, targets, chunk_elements)
+    out = []
+    for i, t in enumerate(temperatures):
+        if not t > 0 or not math.isfinite(t):
+            raise ValueError(f"temperatures must be positive and finite, got {t}")
+        res = _loss_pass(sources, 1.0 / float(t), validate=i == 0)
+        out.append(res.loss / _sample_count(res.n_samples))
+    return np.asarray(out)
+
+
 def _make_sources(logits: Any, targets: Any, chunk_elements: int) -> list[_HeadSource]:
     if chunk_elements < 1:
         raise ValueError(f"chunk_elements must be positive, got {chunk_elements}")

@@ -1,0 +1,105 @@
+"""Input checks shared by every selector: probabilities, τ, σ and per-axis geometry.
+
+A selector's input is a grid of probabilities p̃(a) ≥ 0 over 1, 2 or 3 *summed* axes, with an
+optional leading *channel* axis (``channel_axis=True``) that is never summed over: 36 place
+rotations × H × W, or 5 virtual views × 220 × 220. Spacing and periodicity describe the summed
+axes only. Every check raises ``ValueError`` naming the problem.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .._arrays import as_float_array
+from ..geometry import Grid
+
+MAX_SUMMED_AXES = 3
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where the summed axes are: ``shape`` of the whole array, ``summed`` the summed sizes."""
+
+    shape: tuple[int, ...]
+    channel_axis: bool
+
+    @property
+    def summed(self) -> tuple[int, ...]:
+        return self.shape[1:] if self.channel_axis else self.shape
+
+    @property
+    def offset(self) -> int:
+        """Index of the first summed axis in the full array."""
+        return 1 if self.channel_axis else 0
+
+
+def check_probs(
+    probs: Any,
+    *,
+    channel_axis: bool = False,
+    max_summed: int | None = MAX_SUMMED_AXES,
+    name: str = "probs",
+) -> tuple[np.ndarray, Layout, float]:
+    """(array, layout, total mass Σ p̃) after checking values and rank.
+
+    Rejects: non-real dtypes, 0-D input, more than ``max_summed`` summed axes, NaN, ±inf,
+    negative values and an all-zero grid. Costs two passes (a float64 sum and a minimum).
+    """
+    p = as_float_array(probs, name)
+    if p.dtype.kind in "iub":
+        p = p.astype(np.float64)
+    need = 2 if channel_axis else 1
+    summed = p.ndim - (1 if channel_axis else 0)
+    if p.ndim < need:
+        what = "a channel axis and at least one summed axis" if channel_axis else "at least one axis"
+        raise ValueError(f"{name} must have {what}, got shape {p.shape}")
+    if max_summed is not None and summed > max_summed:
+        raise ValueError(
+            f"{name} has {summed} summed axes (shape {p.shape}, channel_axis={channel_axis}); "
+            f"supported: 1 to {max_summed}"
+        )
+    if p.size == 0:
+        raise ValueError(f"{name} is empty (shape {p.shape})")
+    total = float(np.sum(p, dtype=np.float64))
+    if not np.isfinite(total):
+        if np.isnan(p).any():
+            raise ValueError(f"{name} contains NaN")
+        if np.isinf(p).any():
+            raise ValueError(f"{name} contains infinite values")
+        raise ValueError(f"{name} sums to a non-finite total (values too large)")
+    low = float(p.min())
+    if low < 0:
+        raise ValueError(f"{name} contains negative values (min {low:g}); probabilities must be ≥ 0")
+    if total <= 0:
+        raise ValueError(f"{name} has zero total mass (all entries are 0)")
+    return p, Layout(tuple(int(n) for n in p.shape), bool(channel_axis)), total
+
+
+def check_positive(value: Any, name: str) -> float:
+    """A positive finite float, or ValueError naming ``name``."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a positive finite number, got {value!r}") from exc
+    if not np.isfinite(v) or v <= 0:
+        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+    return v
+
+
+def axis_geometry(
+    summed_shape: tuple[int, ...],
+    spacing: float | Sequence[float],
+    periodic: bool | Sequence[bool],
+) -> tuple[tuple[float, ...], tuple[bool, ...]]:
+    """Per-summed-axis (spacing, periodic), validated by :class:`uanb.geometry.Grid`."""
+    grid = Grid.of(summed_shape, spacing=spacing, periodic=periodic)
+    return grid.spacing, grid.periodic
+
+
+def index_tuple(flat: int, shape: tuple[int, ...]) -> tuple[int, ...]:
+    """A flat C-order index as a tuple of Python ints."""
+    return tuple(int(i) for i in np.unravel_index(int(flat), shape))

@@ -1,0 +1,83 @@
+"""Interactive controls for the notebooks, with a static fallback when nobody is watching.
+
+Headless runs (papermill, nbval, CI) set ``UANB_HEADLESS=1``; there, and wherever ipywidgets
+is missing, each control draws one static figure instead, so executed notebooks hold a
+picture rather than a dead widget.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Sequence
+from typing import Any
+
+
+def is_headless() -> bool:
+    """True when widgets cannot be used: UANB_HEADLESS is set, or ipywidgets is missing."""
+    if os.environ.get("UANB_HEADLESS", "").strip().lower() not in ("", "0", "false", "no"):
+        return True
+    try:
+        import ipywidgets  # noqa: F401
+    except ImportError:
+        return True
+    try:
+        from IPython import get_ipython
+    except ImportError:
+        return True
+    shell = get_ipython()
+    return shell is None or not hasattr(shell, "kernel")
+
+
+HEADLESS_NOTE = "(headless run: the static figure above stands in for this slider)"
+
+
+def log_slider_explorer(
+    draw: Callable[[float], Any],
+    value: float,
+    low: float,
+    high: float,
+    description: str,
+) -> Any:
+    """A log-scale slider that redraws the figure ``draw(value)`` live.
+
+    Headless, nothing is drawn: the notebook shows a static figure of a few values instead,
+    and this prints a note saying so. Returns the widget (or None when headless).
+    """
+    if is_headless():
+        print(HEADLESS_NOTE)
+        return None
+    import math
+
+    import ipywidgets as widgets
+    import matplotlib.pyplot as plt
+    from IPython.display import display
+
+    out = widgets.Output()
+    slider = widgets.FloatLogSlider(value=value, base=10, min=math.log10(low), max=math.log10(high),
+                                    step=0.02, description=description, continuous_update=False)
+
+    def redraw(change: Any = None) -> None:
+        with out:
+            out.clear_output(wait=True)
+            fig = draw(slider.value)
+            display(fig)
+            plt.close(fig)
+
+    slider.observe(redraw, names="value")
+    redraw()
+    box = widgets.VBox([slider, out])
+    display(box)
+    return box
+
+
+def temperature_explorer(logits: Any, labels: Any, fitted: float, n_bins: int = 15) -> Any:
+    """Reliability diagram of softmax(logits / T) under a live T slider starting at T = 1."""
+    from .calibration import apply_temperature, top_label_pairs
+    from .plots import reliability_diagrams
+
+    def draw(t: float) -> Any:
+        c, y = top_label_pairs(apply_temperature(logits, t, logits.ndim - 1), labels)
+        tag = " (fitted)" if abs(t - fitted) < 0.01 * fitted else ""
+        return reliability_diagrams({f"T = {t:.2f}{tag}": (c, y)}, n_bins)
+
+    return log_slider_explorer(draw, value=1.0, low=0.1, high=100.0, description="T")
