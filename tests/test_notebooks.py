@@ -50,3 +50,12 @@ def test_notebook_run_in_quick_mode_writes_promised_figures_and_key_numbers(spec
     executed = nbformat.read(run.executed_path, as_version=4)
     errors = [o for c in executed.cells for o in c.get("outputs", []) if o.get("output_type") == "error"]
     assert not errors
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("spec", MANIFEST, ids=[s.name for s in MANIFEST])
+def test_notebook_run_in_paper_mode_delivers_its_promises(spec, tmp_path):
+    out = tmp_path / "out"
+    run_notebook(spec, "paper", out, tmp_path / "executed.ipynb", log_progress=False)
+    assert check_promises(spec, out) == []
+    assert json.loads((out / spec.key_numbers_file).read_text())["provenance"]["mode"] == "paper"

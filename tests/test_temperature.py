@@ -244,3 +244,18 @@ def test_nll_profile_matches_the_reference_nll_and_its_minimum_is_the_fit():
     fit = fit_temperature(logits, labels)
     around = nll_profile(logits, labels, [fit.temperature * 0.99, fit.temperature, fit.temperature * 1.01])
     assert around[1] <= around[0] and around[1] <= around[2]
+
+
+@pytest.mark.slow
+def test_streamed_fit_of_a_million_class_memmap_equals_the_float64_fit(tmp_path):
+    rng = np.random.default_rng(12)
+    n, k = 12, 10**6
+    mm = np.lib.format.open_memmap(tmp_path / "big.npy", mode="w+", dtype=np.float32, shape=(n, k))
+    for i in range(n):
+        mm[i] = rng.normal(scale=2.0, size=k)
+        mm[i, rng.integers(0, k, 50)] += 9.0
+    mm.flush()
+    labels = sample_labels(np.asarray(mm), 2.0, rng)
+    streamed = fit_temperature(np.load(tmp_path / "big.npy", mmap_mode="r"), labels)
+    expected = reference_temperature(lambda t: reference_nll(np.asarray(mm, dtype=np.float64), labels, t))
+    assert streamed.temperature == pytest.approx(expected, rel=1e-4)

@@ -8,7 +8,6 @@ cells, and strips every other output, so the tracked notebooks stay small and di
 
 from __future__ import annotations
 
-import os
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
@@ -34,19 +33,14 @@ def refresh(path: Path) -> int:
     import nbformat
     import papermill
 
+    from .reproduce import headless_env
+
     source = nbformat.read(path, as_version=4)
     with tempfile.TemporaryDirectory() as tmp:
         executed_path = Path(tmp) / path.name
-        previous = os.environ.get("UANB_HEADLESS")
-        os.environ["UANB_HEADLESS"] = "1"
-        try:
+        with headless_env():
             papermill.execute_notebook(str(path), str(executed_path), cwd=str(path.parent),
                                        kernel_name="python3", language="python", progress_bar=False)
-        finally:
-            if previous is None:
-                os.environ.pop("UANB_HEADLESS", None)
-            else:
-                os.environ["UANB_HEADLESS"] = previous
         executed = nbformat.read(executed_path, as_version=4)
     if len(executed.cells) != len(source.cells):
         raise RuntimeError(f"{path.name}: executed notebook has a different number of cells")

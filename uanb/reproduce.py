@@ -95,7 +95,8 @@ class NotebookRun:
 
 
 @contextlib.contextmanager
-def _headless_env() -> Iterator[None]:
+def headless_env() -> Iterator[None]:
+    """Set UANB_HEADLESS=1 for kernels started inside the block; restore it afterwards."""
     previous = os.environ.get("UANB_HEADLESS")
     os.environ["UANB_HEADLESS"] = "1"
     try:
@@ -158,7 +159,7 @@ def run_notebook(spec: NotebookSpec, mode: str, output_dir: str | os.PathLike[st
 
     start = time.perf_counter()
     try:
-        with _headless_env():
+        with headless_env():
             papermill.execute_notebook(
                 str(notebook), str(running_path), parameters=parameters,
                 cwd=str(notebook.parent), kernel_name="python3", language="python",
