@@ -1,0 +1,177 @@
+"""The evaluation engine: pairing, resumption, executors, standard errors."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+import engine_fakes  # noqa: E402
+
+from uanb.evaluate import (  # noqa: E402
+    EpisodeStore,
+    Method,
+    evaluate,
+    greedy,
+    paired_difference,
+    summarize,
+    table_ii,
+    ua,
+)
+
+METHODS = [greedy(), ua(2.0, calibrated=False, name="ua_t1"), ua(2.0, calibrated=True)]
+TEMPS = {"line-a": {"pick": 3.0}, "line-b": {"pick": 3.0}}
+TASKS = ["line-a", "line-b"]
+
+
+def strip_timing(records):
+    return sorted((json.dumps({k: v for k, v in r.items() if k != "wall_seconds"}, sort_keys=True)
+                   for r in records))
+
+
+def run(store, executor="inline", workers=1, seeds=range(8), env=engine_fakes.make_env, **kw):
+    return evaluate(engine_fakes.make_policy, TASKS, METHODS, list(seeds), store, temperatures=TEMPS,
+                    env_factory=env, executor=executor, workers=workers, progress=False, **kw)
+
+
+def test_every_method_runs_on_the_same_seeds_and_records_each_head(tmp_path):
+    records = run(tmp_path / "s.jsonl")
+    assert len(records) == len(TASKS) * len(METHODS) * 8
+    by_method = {}
+    for r in records:
+        by_method.setdefault(r["method"], set()).add((r["task"], r["seed"]))
+        assert r["synthetic"] is True and r["checkpoint_hash"] == "test-0"
+        head = r["step_records"][0]["heads"][0]
+        assert head["head"] == "pick" and 0 < head["confidence"] <= 1 and head["entropy"] >= 0
+    assert len({frozenset(v) for v in by_method.values()}) == 1
+
+
+def test_rerun_skips_finished_episodes(tmp_path):
+    store = EpisodeStore(tmp_path / "s.jsonl")
+    first = run(store, seeds=range(4))
+    lines_before = len(store.path.read_text().splitlines())
+    again = run(store, seeds=range(4))
+    assert len(store.path.read_text().splitlines()) == lines_before
+    assert strip_timing(first) == strip_timing(again)
+    more = run(store, seeds=range(6))
+    assert len(more) == len(first) // 4 * 6
+
+
+def test_temperature_changes_ua_but_never_greedy(tmp_path):
+    records = run(tmp_path / "s.jsonl", seeds=range(20))
+    rows = {(r["task"], r["method"]): r for r in summarize(records)}
+    for task in TASKS:
+        assert rows[(task, "ua_calibrated")]["reward"] >= rows[(task, "greedy")]["reward"]
+
+
+def test_one_and_two_workers_give_identical_records(tmp_path):
+    one = run(tmp_path / "one.jsonl", executor="inline")
+    two = run(tmp_path / "two.jsonl", executor="local", workers=2)
+    assert strip_timing(one) == strip_timing(two)
+
+
+def test_ray_executor_gives_identical_records(tmp_path, monkeypatch):
+    pytest.importorskip("ray", reason="ray is not installed (cluster extra)")
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(Path(__file__).parent), *sys.path]))
+    one = run(tmp_path / "one.jsonl", executor="inline", seeds=range(4))
+    ray_records = run(tmp_path / "ray.jsonl", executor="ray", workers=2, seeds=range(4))
+    assert strip_timing(one) == strip_timing(ray_records)
+
+
+KILL_SCRIPT = """
+import sys
+sys.path.insert(0, {tests!r})
+import engine_fakes
+from test_evaluate import METHODS, TASKS, TEMPS
+from uanb.evaluate import evaluate
+evaluate(engine_fakes.make_policy, TASKS, METHODS, list(range(30)), {store!r}, temperatures=TEMPS,
+         env_factory=engine_fakes.make_slow_env, executor="local", workers=2, progress=False)
+"""
+
+
+def test_killed_evaluation_resumes_without_losing_or_repeating_episodes(tmp_path):
+    store_path = tmp_path / "killed.jsonl"
+    script = KILL_SCRIPT.format(tests=str(Path(__file__).parent), store=str(store_path))
+    proc = subprocess.Popen([sys.executable, "-c", script], start_new_session=True)
+    deadline = time.time() + 120
+    while (not store_path.exists() or store_path.stat().st_size == 0) and time.time() < deadline:
+        time.sleep(0.05)
+    time.sleep(np.random.default_rng(0).uniform(0.1, 0.6))
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    partial = EpisodeStore(store_path).records()
+    assert 0 < len(partial) < 30 * len(TASKS) * len(METHODS), "the kill should land mid-run"
+    resumed = evaluate(engine_fakes.make_policy, TASKS, METHODS, list(range(30)), store_path,
+                       temperatures=TEMPS, env_factory=engine_fakes.make_env, executor="inline",
+                       progress=False)
+    reference = run(tmp_path / "whole.jsonl", seeds=range(30))
+    keys = [(r["task"], r["seed"], r["method"]) for r in EpisodeStore(store_path).records()]
+    assert len(keys) == len(set(keys)) == 30 * len(TASKS) * len(METHODS)
+    assert summarize(resumed, bootstrap=False) == summarize(reference, bootstrap=False)
+
+
+def test_partial_trailing_record_is_ignored_and_repaired(tmp_path):
+    store = EpisodeStore(tmp_path / "s.jsonl")
+    store.append([{"config_id": "c", "task": "t", "seed": 1, "method": "m", "reward": 1.0}])
+    with open(store.path, "a") as fh:
+        fh.write('{"config_id": "c", "task": "t", "seed": 2, "meth')
+    assert [r["seed"] for r in store.records()] == [1]
+    store.append([{"config_id": "c", "task": "t", "seed": 3, "method": "m", "reward": 0.0}])
+    assert [r["seed"] for r in store.records()] == [1, 3]
+    assert all(json.loads(line) for line in store.path.read_text().splitlines())
+
+
+def test_standard_errors_match_hand_computation():
+    recs = []
+    for seed, (rg, ru) in enumerate([(1.0, 1.0), (0.0, 1.0), (0.5, 0.5), (0.0, 0.0)]):
+        recs += [{"task": "t", "seed": seed, "method": "greedy", "reward": rg, "success": rg == 1.0},
+                 {"task": "t", "seed": seed, "method": "ua", "reward": ru, "success": ru == 1.0}]
+    rows = {r["method"]: r for r in summarize(recs, bootstrap=False)}
+    g = np.array([1.0, 0.0, 0.5, 0.0])
+    assert rows["greedy"]["reward"] == pytest.approx(0.375)
+    assert rows["greedy"]["reward_se"] == pytest.approx(g.std(ddof=1) / 2)
+    assert rows["greedy"]["success_se"] == pytest.approx(np.sqrt(0.25 * 0.75 / 4))
+    d = np.array([0.0, 1.0, 0.0, 0.0])
+    assert rows["ua"]["vs_greedy_diff"] == pytest.approx(0.25)
+    assert rows["ua"]["vs_greedy_diff_se"] == pytest.approx(d.std(ddof=1) / 2)
+
+
+def test_paired_difference_of_identical_methods_is_exactly_zero():
+    a = {s: float(v) for s, v in enumerate(np.random.default_rng(0).uniform(size=50))}
+    d = paired_difference(a, dict(a))
+    assert d["diff"] == 0.0 and d["diff_se"] == 0.0 and d["p_value"] == 1.0
+
+
+def test_table_ii_puts_the_papers_numbers_beside_ours():
+    recs = [{"task": "stack-block-pyramid-seq-seen-colors", "seed": s, "method": m, "reward": r,
+             "success": r == 1.0} for s in range(3) for m, r in (("greedy", 0.5), ("ua_calibrated", 1.0))]
+    (row,) = table_ii(summarize(recs, bootstrap=False))
+    assert row["paper greedy"].startswith("0.9475") and row["paper UA"].startswith("0.9815")
+    assert row["ours Δ (paired)"].startswith("0.500")
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [({"selector": "argmax"}, "selector"), ({"selector": "ua"}, "tau"),
+     ({"selector": "gaussian"}, "sigma"), ({"temperature": "hot"}, "temperature")],
+)
+def test_bad_methods_are_refused(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        Method("m", **kwargs)
+
+
+def test_fitted_methods_need_stored_temperatures_and_names_must_be_unique(tmp_path):
+    with pytest.raises(ValueError, match="fitted temperatures"):
+        evaluate(engine_fakes.make_policy, TASKS, [ua(2.0)], [0], tmp_path / "s.jsonl",
+                 env_factory=engine_fakes.make_env, executor="inline", progress=False)
+    with pytest.raises(ValueError, match="unique"):
+        evaluate(engine_fakes.make_policy, TASKS, [greedy(), greedy()], [0], tmp_path / "s.jsonl",
+                 env_factory=engine_fakes.make_env, executor="inline", progress=False)

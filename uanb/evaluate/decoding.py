@@ -1,0 +1,97 @@
+"""Head-by-head decoding: temperature, then the method's selector, with the head's geometry.
+
+A policy calls :meth:`Decoder.choose` once per action head, in its own order, because a later
+head may depend on an earlier choice (CLIPort's place map is computed around the chosen pick).
+For each head the decoder computes p̃ = softmax(logits / T_head) over the head's grid, picks an
+index with the method's selector, and records the chosen cell's calibrated probability, the
+mass within τ of it (for neighbourhood methods) and the entropy H(p̃) in nats.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .._arrays import to_numpy
+from ..calibration import apply_temperature, neighbourhood_pairs
+from ..geometry import Grid
+from .methods import Method
+
+
+@dataclass(frozen=True)
+class HeadChoice:
+    """What one head chose and how sure it was."""
+
+    head: str
+    index: tuple[int, ...]
+    greedy_index: tuple[int, ...]
+    temperature: float
+    confidence: float
+    entropy: float
+    neighbourhood_mass: float | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"head": self.head, "index": list(self.index), "greedy_index": list(self.greedy_index),
+                "temperature": self.temperature, "confidence": self.confidence, "entropy": self.entropy,
+                "neighbourhood_mass": self.neighbourhood_mass}
+
+
+class Decoder:
+    """Decodes the heads of one step for one method, with per-head temperatures."""
+
+    def __init__(self, method: Method, temperatures: Mapping[str, float] | None = None) -> None:
+        self.method = method
+        self.temperatures = dict(temperatures or {})
+        self.choices: list[HeadChoice] = []
+
+    def temperature(self, head: str) -> float:
+        """T for ``head``: 1 unless the method uses fitted temperatures."""
+        if self.method.temperature == "one":
+            return 1.0
+        if head not in self.temperatures:
+            raise ValueError(
+                f"method {self.method.name!r} uses fitted temperatures but none is stored for head "
+                f"{head!r} (have {sorted(self.temperatures)}); run the calibration step first")
+        return float(self.temperatures[head])
+
+    def choose(self, head: str, logits: Any, grid: Grid) -> HeadChoice:
+        """Select an index of ``grid`` for ``head`` from its logits (shape = grid.shape)."""
+        z = to_numpy(logits, f"logits of head {head!r}")
+        if tuple(z.shape) != grid.shape:
+            raise ValueError(f"logits of head {head!r} have shape {z.shape}, its grid is {grid.shape}")
+        t = self.temperature(head)
+        p = apply_temperature(z, t, event_ndim=grid.ndim).astype(np.float64)
+        greedy_index = tuple(int(i) for i in np.unravel_index(int(np.argmax(p)), grid.shape))
+        index, mass = greedy_index, None
+        if self.method.applies_to(head):
+            index = select(self.method, p, grid)
+            if self.method.tau is not None:
+                conf, _ = neighbourhood_pairs(p[None], np.array([index]), self.method.tau,
+                                              np.array([index]), spacing=grid.spacing,
+                                              metric=self.method.metric, periodic=grid.periodic,
+                                              closed=self.method.closed)
+                mass = float(conf[0])
+        safe = np.where(p > 0, p, 1.0)
+        choice = HeadChoice(head, index, greedy_index, t, float(p[index]),
+                            float(-np.sum(p * np.log(safe))), mass)
+        self.choices.append(choice)
+        return choice
+
+
+def select(method: Method, probs: np.ndarray, grid: Grid) -> tuple[int, ...]:
+    """The method's selector on calibrated probabilities over ``grid``."""
+    from .. import selection
+
+    if method.selector == "ua":
+        idx = selection.ua_select(probs, method.tau, metric=method.metric, spacing=grid.spacing,
+                                  periodic=grid.periodic, closed=method.closed)
+    elif method.selector == "sparse":
+        idx = selection.ua_sparse_select(probs, method.tau, **method.sparse)
+    elif method.selector == "gaussian":
+        idx = selection.gaussian_select(probs, method.sigma, radius=method.radius, periodic=grid.periodic)
+    else:
+        idx = selection.greedy(probs)
+    return tuple(int(i) for i in idx)

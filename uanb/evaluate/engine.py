@@ -1,0 +1,152 @@
+"""``evaluate``: a paired, seed-major, resumable evaluation of methods on tasks.
+
+Every method runs on the same episode seeds (common random numbers), so differences between
+methods are paired. Jobs are submitted seed by seed (all tasks and methods of seed i before
+seed i + 1). Finished episodes are appended to an :class:`EpisodeStore` as they arrive; a rerun
+with the same configuration skips them and runs only what is missing.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import pickle
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+from ..artifacts import code_commit
+from .executors import Job, run_inline, run_processes, run_ray
+from .methods import Method, check_unique
+from .store import EpisodeStore, episode_key
+
+EXECUTORS = ("inline", "local", "ray")
+
+
+def default_env_factory(task: str) -> Any:
+    """The kit's simulator registry: ``uanb.sim.make(task)``."""
+    from .. import sim
+
+    return sim.make(task)
+
+
+def _sim_version() -> str:
+    try:
+        from ..sim import SIM_VERSION
+    except Exception:  # the simulator is an optional extra
+        return "unknown"
+    return str(SIM_VERSION)
+
+
+def config_id(policy_hash: str, sim_version: str, method: Method, temperatures: Mapping[str, float]) -> str:
+    """Identity of an episode's configuration: policy, simulator, method and temperatures used."""
+    used = {k: round(float(v), 12) for k, v in temperatures.items()} if method.temperature == "fitted" else {}
+    blob = json.dumps({"policy": policy_hash, "sim": sim_version, "method": method.to_dict(),
+                       "temperatures": used}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def evaluate(
+    policy_factory: Callable[[], Any],
+    tasks: Sequence[str],
+    methods: Sequence[Method],
+    seeds: Sequence[int],
+    store: EpisodeStore | str | os.PathLike[str],
+    *,
+    temperatures: Mapping[str, Mapping[str, float]] | None = None,
+    env_factory: Callable[[str], Any] = default_env_factory,
+    executor: str = "local",
+    workers: int | None = None,
+    torch_threads: int = 1,
+    address: str | None = None,
+    progress: bool = True,
+) -> list[dict[str, Any]]:
+    """Run every (task, seed, method) episode not yet in ``store``; return this config's records.
+
+    ``policy_factory`` builds the policy (called once per worker; it must be picklable for the
+    process and Ray executors: a module-level function or a ``functools.partial`` of one).
+    ``temperatures[task][head]`` are the fitted temperatures used by methods with
+    ``temperature="fitted"``. ``executor``: "local" (``workers`` processes, default one per
+    core), "inline" (this process) or "ray" (``address`` of a cluster, or a local instance).
+    """
+    methods = list(methods)
+    check_unique(methods)
+    if executor not in EXECUTORS:
+        raise ValueError(f"executor must be one of {EXECUTORS}, got {executor!r}")
+    if not tasks or not methods or not len(seeds):
+        raise ValueError("evaluate needs at least one task, one method and one seed")
+    if len(set(seeds)) != len(seeds):
+        raise ValueError("seeds must be distinct: a repeated seed would repeat an episode")
+    store = store if isinstance(store, EpisodeStore) else EpisodeStore(store)
+    temperatures = {t: dict(v) for t, v in (temperatures or {}).items()}
+    for m in methods:
+        if m.temperature == "fitted":
+            missing = [t for t in tasks if not temperatures.get(t)]
+            if missing:
+                raise ValueError(f"method {m.name!r} needs fitted temperatures for tasks {missing}")
+
+    probe = policy_factory()
+    policy_hash = str(getattr(probe, "checkpoint_hash", "unknown"))
+    policy_name = str(getattr(probe, "name", type(probe).__name__))
+    synthetic = bool(getattr(probe, "synthetic", False))
+    del probe
+    sim_version, commit = _sim_version(), code_commit()
+
+    done = store.keys()
+    jobs, ids = [], {}
+    for seed in seeds:
+        for task in tasks:
+            todo = []
+            for m in methods:
+                cid = config_id(policy_hash, sim_version, m, temperatures.get(task, {}))
+                ids[(task, m.name)] = cid
+                if episode_key({"config_id": cid, "task": task, "seed": seed, "method": m.name}) not in done:
+                    todo.append(m.to_dict())
+            if todo:
+                jobs.append(Job(task, int(seed), tuple(todo), temperatures.get(task, {})))
+
+    total = sum(len(j.methods) for j in jobs)
+    bar = _progress(total, progress, len(done))
+    try:
+        results = _dispatch(jobs, executor, workers, policy_factory, env_factory, torch_threads, address)
+        for batch in results:
+            for rec in batch:
+                rec.update(config_id=ids[(rec["task"], rec["method"])], policy=policy_name,
+                           checkpoint_hash=policy_hash, synthetic=synthetic, sim_version=sim_version,
+                           code_commit=commit)
+            store.append(batch)
+            if bar is not None:
+                bar.update(len(batch))
+    finally:
+        if bar is not None:
+            bar.close()
+    wanted = set(ids.values())
+    seed_set = {int(s) for s in seeds}
+    return [r for r in store.records() if r["config_id"] in wanted and r["task"] in tasks
+            and r["seed"] in seed_set]
+
+
+def _dispatch(jobs, executor, workers, policy_factory, env_factory, torch_threads, address):
+    if not jobs:
+        return iter(())
+    n = workers or os.cpu_count() or 1
+    if executor == "inline" or (executor == "local" and n == 1):
+        return run_inline(jobs, policy_factory, env_factory, torch_threads)
+    for name, obj in (("policy_factory", policy_factory), ("env_factory", env_factory)):
+        try:
+            pickle.dumps(obj)
+        except Exception as exc:
+            raise ValueError(f"{name} must be picklable for executor={executor!r} "
+                             f"(use a module-level function or functools.partial): {exc}") from exc
+    if executor == "ray":
+        return run_ray(jobs, n, policy_factory, env_factory, torch_threads, address)
+    return run_processes(jobs, min(n, len(jobs)), policy_factory, env_factory, torch_threads)
+
+
+def _progress(total: int, enabled: bool, already: int):
+    if not enabled:
+        return None
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, unit="episode", desc=f"evaluate ({already} already in store)",
+                dynamic_ncols=True)

@@ -1,0 +1,109 @@
+"""Deployment methods: named, serialisable configurations of temperature and selector.
+
+A method says, for every action head of a policy, which temperature to apply (T = 1, or the
+temperature fitted for this policy and task on calibration demonstrations) and how to choose
+an action from the calibrated probabilities: greedy (eq. 1 of the paper), exact
+uncertainty-aware selection (Algorithm 1), the sparse variant (Algorithm 2) or a Gaussian blur
+(RVT). ``heads`` restricts the selector to some heads (the authors ran CLIPort's UA on the pick
+head only); the other heads are decoded greedily.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+SELECTORS = ("greedy", "ua", "sparse", "gaussian")
+TEMPERATURE_MODES = ("one", "fitted")
+
+
+@dataclass(frozen=True)
+class Method:
+    """One way of deploying a policy. ``tau`` and ``sigma`` are in the head's grid units
+    (the ``spacing`` of its :class:`uanb.geometry.Grid`: metres, pixels or degrees)."""
+
+    name: str
+    selector: str = "greedy"
+    temperature: str = "one"
+    heads: tuple[str, ...] | None = None
+    tau: float | None = None
+    metric: str = "l2"
+    closed: bool = False
+    sigma: float | None = None
+    radius: int | None = None
+    sparse: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not self.name:
+            raise ValueError("a method needs a name")
+        if self.selector not in SELECTORS:
+            raise ValueError(f"method {self.name!r}: selector must be one of {SELECTORS}, got {self.selector!r}")
+        if self.temperature not in TEMPERATURE_MODES:
+            raise ValueError(
+                f"method {self.name!r}: temperature must be one of {TEMPERATURE_MODES}, got {self.temperature!r}")
+        if self.selector in ("ua", "sparse") and not (self.tau is not None and math.isfinite(self.tau) and self.tau > 0):
+            raise ValueError(f"method {self.name!r}: selector {self.selector!r} needs a positive tau, got {self.tau}")
+        if self.selector == "gaussian" and not (self.sigma is not None and self.sigma > 0):
+            raise ValueError(f"method {self.name!r}: the gaussian selector needs a positive sigma, got {self.sigma}")
+        if self.heads is not None:
+            object.__setattr__(self, "heads", tuple(self.heads))
+        object.__setattr__(self, "sparse", dict(self.sparse))
+
+    def applies_to(self, head: str) -> bool:
+        """Whether the selector (not greedy) decodes ``head``."""
+        return self.selector != "greedy" and (self.heads is None or head in self.heads)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready description (``from_dict`` inverts it)."""
+        d = asdict(self)
+        d["heads"] = list(self.heads) if self.heads is not None else None
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "Method":
+        d = dict(d)
+        if d.get("heads") is not None:
+            d["heads"] = tuple(d["heads"])
+        return cls(**d)
+
+    @property
+    def id(self) -> str:
+        """A short stable hash of the whole configuration (name included)."""
+        return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()[:12]
+
+
+def greedy() -> Method:
+    """The baseline: argmax of every head (temperature is irrelevant to it)."""
+    return Method("greedy")
+
+
+def ua(tau: float, calibrated: bool = True, heads: tuple[str, ...] | None = None,
+       metric: str = "l2", closed: bool = False, name: str | None = None) -> Method:
+    """Exact uncertainty-aware selection (Algorithm 1) with fitted temperatures or T = 1."""
+    label = name or f"ua_{'calibrated' if calibrated else 'uncalibrated'}"
+    return Method(label, "ua", "fitted" if calibrated else "one", heads, float(tau), metric, closed)
+
+
+def sparse(tau: float, calibrated: bool = True, heads: tuple[str, ...] | None = None,
+           name: str | None = None, **settings: Any) -> Method:
+    """The paper's Algorithm 2 (PerAct's sparse search) with its settings (alpha, k, ...)."""
+    label = name or f"sparse_{'calibrated' if calibrated else 'uncalibrated'}"
+    return Method(label, "sparse", "fitted" if calibrated else "one", heads, float(tau), sparse=settings)
+
+
+def gaussian(sigma: float, radius: int | None = None, calibrated: bool = True,
+             heads: tuple[str, ...] | None = None, name: str | None = None) -> Method:
+    """RVT's variant: blur each view / rotation axis with a Gaussian, then argmax."""
+    label = name or f"gaussian_{'calibrated' if calibrated else 'uncalibrated'}"
+    return Method(label, "gaussian", "fitted" if calibrated else "one", heads, sigma=float(sigma), radius=radius)
+
+
+def check_unique(methods: list[Method]) -> None:
+    """Refuse two methods with the same name: records are keyed by it."""
+    names = [m.name for m in methods]
+    dupes = sorted({n for n in names if names.count(n) > 1})
+    if dupes:
+        raise ValueError(f"method names must be unique; repeated: {dupes}")

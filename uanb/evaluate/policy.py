@@ -1,0 +1,65 @@
+"""The policy interface the heads implement, and the episode loop that drives it.
+
+A policy maps an observation to an environment action, decoding its heads one by one through
+the :class:`~uanb.evaluate.decoding.Decoder` it is handed (so the engine controls temperature
+and selection, the policy controls which heads exist and in which order they are decoded).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from typing import Any, Protocol, runtime_checkable
+
+from ..artifacts import to_jsonable
+from .decoding import Decoder
+from .methods import Method
+
+
+@runtime_checkable
+class Policy(Protocol):
+    """What the evaluation engine needs from a policy."""
+
+    name: str
+    checkpoint_hash: str
+    synthetic: bool  # True for policies built from privileged state (never evidence)
+
+    def begin_episode(self, task: str, seed: int) -> None:
+        """Reset any per-episode state; random draws must derive from (task, seed) only."""
+
+    def act(self, obs: Mapping[str, Any], decoder: Decoder, env: Any) -> Any:
+        """Decode every head through ``decoder`` and return the environment action."""
+
+
+def run_episode(env: Any, policy: Policy, method: Method, temperatures: Mapping[str, float],
+                task: str, seed: int) -> dict[str, Any]:
+    """One episode with ``method``: the record of what happened, step by step."""
+    start = time.perf_counter()
+    policy.begin_episode(task, seed)
+    obs, info = env.reset(seed=seed)
+    total, steps, terminated, truncated = 0.0, [], False, False
+    while not (terminated or truncated):
+        decoder = Decoder(method, temperatures)
+        action = policy.act(obs, decoder, env)
+        obs, reward, terminated, truncated, info = env.step(action)
+        total += float(reward)
+        steps.append({
+            "action": to_jsonable(action),
+            "heads": [c.to_dict() for c in decoder.choices],
+            "reward": float(reward),
+            "outcome": to_jsonable(info.get("outcome")),
+        })
+    success = bool(info.get("success", total >= 1.0 - 1e-6))
+    return {
+        "task": task,
+        "seed": int(seed),
+        "method": method.name,
+        "method_config": method.to_dict(),
+        "temperatures": {k: float(v) for k, v in temperatures.items()} if method.temperature == "fitted" else {},
+        "reward": total,
+        "success": success,
+        "steps": len(steps),
+        "truncated": bool(truncated and not terminated),
+        "step_records": steps,
+        "wall_seconds": time.perf_counter() - start,
+    }
