@@ -41,6 +41,9 @@ class LineEnv:
         truncated = self.t >= self.max_steps
         return {"step": self.t, "target_hint": self.target}, reward, False, truncated, info
 
+    def oracle_action(self) -> int:
+        return self.target
+
     def close(self) -> None:
         pass
 
@@ -53,15 +56,20 @@ class SpikyPolicy:
     def begin_episode(self, task: str, seed: int) -> None:
         self.rng = np.random.default_rng([seed, len(task)])
 
-    def act(self, obs, decoder, env):
+    def logits(self, obs) -> np.ndarray:
         x = np.arange(CELLS)
         logits = -((x - obs["target_hint"]) ** 2) / (2 * 2.0**2) * 3.0
         if self.rng.uniform() < 0.5:
             spike = int(self.rng.integers(0, CELLS))
             if abs(spike - obs["target_hint"]) > 3:
                 logits[spike] = 1.0
-        choice = decoder.choose("pick", logits, GRID)
-        return choice.index[0]
+        return logits
+
+    def act(self, obs, decoder, env):
+        return decoder.choose("pick", self.logits(obs), GRID).index[0]
+
+    def calibration_logits(self, obs, expert_action, env):
+        return {"pick": (self.logits(obs), int(expert_action))}
 
 
 def make_policy() -> SpikyPolicy:

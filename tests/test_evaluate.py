@@ -175,3 +175,17 @@ def test_fitted_methods_need_stored_temperatures_and_names_must_be_unique(tmp_pa
     with pytest.raises(ValueError, match="unique"):
         evaluate(engine_fakes.make_policy, TASKS, [greedy(), greedy()], [0], tmp_path / "s.jsonl",
                  env_factory=engine_fakes.make_env, executor="inline", progress=False)
+
+
+def test_calibration_step_fits_and_stores_a_temperature_per_task(tmp_path):
+    from uanb.evaluate.calibrate import TemperatureStore, calibrate
+
+    store = TemperatureStore(tmp_path / "temps.json")
+    temps = calibrate(engine_fakes.make_policy, TASKS, list(range(20)), store, engine_fakes.make_env)
+    assert set(temps) == set(TASKS) and all(t["pick"] > 0 for t in temps.values())
+    assert store.temperatures("test-0", TASKS) == temps
+    entry = json.loads(store.path.read_text())["test-0"]["line-a"]["details"]
+    assert entry["kept"] <= entry["demos"] == 20
+    assert entry["fit_pick"]["nll_after"] <= entry["fit_pick"]["nll_before"]
+    with pytest.raises(KeyError, match="never|no temperatures"):
+        store.temperatures("test-0", ["other-task"])
