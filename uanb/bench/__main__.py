@@ -5,7 +5,7 @@ from __future__ import annotations
 import importlib
 import sys
 
-BENCHMARKS = {"calibration": "uanb.bench.calibration"}
+BENCHMARKS = {"calibration": "uanb.bench.calibration", "selection": "uanb.bench.selection"}
 
 
 def main(argv: list[str] | None = None) -> int:

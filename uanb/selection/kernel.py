@@ -105,3 +105,20 @@ def _rows(mask: np.ndarray, lo: tuple[int, ...]):
         lead = tuple(int(i + l) for i, l in zip(np.unravel_index(r, lead_shape), lo[:-1])) if lead_shape else ()
         out.append((lead, int(idx[0] + lo[-1]), int(idx[-1] + lo[-1])))
     return tuple(out)
+
+
+def neighbourhood_offsets(
+    shape: tuple[int, ...],
+    tau: float,
+    metric: Metric = "l2",
+    spacing: float | tuple[float, ...] = 1.0,
+    periodic: bool | tuple[bool, ...] = False,
+    closed: bool = False,
+) -> np.ndarray:
+    """The integer offsets o (K, ndim) with d(o) < τ (≤ τ if ``closed``) on a grid of ``shape``."""
+    from ..geometry import Grid
+    from .validation import check_positive
+
+    grid = Grid.of(tuple(int(n) for n in shape), spacing=spacing, periodic=periodic)
+    tau = check_positive(tau, "tau")
+    return neighbourhood_kernel(grid.shape, tau, metric, grid.spacing, grid.periodic, bool(closed)).offsets

@@ -1,0 +1,47 @@
+"""Action selection from a head's probabilities: greedy, uncertainty-aware (UA), sparse, Gaussian.
+
+Public API (numpy arrays or torch tensors in, index tuples of Python ints out; only numpy and
+scipy needed):
+
+- :func:`greedy` — equation (1): argmax p̃;
+- :func:`neighbourhood_sum` — S(a) = Σ_{a'} p̃(a') 1(d(a, a') < τ) on 1-, 2- and 3-D grids,
+  metrics l2 / linf / l1, spacing and periodic axes per axis, optional channel axis;
+- :func:`ua_select` — Algorithm 1, exact over the whole grid;
+- :func:`ua_sparse_select`, :func:`sparse_search`, :class:`SparseSearch` — Algorithm 2 as
+  the authors ran it for PerAct; :func:`sparse_miss_example` builds a grid where it misses;
+- :func:`gaussian_blur`, :func:`gaussian_select`, :func:`gaussian_weights` — RVT's variant;
+- :func:`neighbourhood_offsets` — the neighbourhood as integer grid offsets;
+- :mod:`uanb.selection.reference` — slow literal versions (brute force, shifted adds, the
+  dense-matrix Algorithm 2) for benchmarks and teaching.
+
+The channel axis: with ``channel_axis=True`` the first axis of ``probs`` is not summed over
+(CLIPort's 36 place rotations × H × W, RVT's 5 views × 220 × 220); ``spacing`` and
+``periodic`` then describe the remaining axes, and returned indices start with the channel. A
+rotation axis that *is* part of the neighbourhood is an ordinary summed axis with
+``periodic=True`` (e.g. ``periodic=(True, False, False)`` for 36 × H × W).
+
+Example (CLIPort's pick: an 11 × 11 box, τ = 5 px, on a 320 × 160 map)::
+
+    ua_select(pick_probs, tau=5, metric="linf", closed=True)
+"""
+
+from .exact import greedy, ua_select
+from .gaussian import gaussian_blur, gaussian_select, gaussian_weights
+from .kernel import neighbourhood_offsets
+from .neighbourhood import METHODS, neighbourhood_sum
+from .sparse import SparseSearch, sparse_miss_example, sparse_search, ua_sparse_select
+
+__all__ = [
+    "METHODS",
+    "SparseSearch",
+    "gaussian_blur",
+    "gaussian_select",
+    "gaussian_weights",
+    "greedy",
+    "neighbourhood_offsets",
+    "neighbourhood_sum",
+    "sparse_miss_example",
+    "sparse_search",
+    "ua_select",
+    "ua_sparse_select",
+]

@@ -1,0 +1,87 @@
+"""RVT's variant of UA selection: blur each heatmap with a Gaussian, then take the argmax.
+
+The blur is separable over the summed axes (each 2-D view, or a 1-D rotation axis):
+
+    B(a) = Σ_{o ∈ [−r, r]^d} Π_k w_k(o_k) · p̃(a + o),   w_k(j) = exp(−j² / 2σ_k²) / Σ_{|i|≤r_k} exp(−i² / 2σ_k²)
+
+with a kernel truncated at half-width r_k (default ⌈3σ_k⌉) and normalised to sum 1. Outside
+a non-periodic axis the grid counts as 0 (zero padding, as RVT did); a periodic axis wraps
+(the right choice for angles, which RVT's zero padding was not). RVT's setting, a 3×3 kernel
+with σ = 3 (nearly a box), is ``sigma=3, radius=1``. A Gaussian blur is a weighted version of
+Algorithm 1's neighbourhood sum; with a box kernel it is S / |box|.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from scipy.ndimage import correlate1d
+
+from .validation import axis_geometry, check_positive, check_probs, index_tuple
+
+
+def gaussian_weights(sigma: float, radius: int) -> np.ndarray:
+    """The normalised 1-D kernel w(j), j = −radius … radius."""
+    j = np.arange(-radius, radius + 1, dtype=np.float64)
+    w = np.exp(-(j**2) / (2.0 * sigma**2))
+    return w / w.sum()
+
+
+def _per_axis(value: Any, nd: int, name: str) -> tuple:
+    if isinstance(value, (list, tuple, np.ndarray)):
+        if len(value) != nd:
+            raise ValueError(f"{name} has {len(value)} entries for {nd} summed axes")
+        return tuple(value)
+    return (value,) * nd
+
+
+def gaussian_blur(
+    probs: Any,
+    sigma: float | Sequence[float],
+    radius: int | Sequence[int] | None = None,
+    periodic: bool | Sequence[bool] = False,
+    *,
+    channel_axis: bool = False,
+) -> np.ndarray:
+    """The blurred heatmap B (float64, same shape), per channel when ``channel_axis=True``.
+
+    ``sigma`` and ``radius`` are in cells, scalar or one per summed axis; ``radius=0`` leaves
+    an axis unblurred.
+    """
+    p, layout, _ = check_probs(probs, channel_axis=channel_axis)
+    nd = len(layout.summed)
+    sigmas = tuple(check_positive(s, "sigma") for s in _per_axis(sigma, nd, "sigma"))
+    if radius is None:
+        radii = tuple(int(np.ceil(3.0 * s)) for s in sigmas)
+    else:
+        radii = _per_axis(radius, nd, "radius")
+        if any(int(r) != r or r < 0 for r in radii):
+            raise ValueError(f"radius must be a non-negative integer (per axis), got {radius!r}")
+        radii = tuple(int(r) for r in radii)
+    _, periodic_t = axis_geometry(layout.summed, 1.0, periodic)
+    out = p.astype(np.float64, copy=True)
+    for k, (s, r, wrap) in enumerate(zip(sigmas, radii, periodic_t)):
+        if r == 0:
+            continue
+        out = correlate1d(out, gaussian_weights(s, r), axis=layout.offset + k,
+                          mode="grid-wrap" if wrap else "constant", cval=0.0)
+    return out
+
+
+def gaussian_select(
+    probs: Any,
+    sigma: float | Sequence[float],
+    radius: int | Sequence[int] | None = None,
+    periodic: bool | Sequence[bool] = False,
+    *,
+    channel_axis: bool = False,
+) -> tuple[int, ...]:
+    """argmax of :func:`gaussian_blur` as an index tuple (ties: lowest flat index).
+
+    With ``channel_axis=True`` the argmax runs over all channels (channel index first). For
+    heads selected independently (RVT's three Euler angles) call once per head.
+    """
+    blurred = gaussian_blur(probs, sigma, radius, periodic, channel_axis=channel_axis)
+    return index_tuple(int(np.argmax(blurred)), blurred.shape)
