@@ -19,6 +19,9 @@ from typing import Literal
 import numpy as np
 
 Metric = Literal["l2", "linf", "l1"]
+
+BOUNDARY_RTOL = 1e-9
+"""Distances within this relative tolerance of τ count as equal to τ (3 · 0.1 m is 0.3 m)."""
 METRICS: tuple[str, ...] = ("l2", "linf", "l1")
 
 
@@ -105,6 +108,18 @@ class Grid:
         """d(a, b) between two grid indices."""
         offs = [o[int(bk)] for o, bk in zip(self.axis_offsets(a), b)]
         return float(combine_offsets([np.asarray(o) for o in offs], metric))
+
+
+def within(d: np.ndarray | float, tau: float, closed: bool) -> np.ndarray | bool:
+    """The neighbourhood test 1(d < τ), or 1(d ≤ τ) with ``closed``, with a relative tolerance.
+
+    Distances computed in floating point from physical units are compared with τ up to
+    ``BOUNDARY_RTOL``: ``d < τ`` means d < τ(1 − 1e-9) and ``d ≤ τ`` means d ≤ τ(1 + 1e-9);
+    on integer-spaced grids this is the exact comparison.
+    """
+    if closed:
+        return d <= tau * (1.0 + BOUNDARY_RTOL)
+    return d < tau * (1.0 - BOUNDARY_RTOL)
 
 
 def check_metric(metric: str) -> None:

@@ -6,7 +6,8 @@ Neighbourhood event of radius r around a chosen action â (default: the argmax):
 
     confidence = Σ_{a : d(a, â) < r} p̃(a),    correct = [d(expert, â) < r]
 
-(with ``closed=True``, d ≤ r). The confidence is exactly the neighbourhood mass that
+(with ``closed=True``, d ≤ r; the comparison is :func:`uanb.geometry.within`, the same one
+uncertainty-aware selection uses). The confidence is exactly the neighbourhood mass that
 uncertainty-aware selection maximises, so calibrating this event is what makes UA's sums mean
 what they say.
 """
@@ -19,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from .._arrays import to_numpy
-from ..geometry import Grid, Metric
+from ..geometry import Grid, Metric, within
 
 
 def _probs_batch(probs: Any) -> np.ndarray:
@@ -91,8 +92,7 @@ def neighbourhood_pairs(
     correct = np.empty(n, dtype=bool)
     for i in range(n):
         d = grid.distance_from(chosen_idx[i], metric)
-        inside = d <= radius if closed else d < radius
+        inside = within(d, radius, closed)
         conf[i] = float(p[i][inside].sum(dtype=np.float64))
-        de = d[tuple(expert_idx[i])]
-        correct[i] = de <= radius if closed else de < radius
+        correct[i] = bool(within(d[tuple(expert_idx[i])], radius, closed))
     return np.clip(conf, 0.0, 1.0), correct

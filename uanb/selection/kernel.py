@@ -19,16 +19,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..geometry import Metric, check_metric, combine_offsets
-
-BOUNDARY_RTOL = 1e-9
-
-
-def within(d: np.ndarray | float, tau: float, closed: bool) -> np.ndarray | bool:
-    """The neighbourhood test 1(d < τ) (or 1(d ≤ τ)), with the documented boundary tolerance."""
-    if closed:
-        return d <= tau * (1.0 + BOUNDARY_RTOL)
-    return d < tau * (1.0 - BOUNDARY_RTOL)
+from ..geometry import BOUNDARY_RTOL, Metric, check_metric, combine_offsets, within  # noqa: F401
 
 
 @dataclass(frozen=True, eq=False)
