@@ -11,7 +11,9 @@ matplotlib is never imported here; :func:`save_figure` only calls ``fig.savefig`
 from __future__ import annotations
 
 import csv
+import dataclasses
 import datetime as _dt
+import enum
 import hashlib
 import io
 import json
@@ -80,7 +82,9 @@ def code_commit(repo_root: str | os.PathLike[str] | None = None) -> str:
 
 
 def to_jsonable(value: Any) -> Any:
-    """Convert numpy scalars/arrays, tuples and paths to plain JSON types (recursively)."""
+    """Convert numpy scalars/arrays, enums, dataclasses, tuples and paths to JSON types (recursively)."""
+    if isinstance(value, enum.Enum):
+        return to_jsonable(value.value)
     if isinstance(value, np.generic):
         return value.item()
     if isinstance(value, np.ndarray):
@@ -91,6 +95,8 @@ def to_jsonable(value: Any) -> Any:
         return [to_jsonable(v) for v in value]
     if isinstance(value, os.PathLike):
         return os.fspath(value)
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return to_jsonable(dataclasses.asdict(value))
     return value
 
 
