@@ -5,7 +5,8 @@ from __future__ import annotations
 import importlib
 import sys
 
-BENCHMARKS = {"calibration": "uanb.bench.calibration", "selection": "uanb.bench.selection"}
+BENCHMARKS = {"calibration": "uanb.bench.calibration", "selection": "uanb.bench.selection",
+              "sim": "uanb.bench.sim", "evaluate": "uanb.bench.evaluate"}
 
 
 def main(argv: list[str] | None = None) -> int:

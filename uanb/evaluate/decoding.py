@@ -63,7 +63,7 @@ class Decoder:
         if tuple(z.shape) != grid.shape:
             raise ValueError(f"logits of head {head!r} have shape {z.shape}, its grid is {grid.shape}")
         t = self.temperature(head)
-        p = apply_temperature(z, t, event_ndim=grid.ndim).astype(np.float64)
+        p = apply_temperature(z, t, event_ndim=grid.ndim)
         greedy_index = tuple(int(i) for i in np.unravel_index(int(np.argmax(p)), grid.shape))
         index, mass = greedy_index, None
         if self.method.applies_to(head):
@@ -74,11 +74,19 @@ class Decoder:
                                               metric=self.method.metric, periodic=grid.periodic,
                                               closed=self.method.closed)
                 mass = float(conf[0])
-        safe = np.where(p > 0, p, 1.0)
-        choice = HeadChoice(head, index, greedy_index, t, float(p[index]),
-                            float(-np.sum(p * np.log(safe))), mass)
+        choice = HeadChoice(head, index, greedy_index, t, float(p[index]), entropy(z, t), mass)
         self.choices.append(choice)
         return choice
+
+
+def entropy(logits: np.ndarray, temperature: float) -> float:
+    """H(softmax(z / T)) in nats, as logsumexp(z/T) − E_p̃[z/T] (no log of tiny probabilities)."""
+    dtype = np.float64 if logits.dtype == np.float64 else np.float32
+    u = logits.reshape(-1) / dtype(temperature)
+    u -= u.max()
+    w = np.exp(u)
+    s0 = float(w.sum())
+    return float(np.log(s0) - float(np.dot(w, u)) / s0)
 
 
 def select(method: Method, probs: np.ndarray, grid: Grid) -> tuple[int, ...]:

@@ -90,13 +90,17 @@ class NoisyExpertPolicy:
         cx = expert.place[0] + np.cos(turn) * dx - np.sin(turn) * dy
         cy = expert.place[1] + np.sin(turn) * dx + np.cos(turn) * dy
         r0, c0 = world_to_pixel(cx, cy)
-        rows, cols = np.arange(h)[:, None], np.arange(w)[None, :]
-        spatial = -((rows - r0) ** 2 + (cols - c0) ** 2) / (2 * s.place_sigma_px**2)
+        rows = np.arange(h, dtype=np.float32)[:, None]
+        cols = np.arange(w, dtype=np.float32)[None, :]
+        spatial = -((rows - r0) ** 2 + (cols - c0) ** 2) / np.float32(2 * s.place_sigma_px**2)
         k0 = yaw_to_bin(turn, bins)
-        dk = np.abs((np.arange(bins) - k0 + bins // 2) % bins - bins // 2)
-        logp = spatial[None] - s.bin_penalty * dk[:, None, None]
-        logp = logp + s.place_noise * self.rng.standard_normal(logp.shape)
-        return (s.overconfidence * logp).astype(np.float32)
+        dk = np.abs((np.arange(bins) - k0 + bins // 2) % bins - bins // 2).astype(np.float32)
+        logp = self.rng.standard_normal((bins, h, w), dtype=np.float32)
+        logp *= np.float32(s.place_noise)
+        logp += spatial[None]
+        logp -= np.float32(s.bin_penalty) * dk[:, None, None]
+        logp *= np.float32(s.overconfidence)
+        return logp
 
     # ------------------------------------------------------------------ the policy interface
     def act(self, obs: dict[str, Any], decoder, env) -> Any:
