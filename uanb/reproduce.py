@@ -114,6 +114,42 @@ MANIFEST: tuple[NotebookSpec, ...] = (
             "paper_score_count_correlation",
         ),
     ),
+    NotebookSpec(
+        name="03_tasks",
+        parameters={
+            "quick": {"n_directions": 4, "n_kit_shapes": 6, "n_expert_seeds": 3},
+            "paper": {"n_directions": 16, "n_kit_shapes": 20, "n_expert_seeds": 20},
+        },
+        figures=(
+            "03_scenes.png",
+            "03_rollout_strip.png",
+            "03_offset_curve.png",
+            "03_pick_cases.png",
+        ),
+        key_numbers=(
+            "block_success_at_centre",
+            "block_edge_mm",
+            "kit_success_at_centre",
+            "kit_edge_mm",
+            "uncompensated_edge_mm",
+            "expert_min_mean_reward",
+            "n_tasks",
+        ),
+    ),
+    NotebookSpec(
+        name="03c_evaluation_engine",
+        parameters={
+            "quick": {"n_calibration": 5, "n_episodes": 4},
+            "paper": {"n_calibration": 25, "n_episodes": 50},
+        },
+        figures=("03c_pick_outcomes.png",),
+        key_numbers=(
+            "pick_temperature_first_task",
+            "missed_picks_greedy",
+            "missed_picks_ua_t1",
+            "missed_picks_ua_calibrated",
+        ),
+    ),
 )
 
 

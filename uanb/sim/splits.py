@@ -1,0 +1,60 @@
+"""The episode seeds of every split, defined once and used by every notebook and test.
+
+An episode is named by its integer seed. The ranges are disjoint, so a demonstration used
+for training can never be a calibration, validation or test episode:
+
+* ``train`` 0–9 999: pre-training demonstrations;
+* ``calibration`` 10 000–10 999: temperature fitting (the paper's few target-task demos);
+* ``validation`` 11 000–11 999: hyper-parameter sweeps (τ, window sizes), expert checks;
+* ``test`` 12 000–19 999: reported numbers only; nothing is tuned on them.
+
+The split also sets a task's *mode*, as in Ravens: train seeds build training scenes
+(training colours, training kit shapes); every other split builds evaluation scenes (the
+``-unseen-colors`` tasks use CLIPort's evaluation colours, the kits use the held-out shapes).
+"""
+
+from __future__ import annotations
+
+SPLITS: dict[str, range] = {
+    "train": range(0, 10_000),
+    "calibration": range(10_000, 11_000),
+    "validation": range(11_000, 12_000),
+    "test": range(12_000, 20_000),
+}
+
+
+def check_disjoint(splits: dict[str, range] = SPLITS) -> None:
+    """Raise ValueError if two splits share a seed."""
+    items = sorted(splits.items(), key=lambda kv: kv[1].start)
+    for (name_a, a), (name_b, b) in zip(items, items[1:]):
+        if a.stop > b.start:
+            raise ValueError(f"seed splits {name_a!r} {a} and {name_b!r} {b} overlap")
+
+
+check_disjoint()
+
+
+def seeds(split: str, n: int | None = None, start: int = 0) -> list[int]:
+    """``n`` consecutive seeds of ``split`` from its ``start``-th seed (all of them if n is None)."""
+    try:
+        r = SPLITS[split]
+    except KeyError:
+        raise ValueError(f"unknown split {split!r}; splits: {', '.join(SPLITS)}") from None
+    n = len(r) - start if n is None else int(n)
+    if start < 0 or n < 0 or start + n > len(r):
+        raise ValueError(f"split {split!r} has {len(r)} seeds; asked for {n} from index {start}")
+    return list(r[start:start + n])
+
+
+def split_of(seed: int) -> str:
+    """The split that ``seed`` belongs to (ValueError outside every split)."""
+    for name, r in SPLITS.items():
+        if seed in r:
+            return name
+    raise ValueError(f"seed {seed} is in no split; splits: "
+                     + ", ".join(f"{k} {v.start}-{v.stop - 1}" for k, v in SPLITS.items()))
+
+
+def mode_of(seed: int) -> str:
+    """``"train"`` for training seeds, ``"test"`` for every other split (Ravens' task mode)."""
+    return "train" if split_of(seed) == "train" else "test"

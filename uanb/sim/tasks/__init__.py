@@ -1,0 +1,1 @@
+"""One small file per task family; :mod:`uanb.sim.registry` names them."""

@@ -1,0 +1,39 @@
+"""Stack six blocks into a pyramid on a three-pad stand, bottom row first (CLIPort's
+``stack-block-pyramid-seq``): "put the {pick} block on {place}", one block per step."""
+
+from __future__ import annotations
+
+import math
+
+from ..objects import block, pyramid_stand
+from .base import Goal, Task
+
+N_BLOCKS = 6
+MAX_STEPS = 12
+#: block centres in the stand's frame: bottom row on the pads, then two, then one
+PLACES = ((0.0, -0.05), (0.0, 0.0), (0.0, 0.05), (0.0, -0.025), (0.0, 0.025), (0.0, 0.0))
+PAD_NAMES = ("the lightest brown block", "the middle brown block", "the darkest brown block")
+
+
+class StackBlockPyramidSeq(Task):
+    """Six blocks of 4 cm onto the stand; six goals of 1/6; at most 12 steps."""
+
+    max_steps = MAX_STEPS
+    done_text = "done stacking block pyramid."
+
+    def __init__(self, name: str, colors: str = "seen", **kw) -> None:
+        super().__init__(name, **kw)
+        self.colors = colors
+
+    def build(self, world, rng, mode) -> None:
+        stand, (sx, sy, syaw) = self.place_fixture(world, pyramid_stand(), rng, radius=0.085)
+        names = list(self.color_names(mode))
+        rng.shuffle(names)
+        blocks = [self.add_object(world, block(c), rng) for c in names[:N_BLOCKS]]
+        c, s = math.cos(syaw), math.sin(syaw)
+        targets = [(sx + c * u - s * v, sy + s * u + c * v, syaw) for u, v in PLACES]
+        places = [*PAD_NAMES, f"the {names[0]} and {names[1]} blocks",
+                  f"the {names[1]} and {names[2]} blocks", f"the {names[3]} and {names[4]} blocks"]
+        for k in range(N_BLOCKS):
+            self.goals.append(Goal([blocks[k]], [targets[k]], 1 / N_BLOCKS,
+                                   f"put the {names[k]} block on {places[k]}"))

@@ -1,0 +1,50 @@
+"""Solve a three-ring tower of Hanoi on a three-rod stand, one move per step (CLIPort's
+``towers-of-hanoi-seq``): "move the {color} ring to the {rod}". The seven moves of the
+optimal solution are the seven goals; a ring counts when it is within 1 cm of its rod."""
+
+from __future__ import annotations
+
+import math
+
+from ..objects import HANOI_ROD_NAMES, HANOI_ROD_Y, HANOI_RING_THICKNESS, HANOI_BASE_TOP, hanoi_ring, hanoi_stand
+from .base import Goal, Task
+
+N_RINGS = 3
+MAX_STEPS = 14
+
+
+def hanoi_moves(n: int, source: int = 0, target: int = 2, spare: int = 1) -> list[tuple[int, int, int]]:
+    """The optimal moves (ring, from rod, to rod) moving rings 0..n-1 (0 smallest)."""
+    if n == 0:
+        return []
+    return (hanoi_moves(n - 1, source, spare, target) + [(n - 1, source, target)]
+            + hanoi_moves(n - 1, spare, target, source))
+
+
+class TowersOfHanoiSeq(Task):
+    """Three rings from the lighter to the darker side; seven goals of 1/7; 14 steps."""
+
+    max_steps = MAX_STEPS
+    done_text = "solved towers of hanoi."
+
+    def __init__(self, name: str, colors: str = "seen", **kw) -> None:
+        super().__init__(name, **kw)
+        self.colors = colors
+
+    def build(self, world, rng, mode) -> None:
+        stand, (sx, sy, syaw) = self.place_fixture(world, hanoi_stand(), rng, radius=0.19)
+        c, s = math.cos(syaw), math.sin(syaw)
+        rods = [(sx - s * v, sy + c * v) for v in HANOI_ROD_Y]
+        names = list(self.color_names(mode))
+        colors = [names[i] for i in rng.choice(len(names), N_RINGS, replace=False)]
+        rings = []
+        for i in reversed(range(N_RINGS)):  # largest first, at the bottom of rod 0
+            level = N_RINGS - 1 - i
+            z = HANOI_BASE_TOP + HANOI_RING_THICKNESS * (level + 0.5) + 1e-4
+            rings.append(world.add(hanoi_ring(i, colors[i]), rods[0], syaw, z=z))
+        rings.reverse()
+        self.objects.extend(rings)
+        moves = hanoi_moves(N_RINGS)
+        for ring, _, to in moves:
+            self.goals.append(Goal([rings[ring]], [(*rods[to], 0.0)], 1 / len(moves),
+                                   f"move the {colors[ring]} ring to the {HANOI_ROD_NAMES[to]}"))
