@@ -36,6 +36,7 @@ class CameraSettings:
     pixel_size: float = 0.003125
     rotation_bins: int = 36  # CLIPort's place head: 36 yaw bins of 10°
     eye_height: float = 1.0  # the image plane; orthographic, so only the depth range depends on it
+    render_above: float = 0.35  # m above z_max still drawn (a carried object, the tool in animations)
     light_direction: tuple[float, float, float] = (0.3, 0.2, 1.0)
     light_ambient: float = 0.6
     light_diffuse: float = 0.4
@@ -115,7 +116,7 @@ class HeightmapCamera:
         self.shape = s.shape
         xc, yc = (s.x_bounds[0] + s.x_bounds[1]) / 2, (s.y_bounds[0] + s.y_bounds[1]) / 2
         half_x, half_y = (s.x_bounds[1] - s.x_bounds[0]) / 2, (s.y_bounds[1] - s.y_bounds[0]) / 2
-        near = s.eye_height - (s.z_bounds[1] + 0.05)
+        near = s.eye_height - (s.z_bounds[1] + s.render_above)
         far = s.eye_height - (s.z_bounds[0] - 0.01)
         self._eye_height = s.eye_height
         # eye above the workspace centre, looking down, image "up" = +y (rows are flipped back)
