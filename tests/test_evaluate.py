@@ -189,3 +189,13 @@ def test_calibration_step_fits_and_stores_a_temperature_per_task(tmp_path):
     assert entry["fit_pick"]["nll_after"] <= entry["fit_pick"]["nll_before"]
     with pytest.raises(KeyError, match="never|no temperatures"):
         store.temperatures("test-0", ["other-task"])
+
+
+def test_table_i_averages_tasks_and_combines_their_standard_errors():
+    from uanb.evaluate import table_i
+
+    rows = [{"task": "a", "method": "greedy", "reward": 0.5, "reward_se": 0.03},
+            {"task": "b", "method": "greedy", "reward": 0.7, "reward_se": 0.04}]
+    (line,) = table_i(rows, "CLIPort")
+    assert line["ours greedy"].startswith("0.600 ± 0.025")
+    assert line["paper greedy"].startswith("0.803") and line["ours ua_calibrated"] == "—"

@@ -3,7 +3,7 @@
 - :class:`Method` and the presets :func:`greedy`, :func:`ua`, :func:`sparse`, :func:`gaussian`
 - :class:`Policy` (protocol), :class:`Decoder`, :class:`HeadChoice`, :func:`run_episode`
 - :func:`evaluate` with the "local", "inline" and "ray" executors, :class:`EpisodeStore`
-- :func:`summarize`, :func:`paired_difference`, :func:`table_ii`
+- :func:`summarize`, :func:`paired_difference`, :func:`table_i`, :func:`table_ii`
 """
 
 from .decoding import Decoder, HeadChoice
@@ -11,10 +11,10 @@ from .engine import config_id, evaluate
 from .methods import Method, gaussian, greedy, sparse, ua
 from .policy import Policy, run_episode
 from .store import EpisodeStore, episode_key
-from .summary import binomial_se, bootstrap_mean_interval, paired_difference, summarize, table_ii
+from .summary import binomial_se, bootstrap_mean_interval, paired_difference, summarize, table_i, table_ii
 
 __all__ = [
     "Decoder", "EpisodeStore", "HeadChoice", "Method", "Policy", "binomial_se",
     "bootstrap_mean_interval", "config_id", "episode_key", "evaluate", "gaussian", "greedy",
-    "paired_difference", "run_episode", "sparse", "summarize", "table_ii", "ua",
+    "paired_difference", "run_episode", "sparse", "summarize", "table_i", "table_ii", "ua",
 ]

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from ..paper import TABLE_II, paper_task_for
+from ..paper import TABLE_I, TABLE_II, paper_task_for
 
 
 def _se(x: np.ndarray) -> float:
@@ -118,3 +118,34 @@ def table_ii(rows: Sequence[Mapping[str, Any]], greedy: str = "greedy", ua: str 
             line["task"] += " (synthetic policy)"
         out.append(line)
     return out
+
+
+TABLE_I_METHODS = ("greedy", "ua_uncalibrated", "ua_calibrated")
+
+
+def table_i(rows: Sequence[Mapping[str, Any]], model: str,
+            methods: Mapping[str, str] | None = None, digits: int = 3) -> list[dict[str, str]]:
+    """Table I layout for one model: the mean over tasks of each method's mean reward.
+
+    The SE of a mean over m tasks with independent episodes is √(Σ_t SE_t²) / m. ``methods``
+    maps Table I's columns (greedy, ua_uncalibrated, ua_calibrated) to the kit's method names.
+    """
+    methods = dict(methods or {m: m for m in TABLE_I_METHODS})
+    by: dict[str, list[Mapping[str, Any]]] = defaultdict(list)
+    for r in rows:
+        by[r["method"]].append(r)
+    line: dict[str, str] = {"model": model}
+    for column, name in methods.items():
+        per_task = by.get(name, [])
+        if per_task:
+            mean = float(np.mean([r["reward"] for r in per_task]))
+            se = math.sqrt(sum(r["reward_se"] ** 2 for r in per_task)) / len(per_task)
+            line[f"ours {column}"] = fmt(mean, se, digits) + f" ({len(per_task)} tasks)"
+        else:
+            line[f"ours {column}"] = "—"
+    paper = TABLE_I.get(model, {})
+    for column in methods:
+        line[f"paper {column}"] = str(paper[column]) if column in paper else "—"
+    if any(r.get("synthetic") for r in rows):
+        line["model"] += " (synthetic policy)"
+    return [line]
