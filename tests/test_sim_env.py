@@ -25,7 +25,7 @@ VAL = splits.seeds("validation", 3)
 
 
 def test_registry_has_the_paper_tasks_and_rejects_unknown_names():
-    names = sim.task_names()
+    names = sim.task_names("ravens")
     assert set(REQUIRED) <= set(names) and names == sorted(names)
     assert set(sim.PAPER_TASKS) <= set(names)
     with pytest.raises(ValueError, match="known tasks"):

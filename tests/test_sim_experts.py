@@ -18,7 +18,7 @@ def _rewards(name: str, n: int) -> list[float]:
         return [rollout(env, seed, keep_images=False).total_reward for seed in sim.seeds("validation", n)]
 
 
-@pytest.mark.parametrize("name", sim.task_names())
+@pytest.mark.parametrize("name", sim.task_names("ravens"))
 def test_expert_mean_reward_is_at_least_0_9_on_10_consecutive_validation_seeds(name):
     rewards = _rewards(name, 10)
     assert len(rewards) == 10
@@ -26,7 +26,7 @@ def test_expert_mean_reward_is_at_least_0_9_on_10_consecutive_validation_seeds(n
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", sim.task_names())
+@pytest.mark.parametrize("name", sim.task_names("ravens"))
 def test_expert_mean_reward_is_at_least_0_9_on_50_consecutive_validation_seeds(name):
     rewards = _rewards(name, 50)
     assert np.mean(rewards) >= MIN_MEAN_REWARD, rewards

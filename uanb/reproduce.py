@@ -137,6 +137,15 @@ MANIFEST: tuple[NotebookSpec, ...] = (
         ),
     ),
     NotebookSpec(
+        name="03b_rlbench_tasks",
+        parameters={"quick": {"n_expert_seeds": 3, "max_frames": 7},
+                    "paper": {"n_expert_seeds": 50, "max_frames": 8}},
+        figures=("03b_scenes.png", "03b_cameras.png", "03b_cloud_voxels.png",
+                 "03b_virtual_views.png", "03b_rollouts.png"),
+        key_numbers=("n_tasks", "n_peract_tasks", "expert_min_success", "voxel_size_cm",
+                     "view_size_px", "view_roundtrip_error_px", "rollout_keyframes_stack_blocks"),
+    ),
+    NotebookSpec(
         name="03c_evaluation_engine",
         parameters={
             "quick": {"n_calibration": 5, "n_episodes": 4},

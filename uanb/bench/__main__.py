@@ -6,7 +6,8 @@ import importlib
 import sys
 
 BENCHMARKS = {"calibration": "uanb.bench.calibration", "selection": "uanb.bench.selection",
-              "sim": "uanb.bench.sim", "evaluate": "uanb.bench.evaluate"}
+              "sim": "uanb.bench.sim", "sim-rlbench": "uanb.bench.sim_rlbench",
+              "evaluate": "uanb.bench.evaluate"}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -65,9 +65,15 @@ def main(argv: list[str] | None = None) -> int:
 
     parser = argparse.ArgumentParser(prog="python -m uanb.bench sim", description=__doc__)
     parser.add_argument("--episodes", type=int, default=5, help="episodes per task")
-    parser.add_argument("--tasks", nargs="+", default=None, help="task names (default: all)")
+    parser.add_argument("--tasks", nargs="+", default=None, help="Ravens-style task names (default: all)")
+    parser.add_argument("--family", choices=("ravens", "rlbench", "all"), default="all",
+                        help="which task family to time (RLBench-style: uanb.bench.sim_rlbench)")
     args = parser.parse_args(argv)
-    names = args.tasks or sim.task_names()
+    if args.family == "rlbench":
+        from . import sim_rlbench
+
+        return sim_rlbench.main(["--episodes", str(args.episodes)])
+    names = args.tasks or sim.task_names("ravens")
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"sim benchmark: {args.episodes} expert episodes per task, observation rendered every step, "
           f"one process; {os.cpu_count()} cores, load average {load:.2f}; {sim.SIM_VERSION}")
@@ -87,4 +93,9 @@ def main(argv: list[str] | None = None) -> int:
         ok = goal["episodes_per_s"] >= GOAL_EPISODES_PER_S
         print(f"\ngoal: >= {GOAL_EPISODES_PER_S:g} episode/s on {GOAL_TASK}: "
               f"{goal['episodes_per_s']:.2f} episodes/s -> {'met' if ok else 'NOT met'}")
+    if args.family == "all" and not args.tasks:
+        from . import sim_rlbench
+
+        print()
+        return sim_rlbench.main(["--episodes", str(args.episodes)])
     return 0

@@ -1,5 +1,8 @@
 """The task registry: ``make(name)`` builds an environment, ``task_names()`` lists them.
 
+One registry for both families: the Ravens-style tabletop tasks below (kebab-case, CLIPort's
+names) and the RLBench-style tasks of :mod:`uanb.sim.rlbench` (snake_case, RLBench's names).
+
 Names follow CLIPort. ``packing-seen-objects-*`` stand in for the paper's
 ``packing-seen-google-objects-*`` (procedurally built named objects instead of Google Scanned
 Objects). The ``-diff-sizes`` variants add six 1 cm cubes (mass 0.001 kg) at random free
@@ -55,9 +58,21 @@ PAPER_NAMES: dict[str, str] = {
 }
 
 
-def task_names() -> list[str]:
-    """Every registered task name, sorted."""
-    return sorted(TASKS)
+FAMILIES = ("ravens", "rlbench", "all")
+
+
+def task_names(family: str = "all") -> list[str]:
+    """Registered task names, sorted: Ravens-style (kebab-case), RLBench-style (snake_case) or all."""
+    if family not in FAMILIES:
+        raise ValueError(f"family must be one of {FAMILIES}, got {family!r}")
+    names = []
+    if family in ("ravens", "all"):
+        names += sorted(TASKS)
+    if family in ("rlbench", "all"):
+        from .rlbench.registry import task_names as rlbench_names
+
+        names += rlbench_names()
+    return names
 
 
 def make_task(name: str) -> Task:
@@ -69,8 +84,22 @@ def make_task(name: str) -> Task:
     return factory(name)
 
 
+def _is_rlbench(name: str) -> bool:
+    from .rlbench.registry import TASKS as RLBENCH_TASKS
+
+    return name in RLBENCH_TASKS
+
+
 def make(name: str, gui: bool = False, render: bool = True):
-    """A :class:`uanb.sim.env.TabletopEnv` for task ``name`` (DIRECT pybullet unless ``gui``)."""
+    """An environment for task ``name`` (DIRECT pybullet unless ``gui``).
+
+    Ravens-style names give a :class:`uanb.sim.env.TabletopEnv`; RLBench-style names a
+    :class:`uanb.sim.rlbench.env.RLBenchEnv` (``render=False`` skips its observations).
+    """
+    if _is_rlbench(name):
+        from .rlbench.registry import make as make_rlbench
+
+        return make_rlbench(name, gui=gui, observe=render)
     from .env import TabletopEnv
 
     return TabletopEnv(make_task(name), gui=gui, render=render)

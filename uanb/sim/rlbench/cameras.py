@@ -15,9 +15,9 @@ and every pixel (r, c) is back-projected through the intrinsics to the camera fr
 (x, y, −z) with x = z·tan(fov/2)·(2c/W − 1), y = z·tan(fov/2)·(1 − 2(r + 1)/H), then to the
 world by the inverse view matrix. (TinyRenderer samples each pixel at its lower-left corner,
 not its centre: with the centre, a table seen at 40° from the shoulders comes out 3 mm high;
-with the corner, 0.04 mm; measured in ``tests/test_rlbench_observations.py``.) The rays are precomputed per camera, so a whole image
-is one (H·W, 3) multiply-add. :func:`fuse` stacks the four clouds and keeps the points inside
-the workspace cube of :mod:`uanb.sim.rlbench.geometry`.
+with the corner, 0.04 mm; checked in ``tests/test_rlbench_observations.py``.) The rays are
+precomputed per camera, so a whole image is one (H·W, 3) multiply-add. :func:`fuse` stacks the
+four clouds and keeps the points inside the workspace cube of :mod:`uanb.sim.rlbench.geometry`.
 """
 
 from __future__ import annotations
@@ -76,8 +76,8 @@ class Camera:
         y = t * (1 - 2 * (rows + 1) / h)  # lower-left corner
         rays = np.stack([x, y, -np.ones_like(x)], -1).reshape(-1, 3)  # camera frame, per unit z
         rot = self.world_from_camera[:3, :3]
-        self._rays_world = (rays @ rot.T).astype(np.float64)  # (H·W, 3), per metre of depth
-        self.position = self.world_from_camera[:3, 3].copy()
+        self._rays_world = (rays @ rot.T).astype(np.float32)  # (H·W, 3), per metre of depth
+        self.position = self.world_from_camera[:3, 3].astype(np.float32)
 
     def depth_to_metres(self, buffer: np.ndarray) -> np.ndarray:
         """Metric depth along the optical axis of pybullet's [0, 1] depth buffer values."""
@@ -99,13 +99,13 @@ class Camera:
 
     def point_cloud(self, depth: np.ndarray) -> np.ndarray:
         """(H·W, 3) world points of a metric depth image (row-major, like the image)."""
-        z = np.asarray(depth, dtype=np.float64).reshape(-1, 1)
+        z = np.asarray(depth, dtype=np.float32).reshape(-1, 1)
         return self.position + self._rays_world * z
 
     def project(self, points) -> tuple[np.ndarray, np.ndarray]:
         """(row, col) fractional pixel coordinates and depth of world points (…, 3)."""
         pts = np.asarray(points, dtype=np.float64)
-        cam = (pts - self.position) @ self.world_from_camera[:3, :3]  # camera frame
+        cam = (pts - self.world_from_camera[:3, 3]) @ self.world_from_camera[:3, :3]  # camera frame
         z = -cam[..., 2]
         t = math.tan(math.radians(self.settings.fov_deg) / 2)
         size = self.settings.size
@@ -134,5 +134,7 @@ def fuse(cameras: dict[str, Camera], images: dict[str, tuple[np.ndarray, np.ndar
     """Stack every camera's back-projected cloud and keep the points inside ``bounds``."""
     pts = np.concatenate([cameras[n].point_cloud(images[n][1]) for n in images])
     rgb = np.concatenate([images[n][0].reshape(-1, 3) for n in images])
-    keep = np.all((pts >= bounds[:, 0]) & (pts < bounds[:, 1]), axis=1)
-    return PointCloud(pts[keep].astype(np.float32), rgb[keep])
+    lo, hi = bounds[:, 0].astype(np.float32), bounds[:, 1].astype(np.float32)
+    keep = (pts[:, 0] >= lo[0]) & (pts[:, 0] < hi[0]) & (pts[:, 1] >= lo[1]) & (pts[:, 1] < hi[1]) \
+        & (pts[:, 2] >= lo[2]) & (pts[:, 2] < hi[2])
+    return PointCloud(pts[keep], rgb[keep])

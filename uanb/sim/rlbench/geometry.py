@@ -7,22 +7,35 @@ Every other module (cameras, voxels, virtual views, keyframes, heads) reads its 
   1 m cube too ([−0.3, 0.7] × [−0.5, 0.5] × [0.6, 1.6] with the table at z ≈ 0.75); the kit's
   table top is z = 0, and the cube starts 5 mm below it so that the table surface lies inside
   the lowest voxel layer (of 1, 2 or 4 cm) instead of on a voxel boundary.
-* **Voxels** (PerAct's translation head): :data:`VOXELS`³ cells of :data:`VOXEL_SIZE`. PerAct
-  uses 100³ at 1 cm. The kit uses **50³ at 2 cm**, chosen by measurement (2 cores, load ≈ 2,
-  ``python -m uanb.bench.sim_rlbench --grids``; see :mod:`uanb.sim.rlbench.voxels`):
-  voxelising the fused cloud costs about the same at either size (a few ms: the cost is in
-  sorting ~30 k points, not in the grid), but a dense 10-channel float32 grid is 40 MB at
-  100³ and 5 MB at 50³, and a 3-D network on CPU costs in proportion to the cells (the
-  REFERENCE 3-D UNet: 110 ms at 32³, so ≈ 0.45 s at 50³ and ≈ 3.4 s at 100³ per forward).
-  The experts still succeed when every keyframe position is snapped to a 2 cm voxel centre
-  (test ``test_rlbench_experts``), so 2 cm loses none of the tasks.
+* **Voxels** (PerAct's translation head and input): :data:`VOXELS`³ cells of
+  :data:`VOXEL_SIZE`. PerAct uses 100³ at 1 cm; the kit uses **50³ at 2 cm**, chosen by
+  measurement (2 cores under load ≈ 2; the scripts are ``python -m uanb.bench.sim_rlbench
+  --grids`` and ``tests/test_rlbench_experts.py``):
+
+  - *what a perfect head loses*: every expert keyframe snapped to its voxel's centre (what a
+    head that always picks the expert's voxel would execute) still succeeds on 20 consecutive
+    validation seeds of every task at 50³ (close_jar and turn_tap 19/20, the others 20/20)
+    as at 100³ (all 20/20): the experts grasp in the middle of each object's feasible height
+    band, so ±1 cm is tolerated;
+  - *observation cost*: voxelising a ~50 k-point cloud takes ≈ 2 ms at 50³ and ≈ 4 ms at 100³
+    (sparse: the occupied voxels only); the dense ten-channel float32 input a network reads is
+    5 MB / ≈ 1 ms at 50³ and 40 MB / ≈ 35 ms at 100³;
+  - *head cost on CPU*: a small 3-D encoder–decoder (two stride-2 convolutions down, two
+    transposed up; torch, 2 threads) takes 180 ms forward and 0.8 s per training step
+    (batch 4) at 50³, 280 ms and 4.1 s at 100³.
+
+  So 2 cm costs none of the tasks and makes training five times cheaper. Distances stay in
+  metres (:data:`TRANSLATION_GRID` spacing 0.02 m), so the paper's τ = 5 cm is 2.5 voxels here.
 * **Rotation**: three Euler angles (scipy's extrinsic ``"xyz"``), each in :data:`ROTATION_BINS`
   = 72 bins of 5°, bin k ↔ k·5° − 180° (PerAct's ``discrete_euler_to_quaternion``).
 * **Virtual views** (RVT): five orthographic views of the cube (top, front, back, left,
-  right) of :data:`VIEW_SIZE`² pixels; RVT uses 220². The kit uses **128² (7.8 mm pixels)**:
-  the four 128² cameras put roughly one point per 5–8 mm on the table, so a 220² view is
-  mostly holes unless each point is splatted over several pixels; at 128² a two-pixel splat
-  fills the table (measured in :mod:`uanb.sim.rlbench.views`).
+  right) of :data:`VIEW_SIZE`² pixels; RVT uses 220². The kit uses **128² (7.8 mm pixels)**.
+  Measured on a scene of six blocks (~50 k points in the cube): at 220² a quarter of the top
+  view's table pixels get no point (the four 128² cameras sample the table every 5–8 mm) and
+  need a 3 × 3 hole fill, 16 ms for the five views; at 128² none are empty, 6 ms. A 220² view
+  carries no detail the cameras did not see, and an RVT-style network costs three times more
+  per view. Pixels stay in metres (:data:`VIEW_GRID` spacing), so a blur of RVT's 3 pixels
+  (1.4 cm) is about 2 pixels here.
 * **Episodes**: at most :data:`EPISODE_LENGTH` = 25 keyframes (PerAct / RVT evaluation).
 """
 

@@ -13,9 +13,11 @@ The gripper is one pybullet multibody built procedurally (no mesh, no URDF on di
 The base is held by a fixed constraint to a moving target pose whose force is limited
 (``drive_force``), so the hand is compliant like an arm under impedance control: it can be
 stopped by the table or a wall, and :mod:`uanb.sim.rlbench.keyframe` notices when it trails its
-target. Each finger is driven by a position motor whose force is limited (``grip_force``); a
-closed gripper therefore squeezes whatever lies between its pads, and the object is carried
-only by the friction of the pads. There is **no** constraint between the gripper and any
+target. Each finger is driven by a position motor whose force is limited (``grip_force``), and a
+gear constraint between the two finger joints keeps them symmetric (the Franka hand's
+linkage); a closed gripper therefore squeezes whatever lies between its pads, and the object is
+carried only by the friction of the pads (with pybullet's friction anchors, which keep a static
+contact from creeping). There is **no** constraint between the gripper and any
 object: a grasp that misses the object, or squeezes it too little, drops it.
 """
 

@@ -119,6 +119,26 @@ class KeyframeResult:
     error: float = 0.0  # m between the TCP and the keyframe's position at the end
 
 
+def lowest_point(world: World, body_id: int) -> float:
+    """The lowest z of a body's (and its links') bounding boxes."""
+    c = world.client
+    lows = [c.getAABB(body_id, -1)[0][2]] + [c.getAABB(body_id, j)[0][2] for j in range(c.getNumJoints(body_id))]
+    return float(min(lows))
+
+
+def surface_below(world: World, xy, ignore: set[int], z_from: float = 1.5) -> np.ndarray:
+    """Height of the highest surface below each (x, y), seen through the bodies in ``ignore``
+    (the hand and what it holds): a ray that hits one of them is cast again from below it."""
+    ids, heights = world.ray_down(xy, z_from=z_from)
+    blocked = np.isin(ids, list(ignore))
+    if np.any(blocked):
+        below = min(lowest_point(world, i) for i in ignore) - 1e-3
+        ids2, heights2 = world.ray_down(np.atleast_2d(xy)[blocked], z_from=below)
+        ids[blocked], heights[blocked] = ids2, heights2
+    heights = np.where(ids >= 0, heights, TABLE_Z)
+    return np.maximum(heights, TABLE_Z)
+
+
 class Motion:
     """Runs keyframes for one gripper in one world, calling ``on_step`` after every physics step."""
 
@@ -158,8 +178,7 @@ class Motion:
         band += [start[:2] + tangent * o + normal * w for o in (-reach, reach) for w in (-reach, 0, reach)]
         band += [goal[:2] + tangent * o + normal * w for o in (-reach, reach) for w in (-reach, 0, reach)]
         xy = np.concatenate([np.atleast_2d(b) for b in band])
-        ids, heights = world.ray_down(xy, z_from=1.5)
-        top = max([h for i, h in zip(ids, heights) if i >= 0 and i not in ignore] + [TABLE_Z])
+        top = float(np.max(surface_below(world, xy, ignore)))
         return max(float(start[2]), float(goal[2]), top + g.clearance + hang, g.min_travel_height)
 
     def waypoints(self, keyframe: Keyframe) -> list[tuple[np.ndarray, np.ndarray]]:

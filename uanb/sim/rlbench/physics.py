@@ -8,13 +8,16 @@ position motors, and which holds an object **only by contact and friction** (the
 constraint between the gripper and anything it grasps).
 
 The values were chosen once, before any head was trained, from the Franka hand that RLBench
-uses (8 cm stroke, ~2 cm wide fingers, 70 N continuous grip force, which we halve) and from
-pybullet's conventions (friction is the product of the two bodies' coefficients, so a finger
-coefficient of 2 against an object's 0.5 gives 1). Only the gripper's own numbers were
-adjusted, on a 4 cm block alone on the table (the measurements in
-``tests/test_rlbench_gripper.py``): the grip force and finger friction so that a centred grasp
-lifts and carries it at the travel speed without slipping, and the drive force so that a blocked
-motion presses no harder than a person would. No task or seed was tuned to make an expert pass.
+uses (8 cm stroke, ~2 cm wide fingers; its 70 N continuous grip is far more than the kit's
+light objects need, so 20 N) and from pybullet's conventions (friction is the product of the
+two bodies' coefficients, so a finger coefficient of 2 against an object's 0.5 gives 1). Only
+the gripper's own numbers were adjusted, on a 4 cm block alone on the table: without the gear
+that couples the fingers, two independent force-limited motors let a squeezed block drift
+16 mm along the closing axis during a 0.3 m carry; without pybullet's friction anchors on the
+pads it turned ~8° in the grasp when the hand turned 90°; with both, it stays within 0.5 mm
+and 0.5° (``tests/test_rlbench_gripper.py`` checks the carry). The drive force (150 N) holds
+the hand and a load against gravity and inertia at the travel speed, and bounds how hard a
+blocked motion presses. No task or seed was tuned to make an expert pass.
 
 Checkpoints, demonstrations and results of the RLBench-style tasks record
 :data:`RLBENCH_SIM_VERSION`; changing any number here (or the world's physics, or the
@@ -23,9 +26,11 @@ observation geometry) changes it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import hashlib
+import json
+from dataclasses import asdict, dataclass
 
-from ..physics import PHYSICS, parameters_digest
+from ..physics import PHYSICS
 
 RLBENCH_SIM_VERSION_PREFIX = "rlbench-sim-1"
 
@@ -75,9 +80,9 @@ def rlbench_sim_version(gripper: GripperParameters = GRIPPER) -> str:
     from .geometry import BOUNDS, VIEW_SIZE, VOXELS
 
     geometry = {"bounds": BOUNDS.tolist(), "voxels": VOXELS, "view_size": VIEW_SIZE}
-    digest = parameters_digest(PHYSICS, gripper, *CAMERAS.values())
-    import hashlib
-    import json
+    payload = json.dumps([asdict(PHYSICS), asdict(gripper), [asdict(c) for c in CAMERAS.values()],
+                          geometry], sort_keys=True).encode("utf-8")
+    return f"{RLBENCH_SIM_VERSION_PREFIX}+{hashlib.sha256(payload).hexdigest()[:10]}"
 
-    extra = hashlib.sha256(json.dumps(geometry, sort_keys=True).encode()).hexdigest()[:6]
-    return f"{RLBENCH_SIM_VERSION_PREFIX}+{digest}{extra}"
+
+RLBENCH_SIM_VERSION: str = rlbench_sim_version()

@@ -148,6 +148,11 @@ def joint_position(world: World, body: Body, joint: int) -> float:
     return float(world.client.getJointState(body.id, joint)[0])
 
 
+def set_link_color(world: World, body: Body, link: int, rgba: Rgba) -> None:
+    """Recolour one link of a body (every visual shape of it)."""
+    world.client.changeVisualShape(body.id, link, rgbaColor=list(rgba))
+
+
 def link_pose(world: World, body: Body, link: int) -> tuple[np.ndarray, np.ndarray]:
     """(position, quaternion) of a link's frame in the world."""
     state = world.client.getLinkState(body.id, link, computeForwardKinematics=True)
