@@ -79,10 +79,7 @@ class TabletopEnv:
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         """Build episode ``seed`` (an int of one split of :mod:`uanb.sim.splits`)."""
-        if seed is None:
-            raise ValueError("reset needs an explicit seed: every episode of the kit is named by its seed "
-                             "(see uanb.sim.splits.seeds)")
-        seed = int(seed)
+        seed = splits.require_seed(seed)
         split, mode = splits.split_of(seed), splits.mode_of(seed)
         scene_rng, distractor_rng, self._oracle_rng = episode_generators(seed)
         self.world.reset()

@@ -58,3 +58,11 @@ def split_of(seed: int) -> str:
 def mode_of(seed: int) -> str:
     """``"train"`` for training seeds, ``"test"`` for every other split (Ravens' task mode)."""
     return "train" if split_of(seed) == "train" else "test"
+
+
+def require_seed(seed: int | None) -> int:
+    """The episode seed as an int; None raises, because every episode is named by its seed."""
+    if seed is None:
+        raise ValueError("reset needs an explicit seed: every episode of the kit is named by its seed "
+                         "(see uanb.sim.splits.seeds)")
+    return int(seed)

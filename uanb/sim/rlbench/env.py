@@ -106,10 +106,7 @@ class RLBenchEnv:
     # -- episode ---------------------------------------------------------------------------
     def reset(self, seed: int | None = None, options: dict | None = None):
         """Build episode ``seed``; ``options={"variation": k}`` fixes the variation."""
-        if seed is None:
-            raise ValueError("reset needs an explicit seed: every episode of the kit is named by its seed "
-                             "(see uanb.sim.splits.seeds)")
-        seed = int(seed)
+        seed = splits.require_seed(seed)
         split = splits.split_of(seed)
         scene_rng, variation_rng, self._oracle_rng = episode_generators(seed)
         variation = int(variation_rng.integers(self.task.variation_count))
