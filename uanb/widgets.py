@@ -8,7 +8,7 @@ picture rather than a dead widget.
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from typing import Any
 
 

@@ -26,6 +26,29 @@ from .physics import PHYSICS, PhysicsParameters
 _SHAPE_TYPES = {"box": p.GEOM_BOX, "cylinder": p.GEOM_CYLINDER, "sphere": p.GEOM_SPHERE}
 
 
+def shape_arrays(client, parts, color) -> tuple[int, int]:
+    """(collision shape, visual shape) arrays of primitive ``parts`` (collision −1 if none collide)."""
+    colliding = [pt for pt in parts if pt.collide]
+    col = -1
+    if colliding:
+        col = client.createCollisionShapeArray(
+            shapeTypes=[_SHAPE_TYPES[pt.shape] for pt in colliding],
+            halfExtents=[list(pt.size) if pt.shape == "box" else [0, 0, 0] for pt in colliding],
+            radii=[pt.size[0] if pt.shape != "box" else 0.0 for pt in colliding],
+            lengths=[2 * pt.size[1] if pt.shape == "cylinder" else 0.0 for pt in colliding],
+            collisionFramePositions=[list(pt.position) for pt in colliding],
+            collisionFrameOrientations=[client.getQuaternionFromEuler(pt.rpy) for pt in colliding])
+    vis = client.createVisualShapeArray(
+        shapeTypes=[_SHAPE_TYPES[pt.shape] for pt in parts],
+        halfExtents=[list(pt.size) if pt.shape == "box" else [0, 0, 0] for pt in parts],
+        radii=[pt.size[0] if pt.shape != "box" else 0.0 for pt in parts],
+        lengths=[2 * pt.size[1] if pt.shape == "cylinder" else 0.0 for pt in parts],
+        rgbaColors=[list(pt.color or color) for pt in parts],
+        visualFramePositions=[list(pt.position) for pt in parts],
+        visualFrameOrientations=[client.getQuaternionFromEuler(pt.rpy) for pt in parts])
+    return col, vis
+
+
 @dataclass(eq=False)
 class Body:
     """A body of the world: its id in this world's client, design and role."""
@@ -135,28 +158,16 @@ class World:
             pass
 
     # -- building --------------------------------------------------------------------------
+    def register(self, body: Body) -> Body:
+        """Track a body built outside :meth:`add` (a gripper, an articulated fixture)."""
+        self.bodies[body.id] = body
+        return body
+
     def add(self, design: Design, xy, yaw: float = 0.0, z: float | None = None,
             role: str | None = None) -> Body:
         """Build ``design`` resting on the table at (x, y) with ``yaw`` (or at height ``z``)."""
         c, ph = self.client, self.physics
-        colliding = [pt for pt in design.parts if pt.collide]
-        col = -1
-        if colliding:
-            col = c.createCollisionShapeArray(
-                shapeTypes=[_SHAPE_TYPES[pt.shape] for pt in colliding],
-                halfExtents=[list(pt.size) if pt.shape == "box" else [0, 0, 0] for pt in colliding],
-                radii=[pt.size[0] if pt.shape != "box" else 0.0 for pt in colliding],
-                lengths=[2 * pt.size[1] if pt.shape == "cylinder" else 0.0 for pt in colliding],
-                collisionFramePositions=[list(pt.position) for pt in colliding],
-                collisionFrameOrientations=[c.getQuaternionFromEuler(pt.rpy) for pt in colliding])
-        vis = c.createVisualShapeArray(
-            shapeTypes=[_SHAPE_TYPES[pt.shape] for pt in design.parts],
-            halfExtents=[list(pt.size) if pt.shape == "box" else [0, 0, 0] for pt in design.parts],
-            radii=[pt.size[0] if pt.shape != "box" else 0.0 for pt in design.parts],
-            lengths=[2 * pt.size[1] if pt.shape == "cylinder" else 0.0 for pt in design.parts],
-            rgbaColors=[list(pt.color or design.color) for pt in design.parts],
-            visualFramePositions=[list(pt.position) for pt in design.parts],
-            visualFrameOrientations=[c.getQuaternionFromEuler(pt.rpy) for pt in design.parts])
+        col, vis = shape_arrays(c, design.parts, design.color)
         if design.fixed or col < 0:
             mass = 0.0
         else:

@@ -85,8 +85,7 @@ class Gripper:
                              restitution=0.0, frictionAnchor=1)
         design = Design("gripper", (box(palm_half, (0, 0, self.palm_z)), cylinder(0.025, 0.03)),
                         GRIPPER_COLOR, mass=g.palm_mass)
-        self.body = Body(self.id, design, "tool")
-        world.bodies[self.id] = self.body
+        self.body = world.register(Body(self.id, design, "tool"))
         # the two fingers move as one, like the Franka hand's linkage: without this coupling
         # two force-limited motors leave a squeezed object free to drift along the closing axis
         self.coupling = c.createConstraint(self.id, 0, self.id, 1, p.JOINT_GEAR, [0, 1, 0],

@@ -20,7 +20,7 @@ import numpy as np
 import pybullet as p
 
 from ..objects import Design, Part
-from ..world import _SHAPE_TYPES, Body, World, quat_yaw
+from ..world import Body, World, quat_yaw, shape_arrays
 
 Rgba = tuple[float, float, float, float]
 
@@ -91,34 +91,12 @@ class Link:
     color: Rgba | None = None
 
 
-def _shape_arrays(client, parts: tuple[Part, ...], color: Rgba):
-    colliding = [pt for pt in parts if pt.collide]
-    col = -1
-    if colliding:
-        col = client.createCollisionShapeArray(
-            shapeTypes=[_SHAPE_TYPES[pt.shape] for pt in colliding],
-            halfExtents=[list(pt.size) if pt.shape == "box" else [0, 0, 0] for pt in colliding],
-            radii=[pt.size[0] if pt.shape != "box" else 0.0 for pt in colliding],
-            lengths=[2 * pt.size[1] if pt.shape == "cylinder" else 0.0 for pt in colliding],
-            collisionFramePositions=[list(pt.position) for pt in colliding],
-            collisionFrameOrientations=[client.getQuaternionFromEuler(pt.rpy) for pt in colliding])
-    vis = client.createVisualShapeArray(
-        shapeTypes=[_SHAPE_TYPES[pt.shape] for pt in parts],
-        halfExtents=[list(pt.size) if pt.shape == "box" else [0, 0, 0] for pt in parts],
-        radii=[pt.size[0] if pt.shape != "box" else 0.0 for pt in parts],
-        lengths=[2 * pt.size[1] if pt.shape == "cylinder" else 0.0 for pt in parts],
-        rgbaColors=[list(pt.color or color) for pt in parts],
-        visualFramePositions=[list(pt.position) for pt in parts],
-        visualFrameOrientations=[client.getQuaternionFromEuler(pt.rpy) for pt in parts])
-    return col, vis
-
-
 def add_articulated(world: World, design: Design, links: tuple[Link, ...], xy, yaw: float = 0.0,
                     z: float = 0.0, role: str = "fixture") -> Body:
     """Build a fixed-base multibody: ``design`` is the base, ``links`` hang off it."""
     c, ph = world.client, world.physics
-    base_col, base_vis = _shape_arrays(c, design.parts, design.color)
-    cols, viss = zip(*[_shape_arrays(c, ln.parts, ln.color or design.color) for ln in links]) if links else ((), ())
+    base_col, base_vis = shape_arrays(c, design.parts, design.color)
+    cols, viss = zip(*[shape_arrays(c, ln.parts, ln.color or design.color) for ln in links]) if links else ((), ())
     types = {"prismatic": p.JOINT_PRISMATIC, "revolute": p.JOINT_REVOLUTE}
     body_id = c.createMultiBody(
         baseMass=0.0, baseCollisionShapeIndex=base_col, baseVisualShapeIndex=base_vis,
@@ -139,9 +117,7 @@ def add_articulated(world: World, design: Design, links: tuple[Link, ...], xy, y
             c.setJointMotorControl2(body_id, j, p.POSITION_CONTROL, targetPosition=ln.rest, force=ln.spring)
         else:
             c.setJointMotorControl2(body_id, j, p.VELOCITY_CONTROL, targetVelocity=0.0, force=ln.friction)
-    body = Body(body_id, design, role, design.box_points())
-    world.bodies[body_id] = body
-    return body
+    return world.register(Body(body_id, design, role, design.box_points()))
 
 
 def joint_position(world: World, body: Body, joint: int) -> float:

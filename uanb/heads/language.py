@@ -1,0 +1,141 @@
+"""The language side of the CLIPort-style head: a word-level tokenizer and a small text encoder.
+
+CLIPort encodes the instruction with CLIP's frozen text transformer. CLIP's weights cannot be
+loaded offline here, so the kit's text encoder is trained from scratch with the head: a
+word embedding and a one-layer GRU whose final hidden state is the sentence vector (d = 64 by
+default). Its vocabulary is closed and small, built from the instruction templates of the
+Ravens-style tasks (:mod:`uanb.sim.tasks`) filled with every colour, kit shape, household
+object, pad and rod name those modules define, plus each task's "done" text. A word outside
+it maps to an explicit ``<unk>`` token (an unseen colour name would, if the task modules did
+not list it); ``<pad>`` (id 0) pads a batch to its longest instruction.
+
+The templates below restate the f-strings of the task modules; the tests build real task
+instructions and check that none of their words is unknown, so a template edited on one side
+only is caught.
+
+Tokenization lower-cases and splits on words and single punctuation marks
+(``"done stacking block pyramid."`` → ``done stacking block pyramid .``); :meth:`Tokenizer.decode`
+re-attaches the punctuation, so ``decode(encode(s)) == s.lower()`` for every template sentence.
+Everything is deterministic: the vocabulary is sorted, and weights come from a seeded generator.
+"""
+
+from __future__ import annotations
+
+import itertools
+import re
+from collections.abc import Iterable, Sequence
+
+import torch
+from torch import nn
+
+PAD, UNK = "<pad>", "<unk>"
+_TOKEN = re.compile(r"[a-z0-9]+|[^\sa-z0-9]")
+
+#: (template, slot names) of every task instruction; slots are filled by :func:`template_instructions`.
+TEMPLATES: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("put the {color} block on {pad}", ("color", "pad")),
+    ("put the {color} block on the {color2} and {color3} blocks", ("color", "color2", "color3")),
+    ("put the {color} {shape} in the {shape} hole", ("color", "shape")),
+    ("pack the {object} in the brown box", ("object",)),
+    ("pack all the {object} objects in the brown box", ("object",)),
+    ("put the {color} blocks in a {color2} bowl", ("color", "color2")),
+    ("move the {color} ring to the {rod}", ("color", "rod")),
+)
+
+
+def slot_values() -> dict[str, tuple[str, ...]]:
+    """The names each template slot takes, imported from the task and object modules."""
+    from ..sim.objects import COLORS, HANOI_ROD_NAMES, HOUSEHOLD_NAMES, KIT_SHAPES
+    from ..sim.tasks.stack_block_pyramid import PAD_NAMES
+
+    colors = tuple(COLORS)
+    return {"color": colors, "color2": colors, "color3": colors, "shape": KIT_SHAPES,
+            "object": HOUSEHOLD_NAMES, "pad": PAD_NAMES, "rod": HANOI_ROD_NAMES}
+
+
+def done_texts() -> tuple[str, ...]:
+    """What each task says once every goal is done."""
+    from ..sim.tasks.assembling_kits import AssemblingKitsSeq
+    from ..sim.tasks.packing import PackingSeenObjectsGroup, PackingSeenObjectsSeq
+    from ..sim.tasks.put_block_in_bowl import PutBlockInBowl
+    from ..sim.tasks.stack_block_pyramid import StackBlockPyramidSeq
+    from ..sim.tasks.towers_of_hanoi import TowersOfHanoiSeq
+
+    classes = (AssemblingKitsSeq, PackingSeenObjectsGroup, PackingSeenObjectsSeq, PutBlockInBowl,
+               StackBlockPyramidSeq, TowersOfHanoiSeq)
+    return tuple(sorted({c.done_text for c in classes}))
+
+
+def template_instructions() -> list[str]:
+    """Every instruction the templates can produce (all slot fillings), plus the done texts."""
+    values = slot_values()
+    out: list[str] = []
+    for template, slots in TEMPLATES:
+        for combo in itertools.product(*(values[s] for s in slots)):
+            out.append(template.format(**dict(zip(slots, combo))))
+    out.extend(done_texts())
+    return out
+
+
+def tokenize(text: str) -> list[str]:
+    """Lower-cased words and single punctuation marks."""
+    return _TOKEN.findall(text.lower())
+
+
+class Tokenizer:
+    """Word-level tokenizer over a closed vocabulary; id 0 = ``<pad>``, id 1 = ``<unk>``."""
+
+    def __init__(self, sentences: Iterable[str] | None = None) -> None:
+        words = set()
+        for s in (template_instructions() if sentences is None else sentences):
+            words.update(tokenize(s))
+        self.vocab: tuple[str, ...] = (PAD, UNK, *sorted(words))
+        self.index = {w: i for i, w in enumerate(self.vocab)}
+        self.pad_id, self.unk_id = 0, 1
+
+    def __len__(self) -> int:
+        return len(self.vocab)
+
+    def encode(self, text: str) -> list[int]:
+        """Token ids of ``text`` (unknown words → ``unk_id``)."""
+        return [self.index.get(w, self.unk_id) for w in tokenize(text)]
+
+    def decode(self, ids: Iterable[int]) -> str:
+        """The text of ``ids`` without padding; punctuation re-attached to the previous word."""
+        text = ""
+        for i in ids:
+            if int(i) == self.pad_id:
+                continue
+            word = self.vocab[int(i)]
+            glue = "" if (not text or not word[0].isalnum() and word != UNK) else " "
+            text += glue + word
+        return text
+
+    def unknown(self, text: str) -> list[str]:
+        """The words of ``text`` outside the vocabulary."""
+        return [w for w in tokenize(text) if w not in self.index]
+
+    def batch(self, texts: Sequence[str]) -> tuple[torch.Tensor, torch.Tensor]:
+        """(ids (B, L) int64 padded with 0, lengths (B,) int64); an empty text gets one ``<unk>``."""
+        seqs = [self.encode(t) or [self.unk_id] for t in texts]
+        width = max(len(s) for s in seqs)
+        ids = torch.zeros((len(seqs), width), dtype=torch.int64)
+        for b, s in enumerate(seqs):
+            ids[b, :len(s)] = torch.tensor(s, dtype=torch.int64)
+        return ids, torch.tensor([len(s) for s in seqs], dtype=torch.int64)
+
+
+class TextEncoder(nn.Module):
+    """Embedding + one-layer GRU; the hidden state after the last real token is the sentence vector."""
+
+    def __init__(self, vocab_size: int, dim: int = 64, embed_dim: int = 64) -> None:
+        super().__init__()
+        self.dim = dim
+        self.embed = nn.Embedding(vocab_size, embed_dim, padding_idx=0)
+        self.gru = nn.GRU(embed_dim, dim, num_layers=1, batch_first=True)
+
+    def forward(self, ids: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
+        """(B, L) ids and (B,) lengths → (B, dim) float32 sentence vectors."""
+        out, _ = self.gru(self.embed(ids))
+        last = (lengths.to(out.device) - 1).clamp(min=0)
+        return out[torch.arange(out.shape[0], device=out.device), last].float()
