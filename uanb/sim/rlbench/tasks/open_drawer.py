@@ -23,14 +23,18 @@ X_RANGE, Y_RANGE = (0.6, 0.72), (-0.15, 0.15)  # where the cabinet stands
 MAX_TURN = math.pi / 4
 
 
+def place_cabinet(world, rng):
+    """The chest of drawers at a free pose drawn from ``rng``: (cabinet body, x, y, yaw)."""
+    x, y, yaw = Spawner(rng, X_RANGE, Y_RANGE).sample(0.0, yaw_range=(-MAX_TURN, MAX_TURN))
+    return add_cabinet(world, (x, y), yaw), x, y, yaw
+
+
 class OpenDrawer(RLBenchTask):
     name = "open_drawer"
     variation_count = len(DRAWERS)
 
     def build(self, world, rng, variation):
-        spawner = Spawner(rng, X_RANGE, Y_RANGE)
-        x, y, yaw = spawner.sample(0.0, yaw_range=(-MAX_TURN, MAX_TURN))
-        self.cabinet = add_cabinet(world, (x, y), yaw)
+        self.cabinet, *_ = place_cabinet(world, rng)
         option = DRAWERS[variation]
         return [f"open {option} drawer", f"grip the {option} handle and pull the {option} drawer open",
                 f"slide the {option} drawer open"]

@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import math
 
-from ..objects import DRAWERS, add_cabinet, cube_design
-from ..scene import COLORS, Spawner
+from ..objects import DRAWERS, cube_design
+from ..scene import COLORS
 from .base import RLBenchTask, body_yaw, grasp_height, grasp_yaw, held_offset, top_grasp, top_place
-from .open_drawer import MAX_TURN, X_RANGE, Y_RANGE, pull_drawer
+from .open_drawer import place_cabinet, pull_drawer
 
 SIZE = 0.04  # the item: a cube
 PULL = 0.2
@@ -27,9 +27,7 @@ class PutItemInDrawer(RLBenchTask):
     variation_count = len(DRAWERS)
 
     def build(self, world, rng, variation):
-        spawner = Spawner(rng, X_RANGE, Y_RANGE)
-        x, y, yaw = spawner.sample(0.0, yaw_range=(-MAX_TURN, MAX_TURN))
-        self.cabinet = add_cabinet(world, (x, y), yaw)
+        self.cabinet, x, y, yaw = place_cabinet(world, rng)
         offset = rng.uniform(-0.06, 0.06, size=2)
         c, s = math.cos(yaw), math.sin(yaw)
         ix, iy = x + c * offset[0] - s * offset[1], y + s * offset[0] + c * offset[1]
