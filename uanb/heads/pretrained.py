@@ -1,0 +1,75 @@
+"""The committed, kit-trained weights of the heads: load them safely, or retrain them.
+
+Weights live in ``uanb/heads/weights/<name>.pt`` (a plain state dict, loaded with
+``torch.load(..., weights_only=True)``) beside ``<name>.json``, their provenance: the training
+configuration, the demonstration seeds and counts, the simulator version, the code commit, the
+sha256 of the file and of the state dict, the losses, the training curve and the wall time.
+:func:`load_cliport` refuses a file whose sha256 or vocabulary does not match its provenance.
+:func:`load_or_train` loads the committed weights, or trains them (``make pretrain``) when
+they are missing or ``retrain=True``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from .cliport import CLIPortHead, CLIPortPolicy, state_dict_sha256
+
+DEFAULT_CLIPORT = "cliport-ravens6"
+
+
+def weights_dir() -> Path:
+    return Path(__file__).resolve().parent / "weights"
+
+
+def provenance(name: str = DEFAULT_CLIPORT, directory: Path | None = None) -> dict[str, Any]:
+    """The provenance record of the committed weights ``name``."""
+    path = (directory or weights_dir()) / f"{name}.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"no provenance file {path}; train the weights with `make pretrain`")
+    return json.loads(path.read_text(encoding="utf-8"))
+
+
+def load_cliport(name: str = DEFAULT_CLIPORT, directory: Path | None = None) -> CLIPortHead:
+    """The committed CLIPort-style head, after checking its file sha256 and vocabulary."""
+    directory = directory or weights_dir()
+    info = provenance(name, directory)
+    path = directory / info["file"]
+    if not path.is_file():
+        raise FileNotFoundError(f"weights file {path} is missing; retrain with `make pretrain`")
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    if digest != info["file_sha256"]:
+        raise ValueError(f"{path}: sha256 {digest[:12]}… does not match its provenance "
+                         f"({info['file_sha256'][:12]}…); the file was changed or corrupted")
+    head = CLIPortHead()
+    if list(head.tokenizer.vocab) != list(info["vocabulary"]):
+        raise ValueError(f"{name}: the tokenizer's vocabulary differs from the one the weights were "
+                         f"trained with (the task templates changed); retrain with `make pretrain`")
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    head.load_state_dict(state)
+    if state_dict_sha256(head) != info["state_dict_sha256"]:
+        raise ValueError(f"{name}: loaded state dict hash differs from its provenance")
+    return head.eval()
+
+
+def cliport_policy(name: str = DEFAULT_CLIPORT, bf16: bool = True) -> CLIPortPolicy:
+    """A :class:`CLIPortPolicy` over the committed weights (picklable via this module function)."""
+    return CLIPortPolicy(load_cliport(name), bf16=bf16, name=f"CLIPort-style head ({name})")
+
+
+def load_or_train(name: str = DEFAULT_CLIPORT, retrain: bool = False, **train_kwargs: Any) -> CLIPortHead:
+    """Load the committed weights; train and export them first when missing or ``retrain``."""
+    if not retrain:
+        try:
+            return load_cliport(name)
+        except FileNotFoundError:
+            pass
+    from ..train.cliport import pretrain
+
+    pretrain(name=name, **train_kwargs)
+    return load_cliport(name)

@@ -1,0 +1,359 @@
+"""Pre-training the CLIPort-style head: multi-task, SE(2)-augmented, resumable, bf16 autocast.
+
+Loss per sample (Transporter / CLIPort): cross-entropy of the pick logits (one softmax over
+320 × 160 pixels) at the expert's pick pixel, plus cross-entropy of the place logits (one
+softmax over 36 × 320 × 160) at the expert's (rotation bin, place pixel), the place map being
+computed around the expert's pick pixel. Adam, a linear warm-up then cosine decay to
+``lr_final``; batches are drawn from a generator seeded by (``seed``, step), so a resumed run
+draws the same batches as an uninterrupted one.
+
+Budget and stopping rule are fields of :class:`TrainConfig`, fixed before training: ``steps``
+optimiser steps, the validation loss (validation-split demonstrations, no augmentation)
+measured every ``eval_every`` steps, and the weights of the evaluation with the lowest
+validation loss are the result. A checkpoint (weights, optimiser, curve, best weights) is
+written atomically every ``checkpoint_seconds`` and at every evaluation; ``train`` resumes from
+it. :func:`export` writes the chosen weights (a plain state dict, loadable with
+``weights_only=True``) and their provenance.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from ..artifacts import code_commit, repo_root, write_atomic
+from ..heads.cliport import COLOR_MEAN, COLOR_STD, HEIGHT_MEAN, HEIGHT_STD, CLIPortHead, state_dict_sha256
+from . import augment
+from . import demos as demo_io
+
+#: the six Ravens-style training tasks: the paper's four (packing stand-ins) and two more
+TRAIN_TASKS: tuple[str, ...] = (
+    "stack-block-pyramid-seq-seen-colors", "packing-seen-objects-seq", "packing-seen-objects-group",
+    "assembling-kits-seq-seen-colors", "put-block-in-bowl-seen-colors", "towers-of-hanoi-seq-seen-colors",
+)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything that decides the trained weights (fixed before any test-split evaluation)."""
+
+    tasks: tuple[str, ...] = TRAIN_TASKS
+    demos_per_task: int = 200  # train split, seeds from index 0
+    val_demos_per_task: int = 5  # validation split, seeds from index 0
+    steps: int = 3000
+    batch: int = 4
+    lr: float = 3e-4
+    lr_final: float = 3e-5
+    warmup: int = 100
+    weight_decay: float = 0.0
+    eval_every: int = 300
+    augment: bool = True
+    max_shift: float = 20.0  # pixels
+    bf16: bool = True
+    seed: int = 0
+    head_seed: int = 0
+    checkpoint_seconds: float = 180.0
+    chunk: int = 50  # demonstrations per cached piece
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["tasks"] = list(self.tasks)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "TrainConfig":
+        d = dict(d)
+        d["tasks"] = tuple(d["tasks"])
+        return cls(**d)
+
+    def demo_sets(self, split: str) -> list[demo_io.DemoSet]:
+        n = self.demos_per_task if split == "train" else self.val_demos_per_task
+        return [p for t in self.tasks for p in demo_io.chunked(demo_io.DemoSet(t, split, n), self.chunk)]
+
+
+def raw_inputs(color: np.ndarray, height: np.ndarray) -> torch.Tensor:
+    """(B, 4, H, W) float32: colour in [0, 1] and height in metres (before any warp)."""
+    c = torch.as_tensor(np.asarray(color)).permute(0, 3, 1, 2).float() / 255.0
+    h = torch.as_tensor(np.asarray(height, dtype=np.float32))[:, None]
+    return torch.cat([c, h], dim=1)
+
+
+def normalise(raw: torch.Tensor) -> torch.Tensor:
+    """(B, 4, H, W) raw → (B, 6, H, W) head inputs, exactly as :func:`uanb.heads.cliport.obs_to_tensor`."""
+    color = (raw[:, :3] - COLOR_MEAN) / COLOR_STD
+    height = ((raw[:, 3:4] - HEIGHT_MEAN) / HEIGHT_STD).expand(-1, 3, -1, -1)
+    return torch.cat([color, height], dim=1).contiguous()
+
+
+def losses(head: CLIPortHead, batch: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor]:
+    """Mean pick and place cross-entropy (nats) of a batch (inputs already normalised)."""
+    x, text = batch["x"], list(batch["instruction"])
+    pick = head.pick_logits(x, text).float()
+    b, h, w = pick.shape
+    pick_target = torch.as_tensor(batch["pick_rc"][:, 0] * w + batch["pick_rc"][:, 1], dtype=torch.int64)
+    pick_loss = F.cross_entropy(pick.reshape(b, -1), pick_target)
+    place = head.place_logits(x, text, batch["pick_rc"]).float()
+    r = place.shape[1]
+    place_target = torch.as_tensor((batch["rotation"] * h + batch["place_rc"][:, 0]) * w
+                                   + batch["place_rc"][:, 1], dtype=torch.int64)
+    place_loss = F.cross_entropy(place.reshape(b, r * h * w), place_target)
+    return pick_loss, place_loss
+
+
+def make_batch(data: dict[str, np.ndarray], idx: np.ndarray, rng: np.random.Generator | None,
+               max_shift: float = 20.0) -> dict[str, Any]:
+    """Rows ``idx`` of ``data`` as a training batch, SE(2)-augmented when ``rng`` is given."""
+    raw = raw_inputs(data["color"][idx], data["height"][idx])
+    pick = data["pick_rc"][idx].astype(np.int64)
+    place = data["place_rc"][idx].astype(np.int64)
+    if rng is not None:
+        labels = np.stack([pick, place], axis=1)
+        theta, shift = augment.draw_transforms(rng, labels, raw.shape[-2:], max_shift=max_shift)
+        raw = augment.warp(raw, theta, shift)
+        moved = augment.move_labels(labels, theta, shift, raw.shape[-2:])
+        pick, place = moved[:, 0], moved[:, 1]
+    return {"x": normalise(raw), "instruction": data["instruction"][idx], "pick_rc": pick,
+            "place_rc": place, "rotation": data["rotation"][idx].astype(np.int64)}
+
+
+def evaluate_loss(head: CLIPortHead, data: dict[str, np.ndarray], bf16: bool, batch: int = 8,
+                  by_task: bool = False) -> dict[str, float]:
+    """Mean pick, place and total loss over every row of ``data`` (no augmentation, no grad)."""
+    was = head.training
+    head.eval()
+    n = len(data["seed"])
+    pick_sum = np.zeros(n)
+    place_sum = np.zeros(n)
+    with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+        for s in range(0, n, batch):
+            idx = np.arange(s, min(n, s + batch))
+            b = make_batch(data, idx, None)
+            pl, ql = _per_sample(head, b)
+            pick_sum[idx], place_sum[idx] = pl, ql
+    head.train(was)
+    out = {"pick": float(pick_sum.mean()), "place": float(place_sum.mean())}
+    out["total"] = out["pick"] + out["place"]
+    if by_task:
+        for task in np.unique(data["task"]):
+            m = data["task"] == task
+            out[f"pick/{task}"] = float(pick_sum[m].mean())
+            out[f"place/{task}"] = float(place_sum[m].mean())
+    return out
+
+
+def _per_sample(head: CLIPortHead, batch: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    x, text = batch["x"], list(batch["instruction"])
+    pick = head.pick_logits(x, text).float()
+    b, h, w = pick.shape
+    pt = torch.as_tensor(batch["pick_rc"][:, 0] * w + batch["pick_rc"][:, 1], dtype=torch.int64)
+    place = head.place_logits(x, text, batch["pick_rc"]).float()
+    qt = torch.as_tensor((batch["rotation"] * h + batch["place_rc"][:, 0]) * w + batch["place_rc"][:, 1],
+                         dtype=torch.int64)
+    pl = F.cross_entropy(pick.reshape(b, -1), pt, reduction="none")
+    ql = F.cross_entropy(place.reshape(b, -1), qt, reduction="none")
+    return pl.numpy(), ql.numpy()
+
+
+def learning_rate(config: TrainConfig, step: int) -> float:
+    """Linear warm-up to ``lr`` over ``warmup`` steps, then cosine decay to ``lr_final``."""
+    if step < config.warmup:
+        return config.lr * (step + 1) / config.warmup
+    frac = (step - config.warmup) / max(1, config.steps - config.warmup)
+    return config.lr_final + 0.5 * (config.lr - config.lr_final) * (1 + math.cos(math.pi * min(1.0, frac)))
+
+
+@dataclass
+class TrainResult:
+    head: CLIPortHead
+    best_step: int
+    best_val: dict[str, float]
+    curve: list[dict[str, float]]
+    wall_seconds: float
+    config: TrainConfig
+    demo_records: list[dict[str, Any]] = field(default_factory=list)
+
+
+def load_demos(config: TrainConfig, split: str, cache: Path | None = None, workers: int = 1,
+               progress: bool = True) -> tuple[dict[str, np.ndarray], list[dict[str, Any]]]:
+    """The config's demonstrations of ``split`` (generated when missing) and their records."""
+    sets = config.demo_sets(split)
+    paths = demo_io.ensure_all(sets, cache=cache, workers=workers, progress=progress)
+    data = demo_io.load(paths)
+    demo_io.check_disjoint(data)
+    records = []
+    for p in paths:
+        rec = json.loads(Path(p).with_suffix(".json").read_text())
+        records.append({k: rec[k] for k in ("task", "split", "start", "count", "kept", "discarded_seeds",
+                                            "steps", "sim_version")}
+                       | {"seeds": [e["seed"] for e in rec["episodes"]]})
+    return data, records
+
+
+def train(config: TrainConfig, run_dir: str | os.PathLike[str], cache: Path | None = None,
+          workers: int = 1, progress: bool = True, log: Callable[[str], None] = print,
+          stop_after_seconds: float | None = None) -> TrainResult:
+    """Train (or resume) ``config`` in ``run_dir``; returns the best-validation weights.
+
+    ``stop_after_seconds`` ends this call early (the checkpoint keeps the state; call again to
+    go on): the budget itself is ``config.steps`` and does not depend on it.
+    """
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    ckpt_path = run_dir / "checkpoint.pt"
+    train_data, train_records = load_demos(config, "train", cache, workers, progress)
+    val_data, val_records = load_demos(config, "validation", cache, workers, progress)
+    head = CLIPortHead(seed=config.head_seed)
+    head.train()
+    opt = torch.optim.Adam(head.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    step, curve, best, elapsed = 0, [], None, 0.0
+    if ckpt_path.is_file():
+        state = torch.load(ckpt_path, map_location="cpu", weights_only=False)
+        if state["config"] != config.to_dict():
+            raise ValueError(f"{ckpt_path} was written by a different configuration; "
+                             f"use another run directory or delete it")
+        head.load_state_dict(state["model"])
+        opt.load_state_dict(state["optimizer"])
+        step, curve, best, elapsed = state["step"], state["curve"], state["best"], state["elapsed"]
+        log(f"resumed at step {step} ({elapsed / 60:.1f} min trained so far)")
+    n = len(train_data["seed"])
+    log(f"{n} training samples from {sum(r['kept'] for r in train_records)} demonstrations; "
+        f"{len(val_data['seed'])} validation samples")
+
+    def save() -> None:
+        tmp = ckpt_path.with_suffix(".tmp")
+        torch.save({"config": config.to_dict(), "model": head.state_dict(), "optimizer": opt.state_dict(),
+                    "step": step, "curve": curve, "best": best, "elapsed": elapsed}, tmp)
+        os.replace(tmp, ckpt_path)
+
+    start = time.perf_counter()
+    session_start, last_save = start, start
+    window: list[tuple[float, float]] = []
+    while step < config.steps:
+        rng = np.random.default_rng([config.seed, step])
+        idx = rng.choice(n, size=config.batch, replace=False)
+        batch = make_batch(train_data, idx, rng if config.augment else None, config.max_shift)
+        for g in opt.param_groups:
+            g["lr"] = learning_rate(config, step)
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=config.bf16):
+            pick_loss, place_loss = losses(head, batch)
+        loss = pick_loss + place_loss
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        step += 1
+        window.append((float(pick_loss.detach()), float(place_loss.detach())))
+        now = time.perf_counter()
+        if step % config.eval_every == 0 or step == config.steps:
+            elapsed += now - start
+            start = now
+            val = evaluate_loss(head, val_data, config.bf16)
+            w = np.mean(window, axis=0)
+            window = []
+            point = {"step": step, "train_pick": float(w[0]), "train_place": float(w[1]),
+                     "val_pick": val["pick"], "val_place": val["place"], "val_total": val["total"],
+                     "lr": learning_rate(config, step - 1), "minutes": elapsed / 60}
+            curve.append(point)
+            if best is None or val["total"] < best["val"]["total"]:
+                best = {"step": step, "val": val, "model": {k: v.clone() for k, v in head.state_dict().items()}}
+            log(f"step {step}/{config.steps}  train {w.sum():.3f} (pick {w[0]:.3f}, place {w[1]:.3f})  "
+                f"val {val['total']:.3f}  best@{best['step']}  {elapsed / 60:.1f} min")
+            start = time.perf_counter()
+            save()
+            last_save = start
+        elif now - last_save > config.checkpoint_seconds:
+            elapsed += now - start
+            start = now
+            save()
+            last_save = now
+        if stop_after_seconds is not None and time.perf_counter() - session_start > stop_after_seconds:
+            elapsed += time.perf_counter() - start
+            save()
+            log(f"stopped after {stop_after_seconds:.0f} s at step {step}; run again to resume")
+            break
+    if best is not None:
+        head.load_state_dict(best["model"])
+    head.eval()
+    return TrainResult(head, best["step"] if best else 0, best["val"] if best else {}, curve, elapsed, config, train_records + val_records)
+
+
+def file_sha256(path: str | os.PathLike[str]) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def weights_dir() -> Path:
+    return repo_root() / "uanb" / "heads" / "weights"
+
+
+def export(result: TrainResult, name: str = "cliport-ravens6", out_dir: Path | None = None,
+           probe: dict[str, float] | None = None) -> Path:
+    """Write ``<name>.pt`` (state dict) and ``<name>.json`` (provenance); returns the .pt path."""
+    from ..sim import SIM_VERSION
+
+    out_dir = out_dir or weights_dir()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    pt = out_dir / f"{name}.pt"
+    tmp = pt.with_suffix(".tmp")
+    torch.save(result.head.state_dict(), tmp)
+    os.replace(tmp, pt)
+    provenance = {
+        "name": name,
+        "file": pt.name,
+        "file_sha256": file_sha256(pt),
+        "state_dict_sha256": state_dict_sha256(result.head),
+        "parameters": int(sum(p.numel() for p in result.head.parameters())),
+        "vocabulary": list(result.head.tokenizer.vocab),
+        "config": result.config.to_dict(),
+        "demonstrations": result.demo_records,
+        "sim_version": SIM_VERSION,
+        "code_commit": code_commit(),
+        "torch": torch.__version__,
+        "best_step": result.best_step,
+        "final_validation_loss": result.best_val,
+        "curve": result.curve,
+        "wall_seconds": result.wall_seconds,
+        "probe": probe or {},
+        "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+    write_atomic(out_dir / f"{name}.json", json.dumps(provenance, indent=1) + "\n")
+    return pt
+
+
+#: the rows :func:`probe_loss` scores: the first validation demonstration of these tasks
+PROBE_TASKS: tuple[str, ...] = ("stack-block-pyramid-seq-seen-colors", "assembling-kits-seq-seen-colors")
+
+
+def probe_data(cache: Path | None = None) -> dict[str, np.ndarray]:
+    """Every step of the first validation-split demonstration of each :data:`PROBE_TASKS` task."""
+    paths = demo_io.ensure_all([demo_io.DemoSet(t, "validation", 1) for t in PROBE_TASKS], cache=cache,
+                               progress=False)
+    return demo_io.load(paths)
+
+
+def probe_loss(head: CLIPortHead, data: dict[str, np.ndarray] | None = None) -> dict[str, float]:
+    """fp32 validation loss of ``head`` on :func:`probe_data` (a check that weights reproduce)."""
+    out = evaluate_loss(head, probe_data() if data is None else data, bf16=False)
+    out["rows"] = float(len((probe_data() if data is None else data)["seed"]))
+    return out
+
+
+def pretrain(name: str = "cliport-ravens6", config: TrainConfig | None = None,
+             run_dir: str | os.PathLike[str] | None = None, workers: int = 2,
+             stop_after_seconds: float | None = None, out_dir: Path | None = None) -> Path | None:
+    """Train (resuming from ``run_dir``) and export the weights; ``None`` if stopped early."""
+    config = config or TrainConfig()
+    run_dir = Path(run_dir) if run_dir else repo_root() / "runs" / "train" / name
+    result = train(config, run_dir, workers=workers, stop_after_seconds=stop_after_seconds)
+    if not result.curve or result.curve[-1]["step"] < config.steps:
+        return None
+    return export(result, name, out_dir, probe=probe_loss(result.head))

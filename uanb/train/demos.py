@@ -1,0 +1,198 @@
+"""Demonstration datasets for pre-training: expert steps as arrays, cached per (task, split, range).
+
+A demonstration set is named by (task, split, first seed index, count) and regenerated bit for
+bit from the seeds (:mod:`uanb.sim.demos`): only successful expert episodes are kept (reward
+> 0.99), the discarded seeds are listed. Each set is one ``.npz`` of
+
+* ``color`` (N, 320, 160, 3) uint8 and ``height`` (N, 320, 160) float16 (metres; float16 is
+  exact to 0.1 mm below 0.28 m), the observation *before* each expert step;
+* ``pick_rc``, ``place_rc`` (N, 2) int16 pixels (row, col) of the expert's pick and place;
+* ``rotation`` (N,) int16: yaw bin of place.yaw − pick.yaw (36 bins of 10°);
+* ``instruction`` (N,) str, ``seed`` and ``step`` (N,) int32.
+
+Alongside it a small JSON record (seed, step, instruction and the expert's world action per
+step, plus kept/discarded counts and the simulator version): that record is what the kit
+commits; the arrays are a cache under ``runs/`` and are rebuilt from it. Generation is
+resumable per set (each file is written atomically) and can use several processes.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..artifacts import repo_root, write_atomic
+
+SUCCESS = 0.99
+
+
+@dataclass(frozen=True)
+class DemoSet:
+    """Which demonstrations: ``count`` successful episodes of ``task`` from seed index ``start``."""
+
+    task: str
+    split: str
+    count: int
+    start: int = 0
+
+    @property
+    def stem(self) -> str:
+        return f"{self.task}--{self.split}-{self.start}-{self.count}"
+
+
+def default_cache() -> Path:
+    """``$UANB_DEMO_CACHE`` or ``<repo>/runs/demos``."""
+    return Path(os.environ.get("UANB_DEMO_CACHE", repo_root() / "runs" / "demos"))
+
+
+def _sim_dir(cache: Path) -> Path:
+    from ..sim import SIM_VERSION
+
+    return cache / SIM_VERSION
+
+
+def generate(demo_set: DemoSet, max_tries: int | None = None) -> tuple[dict[str, np.ndarray], dict]:
+    """Run the expert; return (arrays, record) of ``demo_set`` (see the module docstring)."""
+    from ..sim import SIM_VERSION, make, splits
+    from ..sim.camera import PICK_GRID, world_to_pixel, yaw_to_bin
+
+    max_tries = 2 * demo_set.count + 10 if max_tries is None else max_tries
+    available = len(splits.SPLITS[demo_set.split]) - demo_set.start
+    candidates = splits.seeds(demo_set.split, min(max_tries, available), demo_set.start)
+    h, w = PICK_GRID.shape
+    cols: dict[str, list] = {k: [] for k in ("color", "height", "pick_rc", "place_rc", "rotation",
+                                             "instruction", "seed", "step")}
+    episodes, discarded = [], []
+    with make(demo_set.task) as env:
+        for seed in candidates:
+            if len(episodes) == demo_set.count:
+                break
+            obs, _ = env.reset(seed=seed)
+            rows, total, done = [], 0.0, False
+            while not done:
+                action = env.oracle_action()
+                pr, pc = world_to_pixel(action.pick[0], action.pick[1])
+                qr, qc = world_to_pixel(action.place[0], action.place[1])
+                rows.append({"color": obs["color"], "height": obs["height"].astype(np.float16),
+                             "pick_rc": (min(max(pr, 0), h - 1), min(max(pc, 0), w - 1)),
+                             "place_rc": (min(max(qr, 0), h - 1), min(max(qc, 0), w - 1)),
+                             "rotation": yaw_to_bin(action.place[2] - action.pick[2]),
+                             "instruction": str(obs["instruction"]), "seed": seed,
+                             "step": len(rows), "action": [list(action.pick), list(action.place)]})
+                obs, reward, terminated, truncated, _ = env.step(action)
+                total += float(reward)
+                done = terminated or truncated
+            if total <= SUCCESS:
+                discarded.append(int(seed))
+                continue
+            episodes.append({"seed": int(seed), "steps": [
+                {"instruction": r["instruction"], "action": r["action"]} for r in rows]})
+            for r in rows:
+                for k in cols:
+                    cols[k].append(r[k])
+    if len(episodes) < demo_set.count:
+        raise RuntimeError(f"{demo_set.task}: only {len(episodes)} of {demo_set.count} expert "
+                           f"demonstrations succeeded in {len(episodes) + len(discarded)} seeds "
+                           f"of {demo_set.split!r}")
+    arrays = {
+        "color": np.stack(cols["color"]).astype(np.uint8),
+        "height": np.stack(cols["height"]).astype(np.float16),
+        "pick_rc": np.asarray(cols["pick_rc"], dtype=np.int16),
+        "place_rc": np.asarray(cols["place_rc"], dtype=np.int16),
+        "rotation": np.asarray(cols["rotation"], dtype=np.int16),
+        "instruction": np.asarray(cols["instruction"]),
+        "seed": np.asarray(cols["seed"], dtype=np.int32),
+        "step": np.asarray(cols["step"], dtype=np.int32),
+    }
+    record = {"task": demo_set.task, "split": demo_set.split, "start": demo_set.start,
+              "count": demo_set.count, "sim_version": SIM_VERSION, "kept": len(episodes),
+              "discarded_seeds": discarded, "steps": int(len(arrays["seed"])), "episodes": episodes}
+    return arrays, record
+
+
+def path_of(demo_set: DemoSet, cache: Path | None = None) -> Path:
+    return _sim_dir(cache or default_cache()) / f"{demo_set.stem}.npz"
+
+
+def ensure(demo_set: DemoSet, cache: Path | None = None) -> Path:
+    """The cached ``.npz`` of ``demo_set``, generated first when missing (atomic write)."""
+    path = path_of(demo_set, cache)
+    if path.is_file():
+        return path
+    arrays, record = generate(demo_set)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez(tmp, **arrays)
+    os.replace(tmp, path)
+    write_atomic(path.with_suffix(".json"), json.dumps(record, indent=1) + "\n")
+    return path
+
+
+def _ensure_str(args: tuple[DemoSet, str | None]) -> str:
+    demo_set, cache = args
+    return str(ensure(demo_set, Path(cache) if cache else None))
+
+
+def ensure_all(demo_sets: Sequence[DemoSet], cache: Path | None = None, workers: int = 1,
+               progress: bool = True) -> list[Path]:
+    """Every set of ``demo_sets``, generating the missing ones on ``workers`` processes."""
+    todo = [d for d in demo_sets if not path_of(d, cache).is_file()]
+    if todo and progress:
+        print(f"generating {len(todo)} of {len(demo_sets)} demonstration sets "
+              f"({sum(d.count for d in todo)} episodes) on {workers} process(es)", flush=True)
+    args = [(d, str(cache) if cache else None) for d in todo]
+    if workers > 1 and len(todo) > 1:
+        with ProcessPoolExecutor(workers) as pool:
+            for d, p in zip(todo, pool.map(_ensure_str, args)):
+                if progress:
+                    print(f"  {d.stem}: {p}", flush=True)
+    else:
+        for a in args:
+            p = _ensure_str(a)
+            if progress:
+                print(f"  {a[0].stem}: {p}", flush=True)
+    return [path_of(d, cache) for d in demo_sets]
+
+
+def load(paths: Iterable[Path]) -> dict[str, np.ndarray]:
+    """Concatenate cached sets into one dict of arrays (plus ``task`` per row)."""
+    parts = []
+    for p in paths:
+        with np.load(p) as z:
+            part = {k: z[k] for k in z.files}
+        part["task"] = np.full(len(part["seed"]), Path(p).name.split("--")[0])
+        parts.append(part)
+    if not parts:
+        raise ValueError("no demonstration sets given")
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+def chunked(demo_set: DemoSet, size: int) -> list[DemoSet]:
+    """Split a set into consecutive pieces of at most ``size`` demonstrations (parallel, resumable).
+
+    Pieces are by seed *index* range, so two pieces never share a seed; a piece keeps trying
+    consecutive seeds past its range only if some of its own fail, which the expert's 100 %
+    success rate makes rare; :func:`check_disjoint` verifies the seeds actually used.
+    """
+    out, start = [], demo_set.start
+    while start < demo_set.start + demo_set.count:
+        n = min(size, demo_set.start + demo_set.count - start)
+        out.append(DemoSet(demo_set.task, demo_set.split, n, start))
+        start += n
+    return out
+
+
+def check_disjoint(arrays: dict[str, np.ndarray]) -> None:
+    """Raise if one (task, seed) episode appears in two pieces (its steps would repeat)."""
+    keys = set()
+    for task, seed, step in zip(arrays["task"], arrays["seed"], arrays["step"]):
+        k = (str(task), int(seed), int(step))
+        if k in keys:
+            raise ValueError(f"demonstration {k} appears twice")
+        keys.add(k)
