@@ -3,7 +3,7 @@ MODE ?= quick
 WHAT ?= calibration
 ARGS ?=
 
-.PHONY: help bootstrap reproduce test test-slow lab bench
+.PHONY: help bootstrap reproduce test test-slow lab bench pretrain
 .DEFAULT_GOAL := help
 
 help:
@@ -14,6 +14,7 @@ help:
 	@echo "  make test-slow                            heavier tests marked slow"
 	@echo "  make lab                                  register the uanb kernel and start JupyterLab"
 	@echo "  make bench [WHAT=calibration] [ARGS=...]  run a benchmark (python -m uanb.bench)"
+	@echo "  make pretrain [ARGS=...]                  retrain the committed CLIPort-style head (hours on CPU)"
 
 bootstrap:
 	$(PYTHON) -m uanb bootstrap
@@ -32,3 +33,6 @@ lab: bootstrap
 
 bench: bootstrap
 	.venv/bin/python -m uanb bench $(WHAT) $(ARGS)
+
+pretrain: bootstrap
+	.venv/bin/python -m uanb pretrain $(ARGS)

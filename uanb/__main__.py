@@ -1,4 +1,4 @@
-"""Command line of the kit: ``python -m uanb {bootstrap,reproduce,test,lab,bench}``.
+"""Command line of the kit: ``python -m uanb {bootstrap,reproduce,test,lab,bench,pretrain}``.
 
 Only the standard library is imported at module level, so ``python -m uanb bootstrap``
 works under a bare Python; heavy modules are imported inside the subcommands.
@@ -90,6 +90,20 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return subprocess.run(command, cwd=_repo_root(), check=False).returncode
 
 
+def cmd_pretrain(args: argparse.Namespace) -> int:
+    """Train (or resume) the CLIPort-style head and export ``uanb/heads/weights/<name>.pt``."""
+    from uanb.train import cliport
+
+    out = cliport.pretrain(name=args.name, run_dir=args.run_dir, workers=args.workers,
+                           stop_after_seconds=args.stop_after_seconds)
+    if out is None:
+        print("uanb pretrain: stopped before the end of the budget; the checkpoint keeps the "
+              "state, run the same command again to resume.", flush=True)
+    else:
+        print(f"uanb pretrain: wrote {out} and {out.with_suffix('.json').name}", flush=True)
+    return 0
+
+
 def cmd_refresh_outputs(args: argparse.Namespace) -> int:
     """Re-execute notebooks; keep only the outputs that nbval checks."""
     from uanb import notebook_outputs
@@ -100,7 +114,7 @@ def cmd_refresh_outputs(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     """The ``python -m uanb`` argument parser."""
     parser = argparse.ArgumentParser(
-        prog="python -m uanb", description="uanb kit: bootstrap, reproduce, test, lab, bench.")
+        prog="python -m uanb", description="uanb kit: bootstrap, reproduce, test, lab, bench, pretrain.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("bootstrap", help="create .venv and install the pinned environment")
@@ -123,6 +137,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("what", metavar="WHAT")
     p.add_argument("rest", nargs=argparse.REMAINDER, metavar="ARGS")
     p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("pretrain", help="retrain the committed CLIPort-style head (hours on CPU)")
+    p.add_argument("--name", default="cliport-ravens6",
+                   help="weights name: uanb/heads/weights/NAME.pt and NAME.json")
+    p.add_argument("--run-dir", type=Path, default=None, metavar="DIR",
+                   help="checkpoint directory, resumed when present (default runs/train/NAME)")
+    p.add_argument("--workers", type=int, default=2,
+                   help="processes generating the demonstrations (default 2)")
+    p.add_argument("--stop-after-seconds", type=float, default=None, metavar="S",
+                   help="end this call after S seconds (checkpointed; run again to resume)")
+    p.set_defaults(func=cmd_pretrain)
 
     p = sub.add_parser("refresh-outputs", help="store the outputs nbval checks in the notebooks")
     p.add_argument("names", nargs="*", metavar="NAME")

@@ -28,7 +28,12 @@ class Policy(Protocol):
         """Reset any per-episode state; random draws must derive from (task, seed) only."""
 
     def act(self, obs: Mapping[str, Any], decoder: Decoder, env: Any) -> Any:
-        """Decode every head through ``decoder`` and return the environment action."""
+        """Decode every head through ``decoder`` and return the environment action.
+
+        A policy may also define ``diagnose(obs, action, env) -> dict``: called after ``act``
+        and before the step, its result is stored with the step (e.g. the pick's offset from
+        the target object, measured from privileged state for analysis only).
+        """
 
 
 def run_episode(env: Any, policy: Policy, method: Method, temperatures: Mapping[str, float],
@@ -41,6 +46,8 @@ def run_episode(env: Any, policy: Policy, method: Method, temperatures: Mapping[
     while not (terminated or truncated):
         decoder = Decoder(method, temperatures)
         action = policy.act(obs, decoder, env)
+        diagnose = getattr(policy, "diagnose", None)  # optional: measured before the step
+        diagnostics = to_jsonable(diagnose(obs, action, env)) if diagnose is not None else None
         obs, reward, terminated, truncated, info = env.step(action)
         total += float(reward)
         steps.append({
@@ -48,6 +55,7 @@ def run_episode(env: Any, policy: Policy, method: Method, temperatures: Mapping[
             "heads": [c.to_dict() for c in decoder.choices],
             "reward": float(reward),
             "outcome": to_jsonable(info.get("outcome")),
+            **({"diagnostics": diagnostics} if diagnostics is not None else {}),
         })
     success = bool(info.get("success", total >= 1.0 - 1e-6))
     return {

@@ -308,6 +308,17 @@ class CLIPortPolicy:
         qx, qy = pixel_to_world(place.index[1], place.index[2])
         return PickPlace(pick=(px, py, 0.0), place=(qx, qy, bin_to_yaw(place.index[0])))
 
+    def diagnose(self, obs: Mapping[str, Any], action, env) -> dict[str, Any]:
+        """Analysis only (privileged state): the pick's xy distance (m) to the nearest object of
+        the current goal, and that object's name; ``None`` values when the task has no goal left."""
+        goal = env.task.goal_objects()
+        if not goal:
+            return {"pick_offset_m": None, "target": None}
+        xy = np.array([env.world.xy_yaw(b)[:2] for b in goal])
+        d = np.hypot(*(xy - np.asarray(action.pick[:2])).T)
+        k = int(np.argmin(d))
+        return {"pick_offset_m": float(d[k]), "target": goal[k].name}
+
     def calibration_logits(self, obs: Mapping[str, Any], expert_action, env
                            ) -> dict[str, tuple[np.ndarray, int]]:
         """Both heads at the expert's state; the place map is computed around the expert's pick."""

@@ -51,13 +51,13 @@ class TrainConfig:
     tasks: tuple[str, ...] = TRAIN_TASKS
     demos_per_task: int = 200  # train split, seeds from index 0
     val_demos_per_task: int = 5  # validation split, seeds from index 0
-    steps: int = 3000
+    steps: int = 6000
     batch: int = 4
     lr: float = 3e-4
     lr_final: float = 3e-5
     warmup: int = 100
     weight_decay: float = 0.0
-    eval_every: int = 300
+    eval_every: int = 500
     augment: bool = True
     max_shift: float = 20.0  # pixels
     bf16: bool = True
@@ -217,14 +217,20 @@ def train(config: TrainConfig, run_dir: str | os.PathLike[str], cache: Path | No
     head.train()
     opt = torch.optim.Adam(head.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     step, curve, best, elapsed = 0, [], None, 0.0
+    window: list[tuple[float, float]] = []
     if ckpt_path.is_file():
         state = torch.load(ckpt_path, map_location="cpu", weights_only=False)
         if state["config"] != config.to_dict():
-            raise ValueError(f"{ckpt_path} was written by a different configuration; "
+            new = config.to_dict()
+            diff = ", ".join(f"{k}: {state['config'].get(k)!r} there, {new.get(k)!r} here"
+                             for k in sorted(set(state["config"]) | set(new))
+                             if state["config"].get(k) != new.get(k))
+            raise ValueError(f"{ckpt_path} was written by a different configuration ({diff}); "
                              f"use another run directory or delete it")
         head.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])
         step, curve, best, elapsed = state["step"], state["curve"], state["best"], state["elapsed"]
+        window = [tuple(w) for w in state.get("window", [])]  # train losses since the last evaluation
         log(f"resumed at step {step} ({elapsed / 60:.1f} min trained so far)")
     n = len(train_data["seed"])
     log(f"{n} training samples from {sum(r['kept'] for r in train_records)} demonstrations; "
@@ -233,12 +239,11 @@ def train(config: TrainConfig, run_dir: str | os.PathLike[str], cache: Path | No
     def save() -> None:
         tmp = ckpt_path.with_suffix(".tmp")
         torch.save({"config": config.to_dict(), "model": head.state_dict(), "optimizer": opt.state_dict(),
-                    "step": step, "curve": curve, "best": best, "elapsed": elapsed}, tmp)
+                    "step": step, "curve": curve, "best": best, "elapsed": elapsed, "window": window}, tmp)
         os.replace(tmp, ckpt_path)
 
     start = time.perf_counter()
     session_start, last_save = start, start
-    window: list[tuple[float, float]] = []
     while step < config.steps:
         rng = np.random.default_rng([config.seed, step])
         idx = rng.choice(n, size=config.batch, replace=False)
@@ -342,8 +347,9 @@ def probe_data(cache: Path | None = None) -> dict[str, np.ndarray]:
 
 def probe_loss(head: CLIPortHead, data: dict[str, np.ndarray] | None = None) -> dict[str, float]:
     """fp32 validation loss of ``head`` on :func:`probe_data` (a check that weights reproduce)."""
-    out = evaluate_loss(head, probe_data() if data is None else data, bf16=False)
-    out["rows"] = float(len((probe_data() if data is None else data)["seed"]))
+    data = probe_data() if data is None else data
+    out = evaluate_loss(head, data, bf16=False)
+    out["rows"] = float(len(data["seed"]))
     return out
 
 

@@ -129,8 +129,9 @@ def ensure(demo_set: DemoSet, cache: Path | None = None) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp.npz")
     np.savez(tmp, **arrays)
-    os.replace(tmp, path)
+    # the record first: a cached .npz (what ``ensure`` checks for) always has its .json
     write_atomic(path.with_suffix(".json"), json.dumps(record, indent=1) + "\n")
+    os.replace(tmp, path)
     return path
 
 

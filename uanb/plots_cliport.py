@@ -1,0 +1,179 @@
+"""Figures of the CLIPort-style study (each returns a matplotlib Figure; nothing is saved here)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from .plots import _pyplot
+
+METHOD_COLOURS = {"greedy": "#555555", "ua_pick_T1": "#9ecae1", "ua_pick_cal": "#1f4e9c",
+                  "ua_both_T1": "#fdae6b", "ua_both_cal": "#d94801"}
+
+
+def training_curve_figure(curve: Sequence[Mapping[str, float]], best_step: int | None = None):
+    """Training (mean over the interval, augmented) and validation loss against optimiser steps."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.2))
+    steps = [p["step"] for p in curve]
+    for ax, head in zip(axes, ("pick", "place")):
+        ax.plot(steps, [p[f"train_{head}"] for p in curve], "o-", label="train (augmented)")
+        ax.plot(steps, [p[f"val_{head}"] for p in curve], "s-", label="validation")
+        if best_step:
+            ax.axvline(best_step, color="grey", linestyle=":", label=f"chosen (step {best_step})")
+        ax.set_xlabel("optimiser step")
+        ax.set_ylabel("cross-entropy (nats)")
+        ax.set_title(f"{head} head")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def tau_sweep_figure(rows: Sequence[Mapping[str, Any]], chosen: Mapping[str, float], tasks: Sequence[str]):
+    """Validation reward against τ (pixels), one panel per task plus their mean, per variant."""
+    plt = _pyplot()
+    panels = list(tasks) + ["mean over tasks"]
+    fig, axes = plt.subplots(1, len(panels), figsize=(2.9 * len(panels), 3.0), squeeze=False, sharey=True)
+    greedy = {r["task"]: r["reward"] for r in rows if r["method"] == "greedy"}
+    for v in chosen:
+        taus = sorted({float(r["method"].split("@")[1]) for r in rows if r["method"].startswith(v + "@")})
+        per = {t: {r["task"]: r["reward"] for r in rows if r["method"] == f"{v}@{t:g}"} for t in taus}
+        for ax, task in zip(axes[0], panels):
+            ys = [np.mean([per[t][k] for k in tasks]) if task == panels[-1] else per[t].get(task, np.nan)
+                  for t in taus]
+            ax.plot(taus, ys, "o-", color=METHOD_COLOURS.get(v), label=v)
+    for ax, task in zip(axes[0], panels):
+        g = np.mean([greedy[k] for k in tasks]) if task == panels[-1] else greedy.get(task, np.nan)
+        ax.axhline(g, color=METHOD_COLOURS["greedy"], linestyle="--", label="greedy")
+        ax.set_title(task.replace("-seen-colors", "").replace("-seq", ""), fontsize=8)
+        ax.set_xlabel("τ (px, L∞ half-width)")
+    axes[0, 0].set_ylabel("mean validation reward")
+    axes[0, -1].legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def results_figure(rows: Sequence[Mapping[str, Any]], tasks: Sequence[str], methods: Sequence[str]):
+    """Mean test reward ± SE per task and method (grouped bars)."""
+    plt = _pyplot()
+    by = {(r["task"], r["method"]): r for r in rows}
+    fig, ax = plt.subplots(figsize=(1.9 * len(tasks) + 2, 3.4))
+    width = 0.8 / len(methods)
+    x = np.arange(len(tasks))
+    for j, m in enumerate(methods):
+        ys = [by[(t, m)]["reward"] if (t, m) in by else np.nan for t in tasks]
+        es = [by[(t, m)]["reward_se"] if (t, m) in by else 0 for t in tasks]
+        ax.bar(x + (j - (len(methods) - 1) / 2) * width, ys, width, yerr=es, capsize=2,
+               color=METHOD_COLOURS.get(m), label=m)
+    ax.set_xticks(x, [t.replace("-seen-colors", "").replace("-seq", "") for t in tasks], fontsize=7,
+                  rotation=15)
+    ax.set_ylabel("mean test reward")
+    ax.set_ylim(0, 1.05)
+    ax.legend(fontsize=7, ncol=len(methods), loc="upper center", bbox_to_anchor=(0.5, 1.18))
+    fig.tight_layout()
+    return fig
+
+
+def offsets_figure(offsets: Mapping[tuple[str, str], np.ndarray], tasks: Sequence[str],
+                   methods: Sequence[str] = ("greedy", "ua_pick_cal"), max_mm: float = 40.0):
+    """Histogram of pick offsets (mm) from the nearest current-goal object's centre, per task."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, len(tasks), figsize=(3.0 * len(tasks), 2.8), squeeze=False)
+    bins = np.linspace(0, max_mm, 21)
+    for ax, task in zip(axes[0], tasks):
+        for m in methods:
+            d = 1000 * offsets.get((task, m), np.array([]))
+            if d.size:
+                ax.hist(np.clip(d, 0, max_mm), bins=bins, histtype="step", linewidth=1.6,
+                        color=METHOD_COLOURS.get(m), label=f"{m} (median {np.median(d):.1f} mm)",
+                        weights=np.full(d.size, 1.0 / d.size))
+        ax.set_title(task.replace("-seen-colors", "").replace("-seq", ""), fontsize=8)
+        ax.set_xlabel(f"pick offset (mm; last bin ≥ {max_mm:g})")
+        ax.legend(fontsize=6)
+    axes[0, 0].set_ylabel("fraction of picks")
+    fig.tight_layout()
+    return fig
+
+
+def failures_figure(counts: Sequence[Mapping[str, Any]], tasks: Sequence[str],
+                    methods: Sequence[str] = ("greedy", "ua_pick_cal")):
+    """Failure types per step (fraction of steps) for each task and method, stacked bars."""
+    from .studies.cliport import FAILURES
+
+    plt = _pyplot()
+    by = {(c["task"], c["method"]): c for c in counts}
+    fig, ax = plt.subplots(figsize=(1.6 * len(tasks) * len(methods) / 2 + 2, 3.4))
+    labels, bottoms, x = [], None, np.arange(len(tasks) * len(methods))
+    colours = ["#d62728", "#9467bd", "#ff7f0e", "#8c564b", "#7f7f7f"]
+    fractions = np.array([[by[(t, m)][f] / max(1, by[(t, m)]["steps"]) if (t, m) in by else 0.0
+                           for t in tasks for m in methods] for f in FAILURES])
+    bottoms = np.zeros(len(x))
+    for f, frac, colour in zip(FAILURES, fractions, colours):
+        ax.bar(x, frac, bottom=bottoms, color=colour, label=f)
+        bottoms += frac
+    labels = [f"{t.replace('-seen-colors', '').replace('-seq', '')}\n{m}" for t in tasks for m in methods]
+    ax.set_xticks(x, labels, fontsize=6)
+    ax.set_ylabel("failed steps / steps")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def step_figure(case: Mapping[str, Any], title: str = ""):
+    """The paper's qualitative panel: observation; pick heatmap with the greedy and UA choices;
+    place heatmap (best rotation) around the executed pick; the scene after the step."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 4, figsize=(9.6, 4.4))
+    axes[0].imshow(case["color"])
+    axes[0].set_title("observation", fontsize=9)
+    axes[1].imshow(case["pick_probs"], cmap="inferno")
+    for (r, c), style, label in ((case["greedy_pick"], "x", "greedy"), (case["ua_pick"], "+", "UA")):
+        axes[1].plot(c, r, style, color="cyan" if label == "UA" else "white", markersize=12,
+                     markeredgewidth=2, label=label)
+    axes[1].legend(fontsize=7, loc="lower right")
+    axes[1].set_title("pick probability (calibrated)", fontsize=9)
+    axes[2].imshow(case["place_probs"], cmap="inferno")
+    r, c = case["place"]
+    axes[2].plot(c, r, "+", color="cyan", markersize=12, markeredgewidth=2)
+    axes[2].set_title(f"place probability (rotation {case['rotation_deg']:.0f}°)", fontsize=9)
+    axes[3].imshow(case["color_after"])
+    axes[3].set_title(f"after: reward {case['reward']:+.2f}, {case['outcome']}", fontsize=9)
+    for ax in axes:
+        ax.set_xticks([])
+        ax.set_yticks([])
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def size_study_figure(ece_rows: Sequence[Mapping[str, Any]], gain_rows: Sequence[Mapping[str, Any]]):
+    """ECE (held-out, neighbourhood event) and the UA gain against the number of calibration demos."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(11, 3.2))
+    for ax, head in zip(axes[:2], ("pick", "place")):
+        for event, style in (("exact", "o-"), ("neighbourhood", "s--")):
+            sizes = sorted({r["n_demos"] for r in ece_rows})
+            ys = [np.mean([r["ece"] for r in ece_rows if r["n_demos"] == n and r["head"] == head
+                           and r["event"] == event]) for n in sizes]
+            ax.plot(sizes, np.array(ys) * 100, style, label=event)
+        ax.set_xscale("log")
+        ax.set_xlabel("calibration demonstrations")
+        ax.set_ylabel("held-out ECE (%)")
+        ax.set_title(f"{head} head (mean over tasks)")
+        ax.legend(fontsize=8)
+    ua = [r for r in gain_rows if r["method"] != "greedy"]
+    sizes = sorted({r["n_demos"] for r in ua})
+    means = [np.mean([r["gain"] for r in ua if r["n_demos"] == n]) for n in sizes]
+    ses = [np.sqrt(np.sum([r["gain_se"] ** 2 for r in ua if r["n_demos"] == n]))
+           / max(1, len([r for r in ua if r["n_demos"] == n])) for n in sizes]
+    axes[2].errorbar(sizes, means, yerr=ses, fmt="o-", capsize=3)
+    axes[2].axhline(0, color="grey", linewidth=0.8)
+    axes[2].set_xscale("log")
+    axes[2].set_xlabel("calibration demonstrations")
+    axes[2].set_ylabel("UA − greedy (validation reward)")
+    axes[2].set_title("gain of calibrated UA (pick)")
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,108 @@
+"""Run the CLIPort-style study in the background, resumably: ``python -m uanb.studies.cliport_run``.
+
+Stages, in order (each is cached or resumable in the run directory, so an interrupted run
+goes on where it stopped): per-task calibration (collect + fit), the validation τ sweep, the
+calibration-set-size study (held-out ECE), the first ``--first-test`` test episodes per task,
+the size study's validation rewards, then the remaining test episodes up to ``--test``.
+Notebooks 04 and 07 in paper mode read what this run stored.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..sim.registry import PAPER_TASKS
+from . import cliport as st
+
+
+@dataclass(frozen=True)
+class Settings:
+    """A mode's sizes (demonstrations and episodes per task)."""
+
+    n_cal: int
+    n_holdout: int
+    sizes: tuple[int, ...]
+    n_val: int
+    n_val_gain: int
+    taus_px: tuple[float, ...]
+    n_test: int
+    first_test: int
+
+
+MODES = {
+    "paper": Settings(n_cal=100, n_holdout=20, sizes=(5, 10, 25, 50, 100), n_val=15, n_val_gain=15,
+                      taus_px=st.TAUS_PX, n_test=1000, first_test=100),
+    "quick": Settings(n_cal=5, n_holdout=2, sizes=(2, 5), n_val=2, n_val_gain=2, taus_px=(5,),
+                      n_test=3, first_test=3),
+}
+
+
+def _collect_task(args: tuple[str, str, int, str, str]) -> str:
+    import torch
+
+    torch.set_num_threads(1)
+    run_dir, task, n, split, weights = args
+    study = st.CLIPortStudy(run_dir, weights=weights, progress=False)
+    study.calibration_data(task, n, split)
+    return task
+
+
+def collect_all(run_dir: Path, tasks, n: int, split: str, weights: str | None, workers: int) -> None:
+    """Spool calibration logits for every task, ``workers`` tasks at a time."""
+    args = [(str(run_dir), t, n, split, weights) for t in tasks]
+    with ProcessPoolExecutor(workers) as pool:
+        for task in pool.map(_collect_task, args):
+            print(f"  spooled {n} {split} demonstrations of {task}", flush=True)
+
+
+def run(mode: str = "paper", run_dir: str | os.PathLike[str] | None = None, workers: int = 2,
+        weights: str | None = None) -> None:
+    s = MODES[mode]
+    run_dir = Path(run_dir or st.default_run_dir())
+    tasks = list(PAPER_TASKS)
+    study = st.CLIPortStudy(run_dir, weights=weights, workers=workers)
+    t0 = time.perf_counter()
+
+    def stage(name: str) -> None:
+        print(f"[{(time.perf_counter() - t0) / 60:6.1f} min] {name}", flush=True)
+
+    stage(f"calibration: {s.n_cal} demonstrations per task")
+    collect_all(run_dir, tasks, s.n_cal, "calibration", weights, workers)
+    temps, _ = study.temperatures(tasks, s.n_cal)
+    stage(f"τ sweep on {s.n_val} validation seeds per task")
+    taus, _ = study.sweep(tasks, s.n_val, temps, s.taus_px)
+    print(f"  chosen τ (px): {taus}", flush=True)
+    stage("calibration-set size: held-out demonstrations")
+    collect_all(run_dir, st.MAIN_TASKS, s.n_holdout, "validation", weights, workers)
+    st.save_json(run_dir / "size_study_ece.json", study.size_study(st.MAIN_TASKS, s.sizes, s.n_holdout))
+    stage(f"test: first {s.first_test} episodes per task")
+    study.test(tasks, s.first_test, taus, temps)
+    stage("calibration-set size: validation rewards")
+    st.save_json(run_dir / "size_study_gain.json",
+                 study.size_gain(st.MAIN_TASKS, s.sizes, s.n_val_gain, taus["ua_pick_cal"]))
+    stage(f"test: up to {s.n_test} episodes per task (seed-major)")
+    step = max(s.first_test, 50)
+    for n in range(s.first_test + step, s.n_test + step, step):
+        study.test(tasks, min(n, s.n_test), taus, temps)
+        stage(f"  {min(n, s.n_test)} test episodes per task stored")
+    stage("done")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--mode", choices=sorted(MODES), default="paper")
+    parser.add_argument("--run-dir", default=None)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--weights", default=None)
+    args = parser.parse_args(argv)
+    run(args.mode, args.run_dir, args.workers, args.weights)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
