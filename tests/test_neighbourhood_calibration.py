@@ -82,3 +82,19 @@ def test_expert_outside_the_grid_is_refused():
         neighbourhood_pairs(np.full((1, 4), 0.25), np.array([4]), 1.0)
     with pytest.raises(ValueError, match="non-negative"):
         top_label_pairs(np.array([[0.5, -0.5]]), np.array([0]))
+
+
+@pytest.mark.parametrize("metric", ["l2", "linf", "l1"])
+@pytest.mark.parametrize("closed", [False, True])
+def test_window_mass_equals_full_distance_grid(metric, closed):
+    from uanb.calibration.neighbourhood import mass_within
+    from uanb.geometry import Grid, within
+
+    rng = np.random.default_rng(3)
+    grid = Grid.of((12, 20, 16), spacing=(10.0, 0.003125, 0.003125), periodic=(True, False, False))
+    p = rng.random(grid.shape)
+    for _ in range(20):
+        index = tuple(int(rng.integers(n)) for n in grid.shape)
+        tau = float(rng.choice([0.003125 * 5, 0.01, 25.0, 0.02]))
+        full = float(p[within(grid.distance_from(index, metric), tau, closed)].sum())
+        assert mass_within(p, grid, index, tau, metric, closed) == pytest.approx(full, rel=1e-12, abs=1e-15)

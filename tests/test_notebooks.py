@@ -55,6 +55,8 @@ def test_notebook_run_in_quick_mode_writes_promised_figures_and_key_numbers(spec
 @pytest.mark.slow
 @pytest.mark.parametrize("spec", MANIFEST, ids=[s.name for s in MANIFEST])
 def test_notebook_run_in_paper_mode_delivers_its_promises(spec, tmp_path):
+    if spec.paper_cost:
+        pytest.skip(f"{spec.name}: {spec.paper_cost}")
     out = tmp_path / "out"
     run_notebook(spec, "paper", out, tmp_path / "executed.ipynb", log_progress=False)
     assert check_promises(spec, out) == []

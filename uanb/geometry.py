@@ -104,6 +104,20 @@ class Grid:
         """d(a, index) for every action a of the grid, as an array of the grid's shape."""
         return combine_offsets(self.axis_offsets(index), metric)
 
+    def window(self, index: Sequence[int], tau: float, metric: Metric = "l2", closed: bool = False
+               ) -> tuple[tuple[np.ndarray, ...], np.ndarray]:
+        """The actions within τ of ``index`` without building the whole grid of distances.
+
+        Returns (per-axis index arrays of the bounding box, boolean mask over that box): the
+        box keeps, on each axis, the cells whose own offset passes ``within`` (a necessary
+        condition under every metric), and the mask applies the full test there — the same
+        set as ``within(distance_from(index, metric), tau, closed)``.
+        """
+        offsets = self.axis_offsets(index)
+        keep = [np.flatnonzero(within(o, tau, closed)) for o in offsets]
+        mask = within(combine_offsets([o[k] for o, k in zip(offsets, keep)], metric), tau, closed)
+        return tuple(keep), np.asarray(mask, dtype=bool)
+
     def distance(self, a: Sequence[int], b: Sequence[int], metric: Metric = "l2") -> float:
         """d(a, b) between two grid indices."""
         offs = [o[int(bk)] for o, bk in zip(self.axis_offsets(a), b)]

@@ -37,6 +37,8 @@ class NotebookSpec:
     figures: tuple[str, ...] = ()
     key_numbers: tuple[str, ...] = ()
     path: Path | None = None  # defaults to notebooks/<name>.ipynb
+    #: why paper mode cannot run inside the test budget (None: it can)
+    paper_cost: str | None = None
 
     def __post_init__(self) -> None:
         if self.path is None:
@@ -159,6 +161,40 @@ MANIFEST: tuple[NotebookSpec, ...] = (
             "missed_picks_ua_calibrated",
         ),
     ),
+    NotebookSpec(
+        name="04_cliport",
+        parameters={
+            "quick": {"run_dir": "../runs/cliport-quick", "n_calibration": 5, "calibration_sizes": [2, 5],
+                      "n_holdout": 2, "n_validation": 2, "taus_px": [5], "n_test": 3, "n_cases": 2},
+            "paper": {"run_dir": "../runs/cliport", "n_calibration": 100,
+                      "calibration_sizes": [5, 10, 25, 50, 100], "n_holdout": 20, "n_validation": 15,
+                      "taus_px": [2, 5, 7, 10], "n_test": 1000, "n_cases": 3},
+        },
+        figures=("04_training_curve.png", "04_reliability_pick.png", "04_reliability_place.png",
+                 "04_tau_sweep.png", "04_calibration_size.png", "04_results.png", "04_qualitative_0.png",
+                 "04_pick_offsets.png", "04_failures.png"),
+        key_numbers=("parameters", "probe_loss", "test_episodes_per_task", "mean_T_pick", "mean_T_place",
+                     "greedy_mean_reward", "ua_pick_cal_mean_reward", "tau_ua_pick_cal_px"),
+        paper_cost=("paper mode runs the CLIPort study at full size (100 calibration demonstrations and "
+                    "1000 test episodes per task and method: many CPU hours); run it with "
+                    "`python -m uanb.studies.cliport_run`, then `make reproduce MODE=paper`"),
+    ),
+    NotebookSpec(
+        name="07_distractors",
+        parameters={
+            "quick": {"run_dir": "../runs/cliport-quick", "n_calibration": 5, "n_validation": 2,
+                      "taus_px": [5], "n_test": 3, "n_scan": 6},
+            "paper": {"run_dir": "../runs/cliport", "n_calibration": 100, "n_validation": 15,
+                      "taus_px": [2, 5, 7, 10], "n_test": 1000, "n_scan": 50},
+        },
+        figures=("07_distractor_case.png", "07_results.png"),
+        key_numbers=("test_episodes_per_task", "first_steps_scanned", "greedy_on_distractor_cases",
+                     "greedy_stack_diff_sizes", "greedy_assembling_diff_sizes",
+                     "ua_pick_cal_stack_diff_sizes", "ua_pick_cal_assembling_diff_sizes"),
+        paper_cost=("paper mode runs the CLIPort study at full size (100 calibration demonstrations and "
+                    "1000 test episodes per task and method: many CPU hours); run it with "
+                    "`python -m uanb.studies.cliport_run`, then `make reproduce MODE=paper`"),
+    ),
 )
 
 
@@ -222,9 +258,26 @@ def _files_under(directory: Path) -> tuple[str, ...]:
                         if p.is_file()))
 
 
+def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
+    """``["name=value", ...]`` → {name: value}, each value read as JSON when it parses (numbers,
+    true/false, lists), else kept as a string."""
+    out: dict[str, Any] = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or not name.isidentifier():
+            raise ValueError(f"--set expects name=value, got {item!r}")
+        try:
+            out[name] = json.loads(value)
+        except ValueError:
+            out[name] = value
+    return out
+
+
 def run_notebook(spec: NotebookSpec, mode: str, output_dir: str | os.PathLike[str],
-                 executed_path: str | os.PathLike[str], log_progress: bool = True) -> NotebookRun:
-    """Execute ``spec`` with papermill in ``mode``, writing into ``output_dir``; verify promises."""
+                 executed_path: str | os.PathLike[str], log_progress: bool = True,
+                 overrides: Mapping[str, Any] | None = None) -> NotebookRun:
+    """Execute ``spec`` with papermill in ``mode`` (parameters: the spec's for the mode, then
+    ``overrides``), writing into ``output_dir``; verify promises."""
     import papermill
 
     if mode not in MODES:
@@ -238,7 +291,8 @@ def run_notebook(spec: NotebookSpec, mode: str, output_dir: str | os.PathLike[st
     notebook = spec.resolved_path()
     if not notebook.is_file():
         raise ReproductionError(f"notebook {spec.name}: {notebook} does not exist")
-    parameters = {**spec.parameters.get(mode, {}), "mode": mode, "output_dir": str(output_dir)}
+    parameters = {**spec.parameters.get(mode, {}), **dict(overrides or {}), "mode": mode,
+                  "output_dir": str(output_dir)}
 
     start = time.perf_counter()
     try:
@@ -336,9 +390,13 @@ def main(argv: Sequence[str] | None = None, *, manifest: Sequence[NotebookSpec] 
     parser.add_argument("--mode", choices=MODES, default="quick")
     parser.add_argument("--only", action="extend", nargs="+", metavar="NAME", default=[],
                         help="run only this notebook (repeatable)")
+    parser.add_argument("--set", action="append", metavar="NAME=VALUE", default=[],
+                        help="override a notebook parameter (JSON value), recorded in the provenance "
+                             "of what it writes; e.g. --set run_missing=false")
     args = parser.parse_args(argv)
     try:
         specs = select(manifest, args.only)
+        overrides = parse_overrides(args.set)
     except ValueError as exc:
         parser.error(str(exc))
 
@@ -353,7 +411,7 @@ def main(argv: Sequence[str] | None = None, *, manifest: Sequence[NotebookSpec] 
             shutil.rmtree(staging)
         try:
             run = run_notebook(spec, args.mode, staging, runs_dir / f"{spec.name}.ipynb",
-                               log_progress=log_progress)
+                               log_progress=log_progress, overrides=overrides)
         except ReproductionError as exc:
             print(f"\nFAILED: {exc}", file=sys.stderr)
             print(f"{_display(figures_dir)} keeps its previous files; partial outputs of this "

@@ -7,7 +7,7 @@ import sys
 
 BENCHMARKS = {"calibration": "uanb.bench.calibration", "selection": "uanb.bench.selection",
               "sim": "uanb.bench.sim", "sim-rlbench": "uanb.bench.sim_rlbench",
-              "evaluate": "uanb.bench.evaluate"}
+              "evaluate": "uanb.bench.evaluate", "cliport": "uanb.bench.cliport"}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -91,8 +91,13 @@ def neighbourhood_pairs(
     conf = np.empty(n)
     correct = np.empty(n, dtype=bool)
     for i in range(n):
-        d = grid.distance_from(chosen_idx[i], metric)
-        inside = within(d, radius, closed)
-        conf[i] = float(p[i][inside].sum(dtype=np.float64))
-        correct[i] = bool(within(d[tuple(expert_idx[i])], radius, closed))
+        conf[i] = mass_within(p[i], grid, chosen_idx[i], radius, metric, closed)
+        correct[i] = bool(within(grid.distance(chosen_idx[i], expert_idx[i], metric), radius, closed))
     return np.clip(conf, 0.0, 1.0), correct
+
+
+def mass_within(p: np.ndarray, grid: Grid, index: Sequence[int], radius: float, metric: Metric = "l2",
+                closed: bool = False) -> float:
+    """Σ p(a) over the actions a within ``radius`` of ``index`` (float64 sum over a local window)."""
+    keep, mask = grid.window(index, radius, metric, closed)
+    return float(p[np.ix_(*keep)][mask].sum(dtype=np.float64))

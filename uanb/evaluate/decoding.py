@@ -16,7 +16,8 @@ from typing import Any
 import numpy as np
 
 from .._arrays import to_numpy
-from ..calibration import apply_temperature, neighbourhood_pairs
+from ..calibration import apply_temperature
+from ..calibration.neighbourhood import mass_within
 from ..geometry import Grid
 from .methods import Method
 
@@ -69,11 +70,8 @@ class Decoder:
         if self.method.applies_to(head):
             index = select(self.method, p, grid)
             if self.method.tau is not None:
-                conf, _ = neighbourhood_pairs(p[None], np.array([index]), self.method.tau,
-                                              np.array([index]), spacing=grid.spacing,
-                                              metric=self.method.metric, periodic=grid.periodic,
-                                              closed=self.method.closed)
-                mass = float(conf[0])
+                mass = min(1.0, mass_within(p, grid, index, self.method.tau, self.method.metric,
+                                            self.method.closed))
         choice = HeadChoice(head, index, greedy_index, t, float(p[index]), entropy(z, t), mass)
         self.choices.append(choice)
         return choice
