@@ -148,3 +148,13 @@ def test_missing_promised_figure_is_reported(make_notebook, kernel_can_import_ua
     assert "missing figure 00_fig.png" not in message  # delivered, so not reported
     assert json.loads((tmp_path / "out" / "00_tiny.json").read_text())["numbers"][
         "n_simulations"] == 30
+
+
+def test_parse_overrides_reads_json_values_and_refuses_malformed_items():
+    from uanb.reproduce import parse_overrides
+
+    assert parse_overrides(["run_missing=false", "n_test=1000", "taus_px=[2, 5]", "run_dir=../runs/x"]) == {
+        "run_missing": False, "n_test": 1000, "taus_px": [2, 5], "run_dir": "../runs/x"}
+    for bad in ("run_missing", "=3", "not a name=1"):
+        with pytest.raises(ValueError, match="name=value"):
+            parse_overrides([bad])

@@ -167,7 +167,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
             "quick": {"run_dir": "../runs/cliport-quick", "n_calibration": 5, "calibration_sizes": [2, 5],
                       "n_holdout": 2, "n_validation": 2, "taus_px": [5], "n_test": 3, "n_cases": 2},
             "paper": {"run_dir": "../runs/cliport", "n_calibration": 100,
-                      "calibration_sizes": [5, 10, 25, 50, 100], "n_holdout": 20, "n_validation": 15,
+                      "calibration_sizes": [5, 10, 25, 50, 100], "n_holdout": 20, "n_validation": 10,
                       "taus_px": [2, 5, 7, 10], "n_test": 1000, "n_cases": 3},
         },
         figures=("04_training_curve.png", "04_reliability_pick.png", "04_reliability_place.png",
@@ -184,7 +184,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
         parameters={
             "quick": {"run_dir": "../runs/cliport-quick", "n_calibration": 5, "n_validation": 2,
                       "taus_px": [5], "n_test": 3, "n_scan": 6},
-            "paper": {"run_dir": "../runs/cliport", "n_calibration": 100, "n_validation": 15,
+            "paper": {"run_dir": "../runs/cliport", "n_calibration": 100, "n_validation": 10,
                       "taus_px": [2, 5, 7, 10], "n_test": 1000, "n_scan": 50},
         },
         figures=("07_distractor_case.png", "07_results.png"),

@@ -361,7 +361,15 @@ class CLIPortStudy:
 
     def size_study(self, tasks: Sequence[str], sizes: Sequence[int], n_holdout: int,
                    radius_px: float = 5.0) -> list[dict[str, Any]]:
-        """ECE and NLL on held-out validation demonstrations with T fitted on the first n calibration demos."""
+        """ECE and NLL on held-out validation demonstrations with T fitted on the first n calibration
+        demos (cached in the run directory under its arguments)."""
+        import json
+
+        cache = self.run_dir / f"size_study-{'-'.join(map(str, sizes))}-{n_holdout}-{radius_px:g}.json"
+        if cache.is_file():
+            cached = json.loads(cache.read_text())
+            if cached["tasks"] == list(tasks):
+                return cached["rows"]
         rows = []
         n_max = max(sizes)
         for task in tasks:
@@ -377,6 +385,7 @@ class CLIPortStudy:
                         rows.append({"task": task, "head": h, "n_demos": int(n), "T": t, "event": event,
                                      "ece": expected_calibration_error(c, k, n_bins=ECE_BINS),
                                      "heldout_nll": nll, "heldout_rows": int(len(held[h].targets))})
+        save_json(cache, {"tasks": list(tasks), "rows": rows})
         return rows
 
     def validation_store(self) -> EpisodeStore:

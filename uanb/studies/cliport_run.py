@@ -35,7 +35,7 @@ class Settings:
 
 
 MODES = {
-    "paper": Settings(n_cal=100, n_holdout=20, sizes=(5, 10, 25, 50, 100), n_val=15, n_val_gain=15,
+    "paper": Settings(n_cal=100, n_holdout=20, sizes=(5, 10, 25, 50, 100), n_val=10, n_val_gain=10,
                       taus_px=st.TAUS_PX, n_test=1000, first_test=100),
     "quick": Settings(n_cal=5, n_holdout=2, sizes=(2, 5), n_val=2, n_val_gain=2, taus_px=(5,),
                       n_test=3, first_test=3),
@@ -79,7 +79,7 @@ def run(mode: str = "paper", run_dir: str | os.PathLike[str] | None = None, work
     print(f"  chosen τ (px): {taus}", flush=True)
     stage("calibration-set size: held-out demonstrations")
     collect_all(run_dir, st.MAIN_TASKS, s.n_holdout, "validation", weights, workers)
-    st.save_json(run_dir / "size_study_ece.json", study.size_study(st.MAIN_TASKS, s.sizes, s.n_holdout))
+    study.size_study(st.MAIN_TASKS, s.sizes, s.n_holdout)
     stage(f"test: first {s.first_test} episodes per task")
     study.test(tasks, s.first_test, taus, temps)
     stage("calibration-set size: validation rewards")

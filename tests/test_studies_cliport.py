@@ -1,0 +1,93 @@
+"""The CLIPort study's pieces: methods and τ units, record summaries, calibration on real demos."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from uanb.evaluate import Decoder, EpisodeStore
+from uanb.sim.camera import PICK_GRID, PIXEL_SIZE
+from uanb.studies import cliport as st
+
+
+def test_tau_5_px_is_the_authors_11_by_11_window():
+    method = st.ua_method("ua_pick_cal", 5)
+    assert method.metric == "linf" and method.closed and method.heads == ("pick",)
+    assert method.tau == pytest.approx(5 * PIXEL_SIZE)
+    rng = np.random.default_rng(0)
+    logits = rng.normal(size=PICK_GRID.shape).astype(np.float32)
+    choice = Decoder(method, {"pick": 1.0}).choose("pick", logits, PICK_GRID)
+    p = np.exp(logits - logits.max())
+    p /= p.sum()
+    r, c = choice.index
+    box = p[max(0, r - 5):r + 6, max(0, c - 5):c + 6].sum()
+    assert choice.neighbourhood_mass == pytest.approx(box, rel=1e-6)
+
+
+def test_variants_and_final_methods():
+    methods = st.final_methods({v: 5 for v, _, _ in st.VARIANTS})
+    assert [m.name for m in methods] == ["greedy", "ua_pick_T1", "ua_pick_cal", "ua_both_T1", "ua_both_cal"]
+    assert [m.temperature for m in methods[1:]] == ["one", "fitted", "one", "fitted"]
+    assert methods[3].heads == ("pick", "place")
+    with pytest.raises(ValueError, match="unknown variant"):
+        st.ua_method("ua_everything", 5)
+
+
+def _record(task, seed, method, outcomes, rewards, offsets=None):
+    steps = [{"outcome": o, "reward": r, "heads": [],
+              **({"diagnostics": {"pick_offset_m": d, "target": "x"}} if offsets else {})}
+             for o, r, d in zip(outcomes, rewards, offsets or [None] * len(outcomes))]
+    return {"task": task, "seed": seed, "method": method, "reward": sum(rewards), "success": False,
+            "step_records": steps, "config_id": "c"}
+
+
+def test_failure_counts_and_offsets():
+    recs = [_record("t", 1, "greedy", ["missed", "grasped target", "grasped target", "grasped distractor"],
+                    [0.0, 0.0, 0.2, 0.0], [0.03, 0.001, 0.002, 0.01]),
+            _record("t", 1, "ua", ["tilted", "grasped other"], [0.0, 0.0], [0.02, 0.05])]
+    counts = {c["method"]: c for c in st.failure_counts(recs)}
+    assert counts["greedy"] | {} == {"task": "t", "method": "greedy", "steps": 4, "missed": 1,
+                                     "wrong object": 0, "distractor": 1, "tilted": 0, "misplaced": 1}
+    assert counts["ua"]["tilted"] == 1 and counts["ua"]["wrong object"] == 1
+    offsets = st.pick_offsets(recs)
+    np.testing.assert_allclose(offsets[("t", "greedy")], [0.03, 0.001, 0.002, 0.01])
+
+
+def test_completed_seeds_is_the_complete_prefix(tmp_path):
+    store = EpisodeStore(tmp_path / "s.jsonl")
+    recs = [_record(t, s, m, [], []) for s in (5, 6) for t in ("a", "b") for m in ("g", "u")]
+    recs = [r for r in recs if not (r["seed"] == 6 and r["task"] == "b" and r["method"] == "u")]
+    recs.append(_record("a", 7, "g", [], []))
+    store.append(recs)
+    assert st.completed_seeds(store, ["a", "b"], ["g", "u"], [5, 6, 7]) == [5]
+    assert st.completed_seeds(store, ["a"], ["g", "u"], [5, 6, 7]) == [5, 6]
+
+
+def test_sweep_refuses_test_seeds(tmp_path):
+    with pytest.raises(ValueError, match="validation seeds only"):
+        st.sweep(lambda: None, ["stack-block-pyramid-seq-seen-colors"], [12000], {}, tmp_path / "s.jsonl")
+
+
+def test_calibration_on_real_demonstrations_lowers_nll_and_reports_both_events(tmp_path):
+    """Committed head, two calibration demonstrations of the pyramid: the fit lowers the NLL of
+    both heads, and the reliability pairs cover every expert step."""
+    from uanb.heads.pretrained import cliport_policy
+
+    policy = cliport_policy()
+    data = st.collect(policy, "stack-block-pyramid-seq-seen-colors", 2, run_dir=tmp_path, progress=False)
+    assert data["pick"].logits.shape[1:] == (320, 160) and data["place"].logits.shape[1:] == (36, 320, 160)
+    assert len(data["pick"].targets) == len(data["place"].targets) >= 12
+    fits = st.fit(data)
+    for head in ("pick", "place"):
+        assert fits[head]["nll_after"] < fits[head]["nll_before"]
+        assert fits[head]["temperature"] != pytest.approx(1.0, abs=1e-3)
+    rows, pairs = st.calibration_rows("pyramid", data, fits)
+    assert {(r["head"], r["temperature"], r["event"]) for r in rows} == {
+        (h, t, e) for h in ("pick", "place") for t in ("T=1", "fitted") for e in ("exact", "neighbourhood")}
+    assert all(r["n"] == len(data["pick"].targets) for r in rows)
+    # cached: a second call reads the spool instead of rerunning the expert
+    again = st.collect(policy, "stack-block-pyramid-seq-seen-colors", 2, run_dir=tmp_path, progress=False)
+    np.testing.assert_array_equal(again["pick"].targets, data["pick"].targets)
+    assert Path(tmp_path, "calibration").is_dir()
