@@ -1,0 +1,137 @@
+"""The committed CLIPort-style weights ``uanb/heads/weights/cliport-ravens6.pt`` and their provenance.
+
+These tests fail (they do not skip) when the files are missing: the kit ships them, and
+``make pretrain`` rebuilds them. The probe check regenerates 2 validation demonstrations into
+a temporary cache (seconds) and scores the weights in fp32.
+"""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from uanb.heads import pretrained  # noqa: E402
+from uanb.heads.cliport import CLIPortHead, state_dict_sha256  # noqa: E402
+from uanb.sim import SIM_VERSION, splits  # noqa: E402
+from uanb.train import cliport  # noqa: E402
+from uanb.train.cliport import TrainConfig  # noqa: E402
+
+NAME = pretrained.DEFAULT_CLIPORT
+DIRECTORY = pretrained.weights_dir()
+#: what ``make pretrain`` trains: the committed weights must come from this configuration
+EXPECTED_CONFIG = TrainConfig()
+MAX_BYTES = 25 * 1024 * 1024
+
+
+@pytest.fixture(scope="module")
+def info() -> dict:
+    path = DIRECTORY / f"{NAME}.json"
+    assert path.is_file(), f"{path} is missing: train and export the weights with `make pretrain`"
+    return pretrained.provenance(NAME, DIRECTORY)
+
+
+@pytest.fixture(scope="module")
+def weights_file(info):
+    path = DIRECTORY / info["file"]
+    assert path.is_file(), f"{path} is missing: train and export the weights with `make pretrain`"
+    return path
+
+
+@pytest.fixture(scope="module")
+def head(weights_file) -> CLIPortHead:
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield pretrained.load_cliport(NAME, DIRECTORY)
+    torch.set_num_threads(previous)
+
+
+def test_the_committed_weights_and_provenance_exist():
+    for path in (DIRECTORY / f"{NAME}.pt", DIRECTORY / f"{NAME}.json"):
+        assert path.is_file(), f"{path} is missing: train and export the weights with `make pretrain`"
+
+
+def test_weights_file_is_a_plain_state_dict_loadable_with_weights_only(weights_file):
+    state = torch.load(weights_file, map_location="cpu", weights_only=True)
+    reference = CLIPortHead().state_dict()
+    assert isinstance(state, dict) and set(state) == set(reference)
+    for key, value in state.items():
+        assert isinstance(value, torch.Tensor), key
+        assert value.shape == reference[key].shape and value.dtype == reference[key].dtype, key
+        assert torch.isfinite(value.float()).all(), key
+    # the architecture numbers stored with the weights are the current head's
+    assert torch.equal(state["config"], reference["config"])
+
+
+def test_weights_file_is_small(weights_file):
+    assert weights_file.stat().st_size < MAX_BYTES
+
+
+def test_file_and_state_dict_hashes_match_the_provenance(info, weights_file, head):
+    assert info["name"] == NAME and info["file"] == weights_file.name
+    assert cliport.file_sha256(weights_file) == info["file_sha256"]
+    assert state_dict_sha256(head) == info["state_dict_sha256"]
+    assert info["parameters"] == sum(p.numel() for p in head.parameters())
+    assert info["vocabulary"] == list(CLIPortHead().tokenizer.vocab)
+    assert not head.training
+
+
+def test_probe_loss_reproduces_the_recorded_probe(info, head, tmp_path, monkeypatch):
+    monkeypatch.setenv("UANB_DEMO_CACHE", str(tmp_path))
+    recorded = info["probe"]
+    assert {"pick", "place", "total", "rows"} <= set(recorded), recorded
+    probe = cliport.probe_loss(head)
+    assert probe["rows"] == recorded["rows"]
+    for key in ("total", "pick", "place"):
+        assert probe[key] == pytest.approx(recorded[key], rel=1e-4), key
+
+
+def test_provenance_records_how_the_weights_were_made(info):
+    for key in ("config", "demonstrations", "sim_version", "code_commit", "curve", "wall_seconds",
+                "final_validation_loss", "best_step", "torch", "written"):
+        assert key in info, key
+    assert info["sim_version"] == SIM_VERSION
+    assert re.fullmatch(r"[0-9a-f]{40}(-dirty)?", info["code_commit"]), info["code_commit"]
+    assert info["wall_seconds"] > 0
+    config = TrainConfig.from_dict(info["config"])
+    assert config.to_dict() == info["config"]
+    assert config == EXPECTED_CONFIG, "the committed weights were not trained with TrainConfig() (make pretrain)"
+
+
+def test_curve_and_final_validation_loss_are_consistent(info):
+    config = TrainConfig.from_dict(info["config"])
+    curve = info["curve"]
+    steps = [p["step"] for p in curve]
+    assert steps == sorted(steps) and steps[-1] == config.steps  # the whole budget was trained
+    assert all(s % config.eval_every == 0 or s == config.steps for s in steps)
+    best = next(p for p in curve if p["step"] == info["best_step"])
+    final = info["final_validation_loss"]
+    assert final["total"] == pytest.approx(best["val_total"])
+    assert final["pick"] == pytest.approx(best["val_pick"]) and final["place"] == pytest.approx(best["val_place"])
+    assert final["total"] == pytest.approx(min(p["val_total"] for p in curve))
+    assert final["total"] == pytest.approx(final["pick"] + final["place"])
+
+
+def test_demonstrations_come_from_the_train_and_validation_splits_only(info):
+    config = TrainConfig.from_dict(info["config"])
+    records = info["demonstrations"]
+    assert {r["split"] for r in records} == {"train", "validation"}
+    kept: dict[tuple[str, str], int] = {}
+    seen: dict[tuple[str, str], set[int]] = {}
+    for r in records:
+        assert r["task"] in config.tasks and r["sim_version"] == SIM_VERSION
+        split = splits.SPLITS[r["split"]]
+        assert r["seeds"] and all(s in split for s in r["seeds"]), (r["task"], r["split"])
+        if r["split"] == "train":
+            assert all(0 <= s <= 9_999 for s in r["seeds"])
+        assert r["kept"] == r["count"] == len(r["seeds"]) == len(set(r["seeds"]))
+        assert not set(r["discarded_seeds"]) & set(r["seeds"])
+        key = (r["task"], r["split"])
+        assert not seen.setdefault(key, set()) & set(r["seeds"]), f"{key}: a seed is used twice"
+        seen[key] |= set(r["seeds"])
+        kept[key] = kept.get(key, 0) + r["kept"]
+    for task in config.tasks:
+        assert kept[(task, "train")] == config.demos_per_task, task
+        assert kept[(task, "validation")] == config.val_demos_per_task, task
