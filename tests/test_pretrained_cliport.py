@@ -96,7 +96,7 @@ def test_provenance_records_how_the_weights_were_made(info):
     assert re.fullmatch(r"[0-9a-f]{40}(-dirty)?", info["code_commit"]), info["code_commit"]
     assert info["wall_seconds"] > 0
     config = TrainConfig.from_dict(info["config"])
-    assert config.to_dict() == info["config"]
+    assert {k: v for k, v in config.to_dict().items() if k in info["config"]} == info["config"]
     assert config == EXPECTED_CONFIG, "the committed weights were not trained with TrainConfig() (make pretrain)"
 
 

@@ -98,13 +98,17 @@ class FiLMUNet(nn.Module):
     """
 
     def __init__(self, in_ch: int, out_ch: int, widths: Sequence[int] = WIDTHS,
-                 lang_dim: int = LANG_DIM) -> None:
+                 lang_dim: int = LANG_DIM, film_all: bool = False) -> None:
         super().__init__()
         self.stem = _conv(in_ch, widths[0], stride=2)
         self.down = nn.ModuleList(nn.Sequential(_conv(a, b, stride=2), _conv(b, b))
                                   for a, b in zip(widths[:-1], widths[1:]))
         self.film = nn.Linear(lang_dim, 2 * widths[-1])
         self.up = nn.ModuleList(_conv(b + a, a) for a, b in zip(widths[:-1], widths[1:]))
+        # film_all: language also FiLMs the output of every decoder level (CLIPort fuses language
+        # at several decoder layers), so it can select among objects at high resolution
+        self.up_film = (nn.ModuleList(nn.Linear(lang_dim, 2 * a) for a in widths[:-1])
+                        if film_all else None)
         self.out = nn.Conv2d(widths[0], out_ch, 1)
 
     def forward(self, x: torch.Tensor, lang: torch.Tensor,
@@ -115,9 +119,13 @@ class FiLMUNet(nn.Module):
         h = skips.pop()
         gamma, beta = self.film(lang).to(h.dtype)[:, :, None, None].chunk(2, dim=1)
         h = h * (1 + gamma) + beta
-        for block, skip in zip(reversed(self.up), reversed(skips)):
+        films = reversed(self.up_film) if self.up_film is not None else [None] * len(self.up)
+        for block, skip, film in zip(reversed(self.up), reversed(skips), films):
             h = F.interpolate(h, size=skip.shape[-2:], mode="bilinear", align_corners=False)
             h = block(torch.cat([h, skip.to(h.dtype)], dim=1))
+            if film is not None:
+                g, b = film(lang).to(h.dtype)[:, :, None, None].chunk(2, dim=1)
+                h = h * (1 + g) + b
         h = self.out(h)
         if size is not None and tuple(h.shape[-2:]) != tuple(size):
             h = F.interpolate(h, size=size, mode="bilinear", align_corners=False)
@@ -186,7 +194,8 @@ class CLIPortHead(nn.Module):
 
     def __init__(self, seed: int = 0, crop: int = CROP, rotations: int = ROTATIONS,
                  features: int = FEATURES, widths: Sequence[int] = WIDTHS, lang_dim: int = LANG_DIM,
-                 place_scale: int = PLACE_SCALE, tokenizer: Tokenizer | None = None) -> None:
+                 place_scale: int = PLACE_SCALE, tokenizer: Tokenizer | None = None,
+                 film_all: bool = False) -> None:
         super().__init__()
         if crop % (2 ** len(widths)):
             raise ValueError(f"crop must be divisible by {2 ** len(widths)}, got {crop}")
@@ -198,13 +207,19 @@ class CLIPortHead(nn.Module):
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(seed)
             self.text = TextEncoder(len(self.tokenizer), dim=lang_dim)
-            self.pick_net = FiLMUNet(6, 1, widths, lang_dim)
-            self.key_net = FiLMUNet(6, features, widths, lang_dim)
-            self.query_net = FiLMUNet(6, features, widths, lang_dim)
+            self.pick_net = FiLMUNet(6, 1, widths, lang_dim, film_all)
+            self.key_net = FiLMUNet(6, features, widths, lang_dim, film_all)
+            self.query_net = FiLMUNet(6, features, widths, lang_dim, film_all)
         self.register_buffer("thetas", rotation_thetas(rotations), persistent=False)
         # the architecture numbers travel with the weights (and so enter the checkpoint hash)
-        self.register_buffer("config", torch.tensor([crop, rotations, features, place_scale, *widths,
-                                                     lang_dim], dtype=torch.int64))
+        self.film_all = bool(film_all)
+        numbers = [crop, rotations, features, place_scale, *widths, lang_dim] + ([1] if film_all else [])
+        self.register_buffer("config", torch.tensor(numbers, dtype=torch.int64))
+
+    def architecture(self) -> dict[str, Any]:
+        """The keyword arguments that rebuild this head's architecture (weights aside)."""
+        return {"crop": self.crop, "rotations": self.rotations, "features": self.features,
+                "place_scale": self.place_scale, "film_all": self.film_all}
 
     def language(self, text: str | Sequence[str], batch: int) -> torch.Tensor:
         """(B, d) sentence vectors; one string is shared by the whole batch."""

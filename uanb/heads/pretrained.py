@@ -46,7 +46,7 @@ def load_cliport(name: str = DEFAULT_CLIPORT, directory: Path | None = None) -> 
     if digest != info["file_sha256"]:
         raise ValueError(f"{path}: sha256 {digest[:12]}… does not match its provenance "
                          f"({info['file_sha256'][:12]}…); the file was changed or corrupted")
-    head = CLIPortHead()
+    head = CLIPortHead(**info.get("architecture", {}))
     if list(head.tokenizer.vocab) != list(info["vocabulary"]):
         raise ValueError(f"{name}: the tokenizer's vocabulary differs from the one the weights were "
                          f"trained with (the task templates changed); retrain with `make pretrain`")

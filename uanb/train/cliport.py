@@ -63,6 +63,7 @@ class TrainConfig:
     bf16: bool = True
     seed: int = 0
     head_seed: int = 0
+    film_all: bool = False  # language FiLMs every decoder level too (see uanb.heads.cliport.FiLMUNet)
     checkpoint_seconds: float = 180.0
     chunk: int = 50  # demonstrations per cached piece
 
@@ -213,14 +214,14 @@ def train(config: TrainConfig, run_dir: str | os.PathLike[str], cache: Path | No
     ckpt_path = run_dir / "checkpoint.pt"
     train_data, train_records = load_demos(config, "train", cache, workers, progress)
     val_data, val_records = load_demos(config, "validation", cache, workers, progress)
-    head = CLIPortHead(seed=config.head_seed)
+    head = CLIPortHead(seed=config.head_seed, film_all=config.film_all)
     head.train()
     opt = torch.optim.Adam(head.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     step, curve, best, elapsed = 0, [], None, 0.0
     window: list[tuple[float, float]] = []
     if ckpt_path.is_file():
         state = torch.load(ckpt_path, map_location="cpu", weights_only=False)
-        if state["config"] != config.to_dict():
+        if TrainConfig.from_dict(state["config"]) != config:
             new = config.to_dict()
             diff = ", ".join(f"{k}: {state['config'].get(k)!r} there, {new.get(k)!r} here"
                              for k in sorted(set(state["config"]) | set(new))
@@ -317,6 +318,7 @@ def export(result: TrainResult, name: str = "cliport-ravens6", out_dir: Path | N
         "file_sha256": file_sha256(pt),
         "state_dict_sha256": state_dict_sha256(result.head),
         "parameters": int(sum(p.numel() for p in result.head.parameters())),
+        "architecture": result.head.architecture(),
         "vocabulary": list(result.head.tokenizer.vocab),
         "config": result.config.to_dict(),
         "demonstrations": result.demo_records,
