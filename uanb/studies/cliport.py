@@ -332,20 +332,26 @@ class CLIPortStudy:
     def temperatures(self, tasks: Sequence[str], n_demos: int) -> tuple[dict[str, dict[str, float]],
                                                                          dict[str, dict[str, Any]]]:
         """{task: {head: T}} fitted on the first ``n_demos`` calibration demonstrations, and the fits."""
-        temps, fits = {}, {}
-        for task in tasks:
-            fits[task] = fit(self.calibration_data(task, n_demos))
-            temps[task] = {h: fits[task][h]["temperature"] for h in HEADS}
-        save_json(self.run_dir / f"temperatures-{n_demos}.json", {"temperatures": temps, "fits": fits})
-        return temps, fits
+        return self.temperatures_from(tasks, n_demos, n_demos)
 
     def temperatures_from(self, tasks: Sequence[str], pool: int, n_demos: int
                           ) -> tuple[dict[str, dict[str, float]], dict[str, dict[str, Any]]]:
-        """Temperatures fitted on the first ``n_demos`` of the ``pool`` spooled calibration demos."""
+        """Temperatures fitted on the first ``n_demos`` of the ``pool`` spooled calibration demos
+        (fits cached per task in ``fits-<checkpoint>.json`` of the run directory)."""
+        import json
+
+        path = self.run_dir / f"fits-{self.policy.checkpoint_hash[:16]}.json"
+        cache = json.loads(path.read_text()) if path.is_file() else {}
         temps, fits = {}, {}
         for task in tasks:
-            fits[task] = fit(self.calibration_data(task, pool), n_demos)
+            key = f"{task}|{pool}|{n_demos}"
+            if key not in cache:
+                cache[key] = fit(self.calibration_data(task, pool), None if n_demos >= pool else n_demos)
+                save_json(path, cache)
+            fits[task] = cache[key]
             temps[task] = {h: fits[task][h]["temperature"] for h in HEADS}
+        if n_demos == pool:
+            save_json(self.run_dir / f"temperatures-{n_demos}.json", {"temperatures": temps, "fits": fits})
         return temps, fits
 
     def calibration_table(self, tasks: Sequence[str], n_demos: int, radius_px: float = 5.0
