@@ -36,6 +36,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     argv = ["--mode", args.mode]
     for name in args.only or ():
         argv += ["--only", name]
+    for item in args.set or ():
+        argv += ["--set", item]
     return reproduce.main(argv)
 
 
@@ -124,6 +126,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mode", choices=("quick", "paper"), default="quick")
     p.add_argument("--only", action="extend", nargs="+", metavar="NAME",
                    help="run only these notebooks (repeatable)")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="override a notebook parameter (JSON value), e.g. --set run_missing=false")
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("test", help="run the test suite and the notebooks (nbval)")
