@@ -14,19 +14,6 @@ import argparse
 import tempfile
 import time
 
-import numpy as np
-
-
-def _median_ms(fn, repeats: int, warmup: int = 1) -> float:
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return 1000 * float(np.median(times))
-
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m uanb.bench cliport", description=__doc__)
@@ -40,7 +27,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from .. import sim
     from ..evaluate import Decoder, evaluate, greedy
-    from ..heads.cliport import CLIPortPolicy
+    from ..heads.cliport import CLIPortPolicy, median_ms
     from ..heads.pretrained import load_cliport
     from ..sim.camera import PICK_GRID, PLACE_GRID
     from ..studies.cliport import ua_method
@@ -53,8 +40,8 @@ def main(argv: list[str] | None = None) -> int:
     for bf16 in (False, True):
         policy = CLIPortPolicy(head, bf16=bf16)
         tag = "bf16" if bf16 else "fp32"
-        rows.append((f"pick forward ({tag})", _median_ms(lambda: policy.pick_logits(obs), args.repeats)))
-        rows.append((f"place forward ({tag})", _median_ms(lambda: policy.place_logits(obs, (160, 80)),
+        rows.append((f"pick forward ({tag})", median_ms(lambda: policy.pick_logits(obs), args.repeats)))
+        rows.append((f"place forward ({tag})", median_ms(lambda: policy.place_logits(obs, (160, 80)),
                                                           args.repeats)))
     policy = CLIPortPolicy(head, bf16=True)
     pick, place = policy.pick_logits(obs), policy.place_logits(obs, (160, 80))
@@ -64,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
             d = Decoder(m, temps)
             d.choose("pick", pick, PICK_GRID)
             d.choose("place", place, PLACE_GRID)
-        rows.append((f"decode pick+place ({method.name})", _median_ms(decode, args.repeats)))
+        rows.append((f"decode pick+place ({method.name})", median_ms(decode, args.repeats)))
     print(f"{'step':<34} {'ms':>9}")
     for name, ms in rows:
         print(f"{name:<34} {ms:>9.1f}")

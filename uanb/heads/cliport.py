@@ -357,6 +357,18 @@ def make_cliport_policy(**kwargs: Any) -> CLIPortPolicy:
     return CLIPortPolicy(**kwargs)
 
 
+def median_ms(fn, repeats: int, warmup: int = 1) -> float:
+    """Median wall time of ``fn()`` in milliseconds over ``repeats`` calls after ``warmup`` calls."""
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return 1000 * float(np.median(times))
+
+
 def measure(repeats: int = 5, warmup: int = 2, threads: int = 1) -> dict[str, float]:
     """Median forward milliseconds (pick, place, fp32 and bf16; correlation by FFT and conv2d).
 
@@ -379,14 +391,7 @@ def _measure(repeats: int, warmup: int) -> dict[str, float]:
     out: dict[str, float] = {"parameters": float(sum(p.numel() for p in CLIPortHead().parameters()))}
 
     def timed(fn) -> float:
-        for _ in range(warmup):
-            fn()
-        times = []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            fn()
-            times.append(time.perf_counter() - t0)
-        return 1000 * float(np.median(times))
+        return median_ms(fn, repeats, warmup)
 
     for bf16 in (False, True):
         for scale in (1, 2):
