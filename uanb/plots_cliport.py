@@ -105,7 +105,7 @@ def failures_figure(counts: Sequence[Mapping[str, Any]], tasks: Sequence[str],
     plt = _pyplot()
     by = {(c["task"], c["method"]): c for c in counts}
     fig, ax = plt.subplots(figsize=(1.6 * len(tasks) * len(methods) / 2 + 2, 3.4))
-    labels, bottoms, x = [], None, np.arange(len(tasks) * len(methods))
+    x = np.arange(len(tasks) * len(methods))
     colours = ["#d62728", "#9467bd", "#ff7f0e", "#8c564b", "#7f7f7f"]
     fractions = np.array([[by[(t, m)][f] / max(1, by[(t, m)]["steps"]) if (t, m) in by else 0.0
                            for t in tasks for m in methods] for f in FAILURES])

@@ -65,11 +65,11 @@ class NoisyExpertPolicy:
     def pick_logits(self, obs: dict[str, Any], expert) -> np.ndarray:
         from scipy import ndimage
 
-        from ..sim.camera import world_to_pixel
+        from ..sim.camera import clip_pixel, world_to_pixel
 
         s = self.settings
         height = np.asarray(obs["height"], dtype=np.float64)
-        r0, c0 = _clip_pixel(*world_to_pixel(expert.pick[0], expert.pick[1]), height.shape)
+        r0, c0 = clip_pixel(*world_to_pixel(expert.pick[0], expert.pick[1]), height.shape)
         face = np.abs(height - height[r0, c0]) < s.face_tolerance
         labels, _ = ndimage.label(face)
         face = labels == labels[r0, c0]
@@ -116,19 +116,16 @@ class NoisyExpertPolicy:
 
     def calibration_logits(self, obs: dict[str, Any], expert_action, env) -> dict[str, tuple[np.ndarray, int]]:
         """Both heads at the expert's state; the place map is built around the expert's pick."""
-        from ..sim.camera import PICK_GRID, PLACE_GRID, world_to_pixel, yaw_to_bin
+        from ..sim.camera import PICK_GRID, PLACE_GRID, clip_pixel, world_to_pixel, yaw_to_bin
 
         pick = self.pick_logits(obs, expert_action)
-        r, c = _clip_pixel(*world_to_pixel(expert_action.pick[0], expert_action.pick[1]), PICK_GRID.shape)
+        r, c = clip_pixel(*world_to_pixel(expert_action.pick[0], expert_action.pick[1]), PICK_GRID.shape)
         place = self.place_logits(obs, expert_action, expert_action.pick[:2])
-        qr, qc = _clip_pixel(*world_to_pixel(expert_action.place[0], expert_action.place[1]), PICK_GRID.shape)
+        qr, qc = clip_pixel(*world_to_pixel(expert_action.place[0], expert_action.place[1]), PICK_GRID.shape)
         k = yaw_to_bin(expert_action.place[2] - expert_action.pick[2], PLACE_GRID.shape[0])
         return {"pick": (pick, int(np.ravel_multi_index((r, c), PICK_GRID.shape))),
                 "place": (place, int(np.ravel_multi_index((k, qr, qc), PLACE_GRID.shape)))}
 
-
-def _clip_pixel(r: int, c: int, shape: tuple[int, int]) -> tuple[int, int]:
-    return int(np.clip(r, 0, shape[0] - 1)), int(np.clip(c, 0, shape[1] - 1))
 
 
 def make_noisy_expert(**settings: Any) -> NoisyExpertPolicy:

@@ -337,19 +337,16 @@ class CLIPortPolicy:
     def calibration_logits(self, obs: Mapping[str, Any], expert_action, env
                            ) -> dict[str, tuple[np.ndarray, int]]:
         """Both heads at the expert's state; the place map is computed around the expert's pick."""
-        from ..sim.camera import PICK_GRID, PLACE_GRID, world_to_pixel, yaw_to_bin
+        from ..sim.camera import PICK_GRID, PLACE_GRID, clip_pixel, world_to_pixel, yaw_to_bin
 
         h, w = PICK_GRID.shape
-        r, c = _clip_pixel(*world_to_pixel(expert_action.pick[0], expert_action.pick[1]), (h, w))
-        qr, qc = _clip_pixel(*world_to_pixel(expert_action.place[0], expert_action.place[1]), (h, w))
+        r, c = clip_pixel(*world_to_pixel(expert_action.pick[0], expert_action.pick[1]), (h, w))
+        qr, qc = clip_pixel(*world_to_pixel(expert_action.place[0], expert_action.place[1]), (h, w))
         k = yaw_to_bin(expert_action.place[2] - expert_action.pick[2], PLACE_GRID.shape[0])
         return {"pick": (self.pick_logits(obs), int(np.ravel_multi_index((r, c), PICK_GRID.shape))),
                 "place": (self.place_logits(obs, (r, c)),
                           int(np.ravel_multi_index((k, qr, qc), PLACE_GRID.shape)))}
 
-
-def _clip_pixel(r: int, c: int, shape: tuple[int, int]) -> tuple[int, int]:
-    return int(np.clip(r, 0, shape[0] - 1)), int(np.clip(c, 0, shape[1] - 1))
 
 
 def make_cliport_policy(**kwargs: Any) -> CLIPortPolicy:

@@ -80,6 +80,11 @@ def world_to_pixel(x, y):
     return (int(row), int(col)) if row.ndim == 0 else (row, col)
 
 
+def clip_pixel(row: int, col: int, shape: tuple[int, int] = IMAGE_SHAPE) -> tuple[int, int]:
+    """(row, col) clamped into an image of ``shape`` (the nearest pixel inside it)."""
+    return int(np.clip(row, 0, shape[0] - 1)), int(np.clip(col, 0, shape[1] - 1))
+
+
 def in_workspace(x: float, y: float) -> bool:
     """True when (x, y) lies inside the workspace's x and y bounds (edges included)."""
     return bool(BOUNDS[0, 0] <= x <= BOUNDS[0, 1] and BOUNDS[1, 0] <= y <= BOUNDS[1, 1])

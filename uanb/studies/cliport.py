@@ -497,16 +497,6 @@ def _box_mass(p: np.ndarray, rc: Sequence[int], tau_px: float) -> float:
     return float(p[max(0, r - k):r + k + 1, max(0, c - k):c + k + 1].sum(dtype=np.float64))
 
 
-def first_step_cases(records: Sequence[dict[str, Any]], task: str, bad: str = "grasped distractor",
-                     baseline: str = "greedy", method: str = "ua_pick_cal") -> list[int]:
-    """Seeds whose first step under ``baseline`` had outcome ``bad`` while ``method``'s did not
-    (both start from the same observation, so the two picks differ only by the selector)."""
-    first = {(r["method"], int(r["seed"])): (r["step_records"][0]["outcome"] if r["step_records"] else None)
-             for r in records if r["task"] == task}
-    return sorted(s for (m, s), o in first.items()
-                  if m == baseline and o == bad and first.get((method, s)) not in (None, bad))
-
-
 def distractor_first_picks(policy: Any, task: str, seeds: Sequence[int], temperatures: dict[str, float],
                            tau_px: float, variant: str = "ua_pick_cal") -> list[dict[str, Any]]:
     """For the first step of each seed: where the greedy and the UA pick land relative to the

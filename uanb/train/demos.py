@@ -60,12 +60,11 @@ def _sim_dir(cache: Path) -> Path:
 def generate(demo_set: DemoSet, max_tries: int | None = None) -> tuple[dict[str, np.ndarray], dict]:
     """Run the expert; return (arrays, record) of ``demo_set`` (see the module docstring)."""
     from ..sim import SIM_VERSION, make, splits
-    from ..sim.camera import PICK_GRID, world_to_pixel, yaw_to_bin
+    from ..sim.camera import clip_pixel, world_to_pixel, yaw_to_bin
 
     max_tries = 2 * demo_set.count + 10 if max_tries is None else max_tries
     available = len(splits.SPLITS[demo_set.split]) - demo_set.start
     candidates = splits.seeds(demo_set.split, min(max_tries, available), demo_set.start)
-    h, w = PICK_GRID.shape
     cols: dict[str, list] = {k: [] for k in ("color", "height", "pick_rc", "place_rc", "rotation",
                                              "instruction", "seed", "step")}
     episodes, discarded = [], []
@@ -77,11 +76,9 @@ def generate(demo_set: DemoSet, max_tries: int | None = None) -> tuple[dict[str,
             rows, total, done = [], 0.0, False
             while not done:
                 action = env.oracle_action()
-                pr, pc = world_to_pixel(action.pick[0], action.pick[1])
-                qr, qc = world_to_pixel(action.place[0], action.place[1])
                 rows.append({"color": obs["color"], "height": obs["height"].astype(np.float16),
-                             "pick_rc": (min(max(pr, 0), h - 1), min(max(pc, 0), w - 1)),
-                             "place_rc": (min(max(qr, 0), h - 1), min(max(qc, 0), w - 1)),
+                             "pick_rc": clip_pixel(*world_to_pixel(action.pick[0], action.pick[1])),
+                             "place_rc": clip_pixel(*world_to_pixel(action.place[0], action.place[1])),
                              "rotation": yaw_to_bin(action.place[2] - action.pick[2]),
                              "instruction": str(obs["instruction"]), "seed": seed,
                              "step": len(rows), "action": [list(action.pick), list(action.place)]})
