@@ -100,6 +100,40 @@ def test_padding_does_not_change_the_sentence_vector(head):
     assert torch.allclose(alone, padded, atol=1e-6)
 
 
+def test_bidirectional_encoder_ignores_padding_and_reads_both_ends():
+    from uanb.heads.language import TextEncoder
+
+    tok = Tokenizer()
+    enc = TextEncoder(len(tok), dim=64, kind="bigru").eval()
+    short, long = "move the red ring", TEXT + " and the blue and green blocks"
+    with torch.no_grad():
+        alone = enc(*tok.batch([short]))
+        padded = enc(*tok.batch([short, long]))[:1]
+        # the backward half is the backward GRU's state after reading the real tokens in reverse
+        ids = torch.tensor([tok.encode(short)[::-1]])
+        weights = {k.removesuffix("_reverse"): v for k, v in enc.gru.state_dict().items() if k.endswith("_reverse")}
+        backward = torch.nn.GRU(64, 32, batch_first=True)
+        backward.load_state_dict(weights)
+        _, h = backward(enc.embed(ids))
+    assert alone.shape == (1, 64)
+    assert torch.allclose(alone, padded, atol=1e-6)
+    assert torch.allclose(alone[0, 32:], h[0, 0], atol=1e-6)
+
+
+def test_text_encoder_kind_is_checked_and_enters_the_checkpoint_hash():
+    from uanb.heads.language import TextEncoder
+
+    with pytest.raises(ValueError, match="kind"):
+        TextEncoder(10, kind="lstm")
+    with pytest.raises(ValueError, match="even"):
+        TextEncoder(10, dim=63, kind="bigru")
+    a, b = CLIPortHead(seed=1), CLIPortHead(seed=1, text_encoder="bigru")
+    assert a.architecture()["text_encoder"] == "gru" and b.architecture()["text_encoder"] == "bigru"
+    assert state_dict_sha256(a) != state_dict_sha256(b)
+    rebuilt = CLIPortHead(seed=1, **b.architecture())
+    assert torch.equal(rebuilt.config, b.config)
+
+
 def test_same_seed_gives_identical_weights_and_leaves_the_global_rng_alone():
     state = torch.get_rng_state()
     a, b, c = CLIPortHead(seed=3), CLIPortHead(seed=3), CLIPortHead(seed=4)

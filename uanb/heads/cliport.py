@@ -195,7 +195,7 @@ class CLIPortHead(nn.Module):
     def __init__(self, seed: int = 0, crop: int = CROP, rotations: int = ROTATIONS,
                  features: int = FEATURES, widths: Sequence[int] = WIDTHS, lang_dim: int = LANG_DIM,
                  place_scale: int = PLACE_SCALE, tokenizer: Tokenizer | None = None,
-                 film_all: bool = False) -> None:
+                 film_all: bool = False, text_encoder: str = "gru") -> None:
         super().__init__()
         if crop % (2 ** len(widths)):
             raise ValueError(f"crop must be divisible by {2 ** len(widths)}, got {crop}")
@@ -206,20 +206,22 @@ class CLIPortHead(nn.Module):
         self.tokenizer = tokenizer or Tokenizer()
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(seed)
-            self.text = TextEncoder(len(self.tokenizer), dim=lang_dim)
+            self.text = TextEncoder(len(self.tokenizer), dim=lang_dim, kind=text_encoder)
             self.pick_net = FiLMUNet(6, 1, widths, lang_dim, film_all)
             self.key_net = FiLMUNet(6, features, widths, lang_dim, film_all)
             self.query_net = FiLMUNet(6, features, widths, lang_dim, film_all)
         self.register_buffer("thetas", rotation_thetas(rotations), persistent=False)
         # the architecture numbers travel with the weights (and so enter the checkpoint hash)
-        self.film_all = bool(film_all)
-        numbers = [crop, rotations, features, place_scale, *widths, lang_dim] + ([1] if film_all else [])
+        self.film_all, self.text_encoder = bool(film_all), text_encoder
+        numbers = ([crop, rotations, features, place_scale, *widths, lang_dim] + ([1] if film_all else [])
+                   + ([2] if text_encoder == "bigru" else []))
         self.register_buffer("config", torch.tensor(numbers, dtype=torch.int64))
 
     def architecture(self) -> dict[str, Any]:
         """The keyword arguments that rebuild this head's architecture (weights aside)."""
         return {"crop": self.crop, "rotations": self.rotations, "features": self.features,
-                "place_scale": self.place_scale, "film_all": self.film_all}
+                "place_scale": self.place_scale, "film_all": self.film_all,
+                "text_encoder": self.text_encoder}
 
     def language(self, text: str | Sequence[str], batch: int) -> torch.Tensor:
         """(B, d) sentence vectors; one string is shared by the whole batch."""
@@ -228,6 +230,14 @@ class CLIPortHead(nn.Module):
             raise ValueError(f"text: expected 1 or {batch} instructions, got {len(texts)}")
         ids, lengths = self.tokenizer.batch(texts)
         return self.text(ids.to(self.thetas.device), lengths)
+
+    def sentence_spread(self, texts: Sequence[str]) -> float:
+        """How far apart the sentence vectors of ``texts`` lie: the mean distance of each from
+        their mean, divided by their mean norm. Near 0, the encoder gives the streams (almost) the
+        same vector whatever the differing words say."""
+        with torch.no_grad():
+            v = self.language(list(texts), len(texts)).double()
+        return float((v - v.mean(0)).norm(dim=1).mean() / v.norm(dim=1).mean())
 
     def pick_logits(self, obs: torch.Tensor, text: str | Sequence[str]) -> torch.Tensor:
         """(B, 6, H, W) inputs → (B, H, W) pick logits."""

@@ -125,17 +125,42 @@ class Tokenizer:
         return ids, torch.tensor([len(s) for s in seqs], dtype=torch.int64)
 
 
-class TextEncoder(nn.Module):
-    """Embedding + one-layer GRU; the hidden state after the last real token is the sentence vector."""
+#: the sentence encoders :class:`TextEncoder` offers
+ENCODERS: tuple[str, ...] = ("gru", "bigru")
 
-    def __init__(self, vocab_size: int, dim: int = 64, embed_dim: int = 64) -> None:
+
+class TextEncoder(nn.Module):
+    """Word embedding + one-layer GRU → a ``dim``-dimensional sentence vector.
+
+    ``kind="gru"``: the forward GRU's hidden state after the last real token. It is the
+    weaker choice: the state after a long instruction keeps its end ("… on the lightest brown
+    block") and loses its start ("put the red block …"), the very word that names what to
+    pick. ``kind="bigru"``: a bidirectional GRU with ``dim // 2`` units per direction; the
+    vector is the forward state after the last token joined with the backward state after the
+    first one, so both ends of the sentence reach it. Sequences are packed, so padding never
+    changes a sentence's vector.
+    """
+
+    def __init__(self, vocab_size: int, dim: int = 64, embed_dim: int = 64, kind: str = "gru") -> None:
         super().__init__()
-        self.dim = dim
+        if kind not in ENCODERS:
+            raise ValueError(f"kind must be one of {ENCODERS}, got {kind!r}")
+        if kind == "bigru" and dim % 2:
+            raise ValueError(f"a bidirectional encoder needs an even dim, got {dim}")
+        self.dim, self.kind = dim, kind
         self.embed = nn.Embedding(vocab_size, embed_dim, padding_idx=0)
-        self.gru = nn.GRU(embed_dim, dim, num_layers=1, batch_first=True)
+        if kind == "gru":
+            self.gru = nn.GRU(embed_dim, dim, num_layers=1, batch_first=True)
+        else:
+            self.gru = nn.GRU(embed_dim, dim // 2, num_layers=1, batch_first=True, bidirectional=True)
 
     def forward(self, ids: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
         """(B, L) ids and (B,) lengths → (B, dim) float32 sentence vectors."""
-        out, _ = self.gru(self.embed(ids))
-        last = (lengths.to(out.device) - 1).clamp(min=0)
-        return out[torch.arange(out.shape[0], device=out.device), last].float()
+        if self.kind == "gru":
+            out, _ = self.gru(self.embed(ids))
+            last = (lengths.to(out.device) - 1).clamp(min=0)
+            return out[torch.arange(out.shape[0], device=out.device), last].float()
+        packed = nn.utils.rnn.pack_padded_sequence(self.embed(ids), lengths.clamp(min=1).cpu(),
+                                                   batch_first=True, enforce_sorted=False)
+        _, h = self.gru(packed)  # (2, B, dim // 2): forward after the last token, backward after the first
+        return torch.cat([h[0], h[1]], dim=1).float()

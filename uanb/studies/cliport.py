@@ -456,10 +456,25 @@ def _nll(d: HeadData, temperature: float) -> float:
 
 # -- qualitative cases --------------------------------------------------------------------------
 
+def replay(env: Any, seed: int, steps: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Reset ``env`` to ``seed`` and execute the recorded ``steps`` (step records of a stored
+    episode, in order); returns the observation after them. The simulator is deterministic, so
+    each replayed step must reproduce its recorded outcome; a ValueError says where it did not."""
+    obs, _ = env.reset(seed=seed)
+    for k, rec in enumerate(steps):
+        obs, _, _, _, info = env.step(rec["action"])
+        if str(info["outcome"].value) != rec["outcome"]:
+            raise ValueError(f"replay of seed {seed} diverged at step {k}: {info['outcome'].value!r}, "
+                             f"recorded {rec['outcome']!r}")
+    return obs
+
+
 def qualitative_step(policy: Any, task: str, seed: int, temperatures: dict[str, float], tau_px: float,
-                     variant: str = "ua_pick_cal", execute: str = "ua") -> dict[str, Any]:
-    """The first step of episode ``seed``: calibrated pick map with the greedy and UA picks, the
-    place map (best rotation) around the executed pick, and the scene after executing it.
+                     variant: str = "ua_pick_cal", execute: str = "ua",
+                     prefix: Sequence[dict[str, Any]] = ()) -> dict[str, Any]:
+    """One step of episode ``seed`` (the first, or the one after replaying the recorded steps
+    ``prefix``): calibrated pick map with the greedy and UA picks, the place map (best rotation)
+    around the executed pick, and the scene after executing it.
 
     ``execute``: "ua" or "greedy", which of the two actions is stepped.
     """
@@ -468,8 +483,8 @@ def qualitative_step(policy: Any, task: str, seed: int, temperatures: dict[str, 
 
     method = ua_method(variant, tau_px)
     with make(task) as env:
-        obs, _ = env.reset(seed=seed)
         policy.begin_episode(task, seed)
+        obs = replay(env, seed, prefix)
         decoder = Decoder(method if execute == "ua" else greedy(), temperatures)
         action = policy.act(obs, decoder, env)
         pick_choice, place_choice = decoder.choices
@@ -483,7 +498,8 @@ def qualitative_step(policy: Any, task: str, seed: int, temperatures: dict[str, 
         k = place_choice.index[0]
         diag = policy.diagnose(obs, action, env)
         after, reward, _, _, info = env.step(action)
-    return {"task": task, "seed": int(seed), "instruction": obs["instruction"], "color": obs["color"],
+    return {"task": task, "seed": int(seed), "step": len(prefix), "instruction": obs["instruction"],
+            "color": obs["color"],
             "pick_probs": pick_probs, "greedy_pick": pick_choice.greedy_index, "ua_pick": tuple(ua_pick),
             "place_probs": place_probs[k], "place": place_choice.index[1:], "rotation_deg": 10.0 * k,
             "color_after": after["color"], "reward": float(reward), "outcome": str(info["outcome"].value),
@@ -527,5 +543,55 @@ def distractor_first_picks(policy: Any, task: str, seeds: Sequence[int], tempera
             row["greedy_peak"] = float(p[choice.greedy_index])
             row["greedy_box_mass"] = _box_mass(p, choice.greedy_index, tau_px)
             row["ua_box_mass"] = _box_mass(p, choice.index, tau_px)
+            out.append(row)
+    return out
+
+
+def distractor_step_cases(policy: Any, records: Sequence[dict[str, Any]],
+                          temperatures: dict[str, dict[str, float]], tau_px: float,
+                          variant: str = "ua_pick_cal", limit: int | None = None) -> list[dict[str, Any]]:
+    """Steps where the greedy selector grasped a distractor, and what UA does in the same state.
+
+    For every stored greedy episode of a distractor task and every step whose outcome was
+    "grasped distractor", the episode is replayed to that step (:func:`replay`), UA selects
+    from the same observation, and its action is executed. Rows: task, seed, step, the UA
+    outcome, the greedy pixel's calibrated peak probability and each pick's τ-box mass, each
+    pick's distance from the nearest distractor's centre (m, privileged state, analysis only).
+    ``limit`` stops after that many cases.
+    """
+    from ..evaluate import Decoder
+    from ..sim import make
+    from ..sim.camera import pixel_to_world
+
+    method = ua_method(variant, tau_px)
+    out: list[dict[str, Any]] = []
+    for rec in records:
+        if rec["method"] != "greedy" or rec["task"] not in DISTRACTOR_BASE:
+            continue
+        hits = [k for k, s in enumerate(rec["step_records"]) if s["outcome"] == "grasped distractor"]
+        for k in hits:
+            if limit is not None and len(out) >= limit:
+                return out
+            task, seed, temps = rec["task"], int(rec["seed"]), temperatures[rec["task"]]
+            with make(task) as env:
+                policy.begin_episode(task, seed)
+                obs = replay(env, seed, rec["step_records"][:k])
+                logits = policy.pick_logits(obs)
+                pick = Decoder(method, temps).choose("pick", logits, PICK_GRID)
+                decoder = Decoder(method, temps)
+                action = policy.act(obs, decoder, env)
+                centres = np.array([env.world.xy_yaw(b)[:2] for b in env.world.bodies.values()
+                                    if b.role == "distractor"])
+                _, _, _, _, info = env.step(action)
+            t_pick = temps.get("pick", 1.0) if method.temperature == "fitted" else 1.0
+            p = apply_temperature(logits, t_pick, event_ndim=2)
+            row = {"task": task, "seed": seed, "step": k, "greedy": tuple(pick.greedy_index),
+                   "ua": tuple(pick.index), "ua_outcome": str(info["outcome"].value),
+                   "greedy_peak": float(p[tuple(pick.greedy_index)]),
+                   "greedy_box_mass": _box_mass(p, pick.greedy_index, tau_px),
+                   "ua_box_mass": _box_mass(p, pick.index, tau_px)}
+            for name, rc in (("greedy", pick.greedy_index), ("ua", pick.index)):
+                xy = np.array(pixel_to_world(*rc))
+                row[f"{name}_distractor_m"] = float(np.min(np.hypot(*(centres - xy).T)))
             out.append(row)
     return out
