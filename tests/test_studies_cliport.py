@@ -91,3 +91,52 @@ def test_calibration_on_real_demonstrations_lowers_nll_and_reports_both_events(t
     again = st.collect(policy, "stack-block-pyramid-seq-seen-colors", 2, run_dir=tmp_path, progress=False)
     np.testing.assert_array_equal(again["pick"].targets, data["pick"].targets)
     assert Path(tmp_path, "calibration").is_dir()
+
+
+def _step_record(action, info):
+    act = {"pick": list(action["pick"]) if isinstance(action, dict) else list(action.pick),
+           "place": list(action["place"]) if isinstance(action, dict) else list(action.place)}
+    return {"action": act, "outcome": str(info["outcome"].value), "reward": 0.0, "heads": []}
+
+
+def test_replay_reproduces_recorded_steps_and_refuses_a_diverging_record():
+    from uanb import sim
+
+    task, seed = "stack-block-pyramid-seq-seen-colors", sim.seeds("validation", 1)[0]
+    steps = []
+    with sim.make(task) as env:
+        env.reset(seed=seed)
+        for _ in range(2):
+            action = env.oracle_action()
+            obs, _, _, _, info = env.step(action)
+            steps.append(_step_record(action, info))
+        replayed = st.replay(env, seed, steps)
+        assert np.array_equal(replayed["color"], obs["color"])
+        assert np.array_equal(replayed["height"], obs["height"])
+        bad = [steps[0], {**steps[1], "outcome": "grasped distractor"}]
+        with pytest.raises(ValueError, match="diverged at step 1"):
+            st.replay(env, seed, bad)
+
+
+def test_distractor_step_cases_replays_a_greedy_distractor_grasp_and_lets_ua_choose():
+    from uanb import sim
+    from uanb.heads.cliport import CLIPortHead, CLIPortPolicy
+
+    task, seed = "stack-block-pyramid-seq-seen-colors-diff-sizes", sim.seeds("validation", 1)[0]
+    with sim.make(task) as env:
+        env.reset(seed=seed)
+        cube = next(b for b in env.world.bodies.values() if b.role == "distractor")
+        x, y, _ = env.world.xy_yaw(cube)
+        action = {"pick": (x, y, 0.0), "place": (x, y + 0.1, 0.0)}
+        _, _, _, _, info = env.step(action)
+    assert info["outcome"].value == "grasped distractor"
+    record = {"task": task, "seed": seed, "method": "greedy", "step_records": [_step_record(action, info)]}
+    other = {**record, "method": "ua_pick_cal"}  # only greedy episodes are replayed
+    policy = CLIPortPolicy(CLIPortHead(seed=0))
+    rows = st.distractor_step_cases(policy, [record, other], {task: {"pick": 1.0, "place": 1.0}}, 5)
+    assert len(rows) == 1
+    row = rows[0]
+    assert (row["task"], row["seed"], row["step"]) == (task, seed, 0)
+    assert row["ua_outcome"] in {o.value for o in sim.suction.Outcome}
+    assert 0 < row["greedy_peak"] <= row["greedy_box_mass"] <= 1
+    assert row["greedy_distractor_m"] >= 0 and row["ua_distractor_m"] >= 0
