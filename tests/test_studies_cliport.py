@@ -63,6 +63,12 @@ def test_completed_seeds_is_the_complete_prefix(tmp_path):
     store.append(recs)
     assert st.completed_seeds(store, ["a", "b"], ["g", "u"], [5, 6, 7]) == [5]
     assert st.completed_seeds(store, ["a"], ["g", "u"], [5, 6, 7]) == [5, 6]
+    # episodes of another head do not count
+    other = EpisodeStore(tmp_path / "o.jsonl")
+    other.append([{**r, "checkpoint_hash": "old" if r["seed"] == 6 else "new"} for r in recs])
+    assert st.completed_seeds(other, ["a"], ["g", "u"], [5, 6, 7]) == [5, 6]
+    assert st.completed_seeds(other, ["a"], ["g", "u"], [5, 6, 7], checkpoint_hash="new") == [5]
+    assert st.completed_seeds(other, ["a"], ["g", "u"], [5, 6, 7], checkpoint_hash="old") == []
 
 
 def test_sweep_refuses_test_seeds(tmp_path):

@@ -287,9 +287,11 @@ def save_json(path: Path, payload: Any) -> Path:
 # -- the whole study, step by step (what the notebooks and the background driver call) ----------
 
 def completed_seeds(store: EpisodeStore, tasks: Sequence[str], method_names: Sequence[str],
-                    seeds: Sequence[int]) -> list[int]:
-    """The longest prefix of ``seeds`` for which every (task, method) episode is stored."""
-    have = {(r["task"], int(r["seed"]), r["method"]) for r in store.records()}
+                    seeds: Sequence[int], checkpoint_hash: str | None = None) -> list[int]:
+    """The longest prefix of ``seeds`` for which every (task, method) episode is stored (of the
+    head with ``checkpoint_hash`` when given: a store may hold episodes of several heads)."""
+    have = {(r["task"], int(r["seed"]), r["method"]) for r in store.records()
+            if checkpoint_hash is None or r.get("checkpoint_hash") == checkpoint_hash}
     out = []
     for s in seeds:
         if not all((t, int(s), m) in have for t in tasks for m in method_names):
@@ -371,7 +373,8 @@ class CLIPortStudy:
         demos (cached in the run directory under its arguments)."""
         import json
 
-        cache = self.run_dir / f"size_study-{'-'.join(map(str, sizes))}-{n_holdout}-{radius_px:g}.json"
+        cache = self.run_dir / (f"size_study-{self.policy.checkpoint_hash[:16]}-{'-'.join(map(str, sizes))}"
+                                f"-{n_holdout}-{radius_px:g}.json")
         if cache.is_file():
             cached = json.loads(cache.read_text())
             if cached["tasks"] == list(tasks):
@@ -436,7 +439,8 @@ class CLIPortStudy:
         seeds = splits.seeds("test", n_episodes)
         methods = final_methods(taus)
         if not run_missing:
-            seeds = completed_seeds(self.test_store(), tasks, [m.name for m in methods], seeds)
+            seeds = completed_seeds(self.test_store(), tasks, [m.name for m in methods], seeds,
+                                    self.policy.checkpoint_hash)
             if not seeds:
                 raise RuntimeError(f"no complete test seed in {self.test_store().path}; run the test step first")
         return evaluate(self.factory, list(tasks), methods, seeds, self.test_store(),
