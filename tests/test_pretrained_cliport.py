@@ -53,9 +53,9 @@ def test_the_committed_weights_and_provenance_exist():
         assert path.is_file(), f"{path} is missing: train and export the weights with `make pretrain`"
 
 
-def test_weights_file_is_a_plain_state_dict_loadable_with_weights_only(weights_file):
+def test_weights_file_is_a_plain_state_dict_loadable_with_weights_only(info, weights_file):
     state = torch.load(weights_file, map_location="cpu", weights_only=True)
-    reference = CLIPortHead().state_dict()
+    reference = CLIPortHead(**info["architecture"]).state_dict()
     assert isinstance(state, dict) and set(state) == set(reference)
     for key, value in state.items():
         assert isinstance(value, torch.Tensor), key
@@ -65,8 +65,17 @@ def test_weights_file_is_a_plain_state_dict_loadable_with_weights_only(weights_f
     assert torch.equal(state["config"], reference["config"])
 
 
-def test_weights_file_is_small(weights_file):
-    assert weights_file.stat().st_size < MAX_BYTES
+def test_all_committed_weights_together_are_small(weights_file):
+    assert sum(p.stat().st_size for p in DIRECTORY.glob("*.pt")) < MAX_BYTES
+
+
+def test_default_head_reads_the_word_that_names_what_to_pick(head):
+    """The sentence vector must change with the picked colour, which comes first in the
+    instruction; the first checkpoint's forward GRU all but lost it (spread ≈ 0.04)."""
+    colours = ["red", "green", "blue", "yellow", "orange", "purple"]
+    assert head.text_encoder == "bigru"
+    assert head.sentence_spread([f"put the {c} block on the lightest brown block" for c in colours]) > 0.1
+    assert head.sentence_spread([f"move the {c} ring to the middle of the stand" for c in colours]) > 0.1
 
 
 def test_file_and_state_dict_hashes_match_the_provenance(info, weights_file, head):

@@ -376,4 +376,4 @@ def test_pretrain_subcommand_forwards_its_options(monkeypatch, tmp_path):
     calls.clear()
     monkeypatch.setattr(cliport, "pretrain", lambda **kw: calls.append(kw))
     assert cli.main(["pretrain"]) == 0
-    assert calls == [{"name": "cliport-ravens6", "run_dir": None, "workers": 2, "stop_after_seconds": None}]
+    assert calls == [{"name": "cliport-ravens6-bigru", "run_dir": None, "workers": 2, "stop_after_seconds": None}]

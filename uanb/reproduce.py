@@ -183,12 +183,12 @@ MANIFEST: tuple[NotebookSpec, ...] = (
         name="07_distractors",
         parameters={
             "quick": {"run_dir": "../runs/cliport-quick", "n_calibration": 5, "n_validation": 2,
-                      "taus_px": [5], "n_test": 3, "n_scan": 6},
+                      "taus_px": [5], "n_test": 3, "n_cases": 10},
             "paper": {"run_dir": "../runs/cliport", "n_calibration": 100, "n_validation": 10,
-                      "taus_px": [2, 5, 7, 10], "n_test": 1000, "n_scan": 50},
+                      "taus_px": [2, 5, 7, 10], "n_test": 1000, "n_cases": 40},
         },
         figures=("07_distractor_case.png", "07_results.png"),
-        key_numbers=("test_episodes_per_task", "first_steps_scanned", "greedy_on_distractor_cases",
+        key_numbers=("test_episodes_per_task", "greedy_distractor_grasps_replayed", "ua_avoids_distractor_cases",
                      "greedy_stack_diff_sizes", "greedy_assembling_diff_sizes",
                      "ua_pick_cal_stack_diff_sizes", "ua_pick_cal_assembling_diff_sizes"),
         paper_cost=("paper mode runs the CLIPort study at full size (100 calibration demonstrations and "

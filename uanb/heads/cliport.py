@@ -7,7 +7,10 @@ code produces a checkpoint):
   times, each normalised with Ravens' constants (:func:`obs_to_tensor`).
 * Language: :class:`uanb.heads.language.TextEncoder` (word embedding + GRU, trained from
   scratch; CLIP is not available offline) gives a d-dimensional sentence vector that FiLMs
-  (x ← x·(1 + γ) + β, per channel) the bottleneck of every stream.
+  (x ← x·(1 + γ) + β, per channel) the bottleneck of every stream. ``text_encoder="bigru"``
+  (the committed default head) reads the instruction in both directions; ``"gru"`` (the first
+  checkpoint) keeps the forward state after the last word, which all but loses the first words
+  — the colour or shape that names what to pick (:meth:`CLIPortHead.sentence_spread`).
 * Pick: a small fully convolutional U-Net (a stride-2 stem, three more stride-2 levels to
   1/16 resolution, FiLM at the bottleneck, bilinear upsampling with skip connections back to
   1/2, a 1×1 conv, bilinear upsampling to 320 × 160), one logit per pixel: one softmax over
@@ -45,8 +48,9 @@ With the other core busy, two-thread torch ops stall (the last column), as §5 o
 notes: run one torch thread per worker. bf16 autocast speeds the convolutions up (the CPU has
 ``avx512_bf16``); the FFT correlation stays in float32, so it gains little at full resolution.
 
-Parameters: 1,391,383 (≈ 5.6 MB as float32): text encoder 30,656, pick U-Net 453,553, key and
-query U-Nets 453,587 each.
+Parameters: 1,391,383 (≈ 5.6 MB as float32) with the forward GRU: text encoder 30,656, pick
+U-Net 453,553, key and query U-Nets 453,587 each; 1,385,239 with the bidirectional one (text
+encoder 24,512: 32 units each way).
 """
 
 from __future__ import annotations

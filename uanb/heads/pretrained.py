@@ -20,7 +20,7 @@ import torch
 
 from .cliport import CLIPortHead, CLIPortPolicy, state_dict_sha256
 
-DEFAULT_CLIPORT = "cliport-ravens6"
+DEFAULT_CLIPORT = "cliport-ravens6-bigru"
 
 
 def weights_dir() -> Path:

@@ -64,6 +64,7 @@ class TrainConfig:
     seed: int = 0
     head_seed: int = 0
     film_all: bool = False  # language FiLMs every decoder level too (see uanb.heads.cliport.FiLMUNet)
+    text_encoder: str = "bigru"  # sentence encoder (uanb.heads.language.TextEncoder); "gru" forgets the pick word
     checkpoint_seconds: float = 180.0
     chunk: int = 50  # demonstrations per cached piece
 
@@ -76,6 +77,7 @@ class TrainConfig:
     def from_dict(cls, d: dict[str, Any]) -> "TrainConfig":
         d = dict(d)
         d["tasks"] = tuple(d["tasks"])
+        d.setdefault("text_encoder", "gru")  # written before the encoder was a choice
         return cls(**d)
 
     def demo_sets(self, split: str) -> list[demo_io.DemoSet]:
@@ -214,7 +216,7 @@ def train(config: TrainConfig, run_dir: str | os.PathLike[str], cache: Path | No
     ckpt_path = run_dir / "checkpoint.pt"
     train_data, train_records = load_demos(config, "train", cache, workers, progress)
     val_data, val_records = load_demos(config, "validation", cache, workers, progress)
-    head = CLIPortHead(seed=config.head_seed, film_all=config.film_all)
+    head = CLIPortHead(seed=config.head_seed, film_all=config.film_all, text_encoder=config.text_encoder)
     head.train()
     opt = torch.optim.Adam(head.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     step, curve, best, elapsed = 0, [], None, 0.0
@@ -301,7 +303,7 @@ def weights_dir() -> Path:
     return repo_root() / "uanb" / "heads" / "weights"
 
 
-def export(result: TrainResult, name: str = "cliport-ravens6", out_dir: Path | None = None,
+def export(result: TrainResult, name: str = "cliport-ravens6-bigru", out_dir: Path | None = None,
            probe: dict[str, float] | None = None) -> Path:
     """Write ``<name>.pt`` (state dict) and ``<name>.json`` (provenance); returns the .pt path."""
     from ..sim import SIM_VERSION
@@ -355,7 +357,7 @@ def probe_loss(head: CLIPortHead, data: dict[str, np.ndarray] | None = None) -> 
     return out
 
 
-def pretrain(name: str = "cliport-ravens6", config: TrainConfig | None = None,
+def pretrain(name: str = "cliport-ravens6-bigru", config: TrainConfig | None = None,
              run_dir: str | os.PathLike[str] | None = None, workers: int = 2,
              stop_after_seconds: float | None = None, out_dir: Path | None = None) -> Path | None:
     """Train (resuming from ``run_dir``) and export the weights; ``None`` if stopped early."""
