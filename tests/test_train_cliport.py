@@ -67,7 +67,7 @@ def _checkpoint(run_dir: Path) -> dict:
 
 
 def _hash(state: dict) -> str:
-    head = CLIPortHead(seed=MINI.head_seed)
+    head = cliport.head_for(MINI)
     head.load_state_dict(state)
     return state_dict_sha256(head)
 
@@ -200,7 +200,7 @@ def test_learning_rate_warms_up_linearly_then_decays_to_the_final_value():
 def test_mini_pretraining_lowers_the_loss_on_its_training_rows(full_run, train_data):
     result, _, lines = full_run
     assert len(train_data["seed"]) == 12  # 2 demonstrations of 6 steps
-    before = cliport.evaluate_loss(CLIPortHead(seed=MINI.head_seed), train_data, bf16=False)
+    before = cliport.evaluate_loss(cliport.head_for(MINI), train_data, bf16=False)
     after = cliport.evaluate_loss(result.head, train_data, bf16=False)
     assert after["total"] < before["total"] - 2.0, (before, after)
     assert after["pick"] < before["pick"] and after["place"] < before["place"], (before, after)

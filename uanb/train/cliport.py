@@ -203,6 +203,11 @@ def load_demos(config: TrainConfig, split: str, cache: Path | None = None, worke
     return data, records
 
 
+def head_for(config: TrainConfig) -> CLIPortHead:
+    """The untrained head ``config`` starts from (its seed and architecture options)."""
+    return CLIPortHead(seed=config.head_seed, film_all=config.film_all, text_encoder=config.text_encoder)
+
+
 def train(config: TrainConfig, run_dir: str | os.PathLike[str], cache: Path | None = None,
           workers: int = 1, progress: bool = True, log: Callable[[str], None] = print,
           stop_after_seconds: float | None = None) -> TrainResult:
@@ -216,7 +221,7 @@ def train(config: TrainConfig, run_dir: str | os.PathLike[str], cache: Path | No
     ckpt_path = run_dir / "checkpoint.pt"
     train_data, train_records = load_demos(config, "train", cache, workers, progress)
     val_data, val_records = load_demos(config, "validation", cache, workers, progress)
-    head = CLIPortHead(seed=config.head_seed, film_all=config.film_all, text_encoder=config.text_encoder)
+    head = head_for(config)
     head.train()
     opt = torch.optim.Adam(head.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     step, curve, best, elapsed = 0, [], None, 0.0
