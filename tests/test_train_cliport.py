@@ -18,7 +18,7 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from uanb.heads import pretrained  # noqa: E402
-from uanb.heads.cliport import CLIPortHead, state_dict_sha256  # noqa: E402
+from uanb.heads.cliport import state_dict_sha256  # noqa: E402
 from uanb.train import augment, cliport  # noqa: E402
 from uanb.train import demos as demo_io  # noqa: E402
 from uanb.train.cliport import TrainConfig  # noqa: E402
