@@ -517,40 +517,6 @@ def _box_mass(p: np.ndarray, rc: Sequence[int], tau_px: float) -> float:
     return float(p[max(0, r - k):r + k + 1, max(0, c - k):c + k + 1].sum(dtype=np.float64))
 
 
-def distractor_first_picks(policy: Any, task: str, seeds: Sequence[int], temperatures: dict[str, float],
-                           tau_px: float, variant: str = "ua_pick_cal") -> list[dict[str, Any]]:
-    """For the first step of each seed: where the greedy and the UA pick land relative to the
-    nearest distractor (xy distance to its centre, m) and how much calibrated mass each pick's
-    box holds. Privileged state is read for analysis only; no step is executed."""
-    from ..evaluate import Decoder
-    from ..sim import make
-    from ..sim.camera import pixel_to_world
-
-    method = ua_method(variant, tau_px)
-    out = []
-    with make(task) as env:
-        for seed in seeds:
-            obs, _ = env.reset(seed=seed)
-            policy.begin_episode(task, seed)
-            logits = policy.pick_logits(obs)
-            choice = Decoder(method, temperatures).choose("pick", logits, PICK_GRID)
-            bodies = [b for b in env.world.bodies.values() if b.role == "distractor"]
-            if not bodies:
-                raise ValueError(f"task {task!r} has no distractor bodies")
-            centres = np.array([env.world.xy_yaw(b)[:2] for b in bodies])
-            row = {"seed": int(seed), "greedy": choice.greedy_index, "ua": choice.index}
-            for name, rc in (("greedy", choice.greedy_index), ("ua", choice.index)):
-                xy = np.array(pixel_to_world(*rc))
-                row[f"{name}_distractor_m"] = float(np.min(np.hypot(*(centres - xy).T)))
-            p = apply_temperature(logits, temperatures.get("pick", 1.0) if method.temperature == "fitted" else 1.0,
-                                  event_ndim=2)
-            row["greedy_peak"] = float(p[choice.greedy_index])
-            row["greedy_box_mass"] = _box_mass(p, choice.greedy_index, tau_px)
-            row["ua_box_mass"] = _box_mass(p, choice.index, tau_px)
-            out.append(row)
-    return out
-
-
 def distractor_step_cases(policy: Any, records: Sequence[dict[str, Any]],
                           temperatures: dict[str, dict[str, float]], tau_px: float,
                           variant: str = "ua_pick_cal", limit: int | None = None) -> list[dict[str, Any]]:
@@ -580,10 +546,10 @@ def distractor_step_cases(policy: Any, records: Sequence[dict[str, Any]],
             with make(task) as env:
                 policy.begin_episode(task, seed)
                 obs = replay(env, seed, rec["step_records"][:k])
-                logits = policy.pick_logits(obs)
-                pick = Decoder(method, temps).choose("pick", logits, PICK_GRID)
                 decoder = Decoder(method, temps)
                 action = policy.act(obs, decoder, env)
+                pick = decoder.choices[0]
+                logits = policy.pick_logits(obs)  # the map the choice was made on, for its masses
                 centres = np.array([env.world.xy_yaw(b)[:2] for b in env.world.bodies.values()
                                     if b.role == "distractor"])
                 _, _, _, _, info = env.step(action)
