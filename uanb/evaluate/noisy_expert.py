@@ -116,16 +116,13 @@ class NoisyExpertPolicy:
 
     def calibration_logits(self, obs: dict[str, Any], expert_action, env) -> dict[str, tuple[np.ndarray, int]]:
         """Both heads at the expert's state; the place map is built around the expert's pick."""
-        from ..sim.camera import PICK_GRID, PLACE_GRID, clip_pixel, world_to_pixel, yaw_to_bin
+        from ..sim.camera import PICK_GRID, PLACE_GRID, action_cells
 
         pick = self.pick_logits(obs, expert_action)
-        r, c = clip_pixel(*world_to_pixel(expert_action.pick[0], expert_action.pick[1]), PICK_GRID.shape)
         place = self.place_logits(obs, expert_action, expert_action.pick[:2])
-        qr, qc = clip_pixel(*world_to_pixel(expert_action.place[0], expert_action.place[1]), PICK_GRID.shape)
-        k = yaw_to_bin(expert_action.place[2] - expert_action.pick[2], PLACE_GRID.shape[0])
+        (r, c), (qr, qc), k = action_cells(expert_action)
         return {"pick": (pick, int(np.ravel_multi_index((r, c), PICK_GRID.shape))),
                 "place": (place, int(np.ravel_multi_index((k, qr, qc), PLACE_GRID.shape)))}
-
 
 
 def make_noisy_expert(**settings: Any) -> NoisyExpertPolicy:

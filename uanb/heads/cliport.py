@@ -351,16 +351,12 @@ class CLIPortPolicy:
     def calibration_logits(self, obs: Mapping[str, Any], expert_action, env
                            ) -> dict[str, tuple[np.ndarray, int]]:
         """Both heads at the expert's state; the place map is computed around the expert's pick."""
-        from ..sim.camera import PICK_GRID, PLACE_GRID, clip_pixel, world_to_pixel, yaw_to_bin
+        from ..sim.camera import PICK_GRID, PLACE_GRID, action_cells
 
-        h, w = PICK_GRID.shape
-        r, c = clip_pixel(*world_to_pixel(expert_action.pick[0], expert_action.pick[1]), (h, w))
-        qr, qc = clip_pixel(*world_to_pixel(expert_action.place[0], expert_action.place[1]), (h, w))
-        k = yaw_to_bin(expert_action.place[2] - expert_action.pick[2], PLACE_GRID.shape[0])
+        (r, c), (qr, qc), k = action_cells(expert_action)
         return {"pick": (self.pick_logits(obs), int(np.ravel_multi_index((r, c), PICK_GRID.shape))),
                 "place": (self.place_logits(obs, (r, c)),
                           int(np.ravel_multi_index((k, qr, qc), PLACE_GRID.shape)))}
-
 
 
 def make_cliport_policy(**kwargs: Any) -> CLIPortPolicy:

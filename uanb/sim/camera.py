@@ -85,6 +85,15 @@ def clip_pixel(row: int, col: int, shape: tuple[int, int] = IMAGE_SHAPE) -> tupl
     return int(np.clip(row, 0, shape[0] - 1)), int(np.clip(col, 0, shape[1] - 1))
 
 
+def action_cells(action) -> tuple[tuple[int, int], tuple[int, int], int]:
+    """The grid cells of a pick-and-place with ``.pick`` and ``.place`` = (x, y, yaw) (m, rad):
+    the pick pixel and the place pixel (each clamped into the image) and the yaw bin of
+    place.yaw − pick.yaw (how far the held object turns)."""
+    pick = clip_pixel(*world_to_pixel(action.pick[0], action.pick[1]))
+    place = clip_pixel(*world_to_pixel(action.place[0], action.place[1]))
+    return pick, place, yaw_to_bin(action.place[2] - action.pick[2])
+
+
 def in_workspace(x: float, y: float) -> bool:
     """True when (x, y) lies inside the workspace's x and y bounds (edges included)."""
     return bool(BOUNDS[0, 0] <= x <= BOUNDS[0, 1] and BOUNDS[1, 0] <= y <= BOUNDS[1, 1])

@@ -60,7 +60,7 @@ def _sim_dir(cache: Path) -> Path:
 def generate(demo_set: DemoSet, max_tries: int | None = None) -> tuple[dict[str, np.ndarray], dict]:
     """Run the expert; return (arrays, record) of ``demo_set`` (see the module docstring)."""
     from ..sim import SIM_VERSION, make, splits
-    from ..sim.camera import clip_pixel, world_to_pixel, yaw_to_bin
+    from ..sim.camera import action_cells
 
     max_tries = 2 * demo_set.count + 10 if max_tries is None else max_tries
     available = len(splits.SPLITS[demo_set.split]) - demo_set.start
@@ -76,10 +76,9 @@ def generate(demo_set: DemoSet, max_tries: int | None = None) -> tuple[dict[str,
             rows, total, done = [], 0.0, False
             while not done:
                 action = env.oracle_action()
+                pick_rc, place_rc, rotation = action_cells(action)
                 rows.append({"color": obs["color"], "height": obs["height"].astype(np.float16),
-                             "pick_rc": clip_pixel(*world_to_pixel(action.pick[0], action.pick[1])),
-                             "place_rc": clip_pixel(*world_to_pixel(action.place[0], action.place[1])),
-                             "rotation": yaw_to_bin(action.place[2] - action.pick[2]),
+                             "pick_rc": pick_rc, "place_rc": place_rc, "rotation": rotation,
                              "instruction": str(obs["instruction"]), "seed": seed,
                              "step": len(rows), "action": [list(action.pick), list(action.place)]})
                 obs, reward, terminated, truncated, _ = env.step(action)
