@@ -26,6 +26,7 @@ from uanb.evaluate import (  # noqa: E402
     table_ii,
     ua,
 )
+from uanb.evaluate.store import StoreWarning  # noqa: E402
 
 METHODS = [greedy(), ua(2.0, calibrated=False, name="ua_t1"), ua(2.0, calibrated=True)]
 TEMPS = {"line-a": {"pick": 3.0}, "line-b": {"pick": 3.0}}
@@ -124,7 +125,8 @@ def test_partial_trailing_record_is_ignored_and_repaired(tmp_path):
     with open(store.path, "a") as fh:
         fh.write('{"config_id": "c", "task": "t", "seed": 2, "meth')
     assert [r["seed"] for r in store.records()] == [1]
-    store.append([{"config_id": "c", "task": "t", "seed": 3, "method": "m", "reward": 0.0}])
+    with pytest.warns(StoreWarning, match=r"s\.jsonl:2: unterminated .*moved to .*s\.jsonl\.quarantine"):
+        store.append([{"config_id": "c", "task": "t", "seed": 3, "method": "m", "reward": 0.0}])
     assert [r["seed"] for r in store.records()] == [1, 3]
     assert all(json.loads(line) for line in store.path.read_text().splitlines())
 

@@ -8,6 +8,7 @@ with the same configuration skips them and runs only what is missing.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -15,8 +16,9 @@ import pickle
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
+from .._validate import check_seeds
 from ..artifacts import code_commit
-from .executors import Job, run_inline, run_processes, run_ray
+from .executors import Job, WorkerError, check_not_bootstrapping, run_inline, run_processes, run_ray
 from .methods import Method, check_unique
 from .store import EpisodeStore, episode_key
 
@@ -68,11 +70,18 @@ def evaluate(
     ``temperatures[task][head]`` are the fitted temperatures used by methods with
     ``temperature="fitted"``. ``executor``: "local" (``workers`` processes, default one per
     core), "inline" (this process) or "ray" (``address`` of a cluster, or a local instance).
+
+    When there is something to run, the store is checked writable and held for the run
+    (:meth:`EpisodeStore.exclusive`): a second evaluation with episodes to run on the same
+    store fails at once, naming this one's pid. A worker that cannot start, raises or dies
+    stops the run with a WorkerError; the episodes finished before it stay in the store.
     """
+    check_not_bootstrapping()
     methods = list(methods)
     check_unique(methods)
     if executor not in EXECUTORS:
         raise ValueError(f"executor must be one of {EXECUTORS}, got {executor!r}")
+    seeds = check_seeds(seeds)  # 11000.9, "11000" or True are not episode seeds
     if not tasks or not methods or not len(seeds):
         raise ValueError("evaluate needs at least one task, one method and one seed")
     if len(set(seeds)) != len(seeds):
@@ -92,38 +101,57 @@ def evaluate(
     del probe
     sim_version, commit = _sim_version(), code_commit()
 
-    done = store.keys()
-    jobs, ids = [], {}
-    for seed in seeds:
-        for task in tasks:
-            todo = []
-            for m in methods:
-                cid = config_id(policy_hash, sim_version, m, temperatures.get(task, {}))
-                ids[(task, m.name)] = cid
-                if episode_key({"config_id": cid, "task": task, "seed": seed, "method": m.name}) not in done:
-                    todo.append(m.to_dict())
-            if todo:
-                jobs.append(Job(task, int(seed), tuple(todo), temperatures.get(task, {})))
+    ids = {(task, m.name): config_id(policy_hash, sim_version, m, temperatures.get(task, {}))
+           for task in tasks for m in methods}
 
-    total = sum(len(j.methods) for j in jobs)
-    bar = _progress(total, progress, len(done))
-    try:
+    with contextlib.ExitStack() as held:
+        done = store.keys()
+        jobs = _missing_jobs(done, seeds, tasks, methods, ids, temperatures)
+        if jobs:  # checked writable and held before any episode runs
+            held.enter_context(store.exclusive())
+            done = store.keys()  # another run may have finished some meanwhile
+            jobs = _missing_jobs(done, seeds, tasks, methods, ids, temperatures)
+        total = sum(len(j.methods) for j in jobs)
+        bar = _progress(total, progress, len(done))
         results = _dispatch(jobs, executor, workers, policy_factory, env_factory, torch_threads, address)
-        for batch in results:
-            for rec in batch:
-                rec.update(config_id=ids[(rec["task"], rec["method"])], policy=policy_name,
-                           checkpoint_hash=policy_hash, synthetic=synthetic, sim_version=sim_version,
-                           code_commit=commit)
-            store.append(batch)
+        stored = 0
+        try:
+            for batch in results:
+                for rec in batch:
+                    rec.update(config_id=ids[(rec["task"], rec["method"])], policy=policy_name,
+                               checkpoint_hash=policy_hash, synthetic=synthetic, sim_version=sim_version,
+                               code_commit=commit)
+                store.append(batch)
+                stored += len(batch)
+                if bar is not None:
+                    bar.update(len(batch))
+        except WorkerError as exc:
+            raise WorkerError(f"{exc}\nThe {stored} episodes finished before it are in {store.path}; "
+                              "evaluate again to run the rest.") from exc.__cause__
+        finally:
+            close = getattr(results, "close", None)
+            if close is not None:
+                close()  # stops worker processes at once if the loop ends early
             if bar is not None:
-                bar.update(len(batch))
-    finally:
-        if bar is not None:
-            bar.close()
+                bar.close()
     wanted = set(ids.values())
     seed_set = {int(s) for s in seeds}
     return [r for r in store.records() if r["config_id"] in wanted and r["task"] in tasks
             and r["seed"] in seed_set]
+
+
+def _missing_jobs(done: set[str], seeds: Sequence[int], tasks: Sequence[str], methods: Sequence[Method],
+                  ids: Mapping[tuple[str, str], str], temperatures: Mapping[str, Mapping[str, float]]
+                  ) -> list[Job]:
+    """Seed-major jobs of the (task, seed, method) episodes whose keys are not in ``done``."""
+    jobs = []
+    for seed in seeds:
+        for task in tasks:
+            todo = tuple(m.to_dict() for m in methods if episode_key(
+                {"config_id": ids[(task, m.name)], "task": task, "seed": seed, "method": m.name}) not in done)
+            if todo:
+                jobs.append(Job(task, int(seed), todo, temperatures.get(task, {})))
+    return jobs
 
 
 def _dispatch(jobs, executor, workers, policy_factory, env_factory, torch_threads, address):

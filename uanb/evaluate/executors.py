@@ -5,14 +5,19 @@ same worker, and jobs are submitted seed by seed, so at any moment the finished 
 evaluation is a paired comparison. Each worker builds its policy once and one environment per
 task, and fixes torch to ``torch_threads`` threads (two-thread torch ops stall when the other
 core is busy). Episodes are deterministic given (task, seed), so records do not depend on the
-executor or the number of workers.
+executor or the number of workers. Local workers fail fast: one that cannot build its policy,
+raises, or dies stops the run with a :class:`WorkerError` that carries its error.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import signal
+import traceback
 from collections.abc import Callable, Iterable, Iterator, Mapping
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any
 
@@ -82,27 +87,114 @@ def run_inline(jobs: Iterable[Job], policy_factory, env_factory, torch_threads: 
         worker.close()
 
 
+GUARD_HINT = ("Hint: worker processes are started with the 'spawn' method, which re-imports the main "
+              "script in each worker, so a script must call evaluate() under "
+              "`if __name__ == \"__main__\":`.")
+
+
+class WorkerError(RuntimeError):
+    """A worker process could not start, raised running an episode, or died."""
+
+
+def check_not_bootstrapping() -> None:
+    """Raise WorkerError when called while a spawned worker re-imports the main script.
+
+    That happens when a script calls ``evaluate`` at module level without a
+    ``__main__`` guard; running on would start workers inside every worker.
+    """
+    if getattr(mp.current_process(), "_inheriting", False):  # multiprocessing's own test for this
+        raise WorkerError(f"evaluate() was called while a worker process was starting. {GUARD_HINT}")
+
+
 _PROCESS_WORKER: Worker | None = None  # one per worker process, set by the pool initializer
+_INIT_ERROR: str | None = None  # why that worker could not be built (reported by its first job)
 
 
 def _init_process(policy_factory, env_factory, torch_threads) -> None:
-    global _PROCESS_WORKER
+    global _PROCESS_WORKER, _INIT_ERROR
     os.environ.setdefault("OMP_NUM_THREADS", str(torch_threads or 1))
-    _PROCESS_WORKER = Worker(policy_factory, env_factory, torch_threads)
+    try:
+        _PROCESS_WORKER = Worker(policy_factory, env_factory, torch_threads)
+    except BaseException:  # an initializer that raises would only be logged by the pool
+        _INIT_ERROR = traceback.format_exc()
 
 
 def _run_in_process(job: Job) -> list[dict[str, Any]]:
-    assert _PROCESS_WORKER is not None, "worker process was not initialised"
+    if _PROCESS_WORKER is None:
+        raise WorkerError(f"worker process {os.getpid()} could not build its policy and environment:\n"
+                          f"{_INIT_ERROR or 'its initializer did not run'}")
     return _PROCESS_WORKER.run(job)
 
 
 def run_processes(jobs: list[Job], workers: int, policy_factory, env_factory, torch_threads: int = 1
                   ) -> Iterator[list[dict[str, Any]]]:
-    """Run jobs on ``workers`` spawned processes, yielding results as they finish."""
-    ctx = mp.get_context("spawn")
-    with ctx.Pool(workers, initializer=_init_process,
-                  initargs=(policy_factory, env_factory, torch_threads)) as pool:
-        yield from pool.imap_unordered(_run_in_process, jobs, chunksize=1)
+    """Run jobs on ``workers`` spawned processes, yielding results as they finish.
+
+    Fails fast: when a worker cannot start, raises in a job, or dies, the results already
+    finished are yielded, the other workers are stopped, and WorkerError says which job and
+    why (with the ``__main__``-guard hint where it may be the cause).
+    """
+    pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_init_process,
+                               initargs=(policy_factory, env_factory, torch_threads))
+    pending: dict[Future, int] = {}
+    failures: list[tuple[int, BaseException]] = []  # (job index, error), in the order seen
+    exit_codes: list[int] = []
+    try:
+        pending = {pool.submit(_run_in_process, job): i for i, job in enumerate(jobs)}
+        while pending and not failures:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                i = pending.pop(fut)
+                if fut.exception() is None:
+                    yield fut.result()
+                else:
+                    failures.append((i, fut.exception()))
+        if failures:
+            exit_codes = _exit_codes(pool)
+            for fut in [f for f in pending if f.done() and f.exception() is None]:
+                yield fut.result()  # finished alongside the failure: keep it
+    finally:
+        if pending or failures:
+            _stop(pool)
+        else:
+            pool.shutdown(wait=True)
+    if failures:
+        first = failures[0][1]
+        if isinstance(first, BrokenProcessPool):  # every unfinished job fails: the oldest were in flight
+            suspects = [jobs[i] for i in sorted(i for i, _ in failures)[:workers]]
+        else:
+            suspects = [jobs[failures[0][0]]]
+        raise _worker_error(suspects, first, exit_codes) from first
+
+
+def _processes(pool: ProcessPoolExecutor) -> list[Any]:
+    return list((getattr(pool, "_processes", None) or {}).values())  # private: best effort
+
+
+def _exit_codes(pool: ProcessPoolExecutor) -> list[int]:
+    """Exit codes of workers that ended on their own (not those the pool then terminated)."""
+    return sorted({p.exitcode for p in _processes(pool) if p.exitcode not in (None, 0, -signal.SIGTERM)})
+
+
+def _stop(pool: ProcessPoolExecutor) -> None:
+    """Cancel the jobs not started and end the workers now (their jobs in flight are lost)."""
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in _processes(pool):
+        if proc.is_alive():
+            proc.terminate()
+    pool.shutdown(wait=True)
+
+
+def _worker_error(suspects: list[Job], exc: BaseException, exit_codes: list[int]) -> WorkerError:
+    where = "; ".join(f"task {j.task!r}, seed {j.seed}" for j in suspects)
+    if isinstance(exc, WorkerError):
+        return WorkerError(f"{exc}\n(reported by its job: {where}.) {GUARD_HINT}")
+    if isinstance(exc, BrokenProcessPool):
+        code = f" (exit code {', '.join(map(str, exit_codes))})" if exit_codes else ""
+        return WorkerError(f"a worker process died{code} while running one of the jobs in flight ({where}) "
+                           "or before it started: a crash in native code, os._exit, or a kill (e.g. for "
+                           f"memory); its own error, if it printed one, is on stderr. {GUARD_HINT}")
+    return WorkerError(f"running {where} in a worker process raised {type(exc).__name__}: {exc}")
 
 
 def run_ray(jobs: list[Job], workers: int, policy_factory, env_factory, torch_threads: int = 1,
