@@ -7,7 +7,8 @@ import sys
 
 BENCHMARKS = {"calibration": "uanb.bench.calibration", "selection": "uanb.bench.selection",
               "sim": "uanb.bench.sim", "sim-rlbench": "uanb.bench.sim_rlbench",
-              "evaluate": "uanb.bench.evaluate", "cliport": "uanb.bench.cliport"}
+              "evaluate": "uanb.bench.evaluate", "cliport": "uanb.bench.cliport",
+              "store": "uanb.bench.store"}
 
 
 def main(argv: list[str] | None = None) -> int:
