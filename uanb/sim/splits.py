@@ -15,6 +15,8 @@ The split also sets a task's *mode*, as in Ravens: train seeds build training sc
 
 from __future__ import annotations
 
+from .._validate import check_seed
+
 SPLITS: dict[str, range] = {
     "train": range(0, 10_000),
     "calibration": range(10_000, 11_000),
@@ -47,7 +49,8 @@ def seeds(split: str, n: int | None = None, start: int = 0) -> list[int]:
 
 
 def split_of(seed: int) -> str:
-    """The split that ``seed`` belongs to (ValueError outside every split)."""
+    """The split that ``seed`` belongs to (ValueError outside every split, TypeError if not an int)."""
+    seed = check_seed(seed)
     for name, r in SPLITS.items():
         if seed in r:
             return name
@@ -61,8 +64,12 @@ def mode_of(seed: int) -> str:
 
 
 def require_seed(seed: int | None) -> int:
-    """The episode seed as an int; None raises, because every episode is named by its seed."""
+    """The episode seed as an int; None raises, because every episode is named by its seed.
+
+    Only integers (Python or numpy) are seeds: 11000.9, "11000" and True raise TypeError
+    instead of running episode 11000 or the training episode 1.
+    """
     if seed is None:
         raise ValueError("reset needs an explicit seed: every episode of the kit is named by its seed "
                          "(see uanb.sim.splits.seeds)")
-    return int(seed)
+    return check_seed(seed)
