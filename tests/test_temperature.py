@@ -182,11 +182,17 @@ def test_torch_tensors_fit_like_numpy_and_apply_returns_a_tensor():
 
 
 def test_perfectly_separated_calibration_set_warns_that_T_hit_its_bound():
+    from uanb.calibration.temperature import WIDEST_BOUNDS
+
     logits = np.eye(5)[np.arange(40) % 5] * 10.0
     labels = np.arange(40) % 5
     with pytest.warns(RuntimeWarning, match="bound"):
-        fit = fit_temperature(logits, labels)
-    assert fit.at_bound and fit.temperature == pytest.approx(1e-2)
+        fit = fit_temperature(logits, labels)  # the NLL falls all the way to T -> 0
+    assert fit.at_bound and not fit.converged
+    assert fit.temperature == pytest.approx(WIDEST_BOUNDS[0])
+    with pytest.warns(RuntimeWarning, match="bound"):
+        strict = fit_temperature(logits, labels, widen=False)
+    assert strict.at_bound and strict.temperature == pytest.approx(1e-2)
 
 
 def test_scaler_refuses_to_transform_before_fit_and_keeps_underscored_state():

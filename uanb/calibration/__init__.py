@@ -3,7 +3,8 @@
 Public API (numpy arrays or torch tensors in; only numpy and scipy needed):
 
 - :func:`fit_temperature`, :class:`TemperatureFit`, :class:`TemperatureScaler`,
-  :func:`apply_temperature`, :func:`iter_row_chunks`, :func:`nll_profile`
+  :func:`apply_temperature`, :func:`iter_row_chunks`, :func:`nll_profile`,
+  :class:`TemperatureBoundWarning`
 - :func:`expected_calibration_error`, :func:`maximum_calibration_error`,
   :func:`debiased_calibration_error`, :func:`negative_log_likelihood`, :func:`brier_score`,
   :func:`bootstrap_interval`, :func:`reliability_bins`, :func:`calibration_summary`
@@ -23,6 +24,7 @@ from .metrics import (
 )
 from .neighbourhood import neighbourhood_pairs, top_label_pairs
 from .temperature import (
+    TemperatureBoundWarning,
     TemperatureFit,
     TemperatureScaler,
     apply_temperature,
@@ -33,6 +35,7 @@ from .temperature import (
 
 __all__ = [
     "ReliabilityBins",
+    "TemperatureBoundWarning",
     "TemperatureFit",
     "TemperatureScaler",
     "apply_temperature",

@@ -9,6 +9,9 @@ one sample with logits z and target distribution q (one-hot for an index target)
 whose derivatives are ℓ'(β) = E_{p_β}[z] − E_q[z] and ℓ''(β) = Var_{p_β}[z] ≥ 0. So the
 loss is convex in β, and a safeguarded Newton iteration on β (bisection inside a shrinking
 bracket whenever a Newton step leaves it) converges in a handful of passes and keeps T > 0.
+Convexity also tells when the minimum lies outside the searched bounds: ℓ' has the same sign
+at the bound as inside. The search then widens ×10 on that side (up to T ∈ [1e-4, 1e4]) and
+warns; a minimum beyond even that is reported as ``at_bound=True``, never as converged.
 
 Each pass streams the logits in chunks of at most ``chunk_elements`` values, computing the
 three per-row sums Σ e^{βu}, Σ u e^{βu}, Σ u² e^{βu} with u = z − max z, so a head of a few
@@ -27,9 +30,20 @@ from typing import Any
 import numpy as np
 
 from .._arrays import is_torch_tensor, to_numpy
+from .._validate import check_bool
+
+
+class TemperatureBoundWarning(RuntimeWarning):
+    """The NLL minimum over T lay outside the bounds given to :func:`fit_temperature`."""
 
 DEFAULT_BOUNDS = (1e-2, 1e2)
 """Temperatures searched by default: T ∈ [0.01, 100]."""
+
+WIDEST_BOUNDS = (1e-4, 1e4)
+"""How far the search widens when the minimum lies outside the given bounds: T ∈ [1e-4, 1e4]."""
+
+WIDEN_FACTOR = 10.0
+"""Each widening multiplies (or divides) the bound that the minimum lies beyond by this."""
 
 _LOSS_RTOL = 1e-13
 """Stop when the loss is certified within this fraction (per sample) of its minimum."""
@@ -245,7 +259,9 @@ class TemperatureFit:
     """A fitted temperature: p̃ = softmax(logits / T).
 
     ``nll_before`` and ``nll_after`` are mean negative log-likelihoods per calibration sample
-    (nats, summed over heads when several share T) at T = 1 and at the fitted T.
+    (nats, summed over heads when several share T) at T = 1 and at the fitted T. ``bounds`` is
+    the range of T finally searched (wider than requested when the minimum lay outside it);
+    ``at_bound`` says T is an end of it with the NLL still falling beyond (no minimum found).
     """
 
     temperature: float
@@ -256,6 +272,7 @@ class TemperatureFit:
     converged: bool
     at_bound: bool
     event_shapes: tuple[tuple[int, ...], ...]
+    bounds: tuple[float, float] = DEFAULT_BOUNDS
 
     @property
     def beta(self) -> float:
@@ -307,11 +324,66 @@ def apply_temperature(logits: Any, temperature: float, event_ndim: int = 1) -> A
 
 
 # ----------------------------------------------------------------------------- the fit
+@dataclass
+class _Newton:
+    """Where a safeguarded Newton run on ℓ'(β) = 0 stopped: β, its pass, the bracket, passes."""
+
+    beta: float
+    current: _PassResult
+    lo: float
+    hi: float
+    passes: int
+    converged: bool
+
+
+def _newton(sources: Sequence[_HeadSource], lo: float, hi: float, beta: float, current: _PassResult,
+            n: int, rtol: float, max_iter: int) -> _Newton:
+    """Safeguarded Newton on β inside [lo, hi], from β (whose pass is ``current``).
+
+    ℓ is convex in β, so the sign of ℓ'(β) says on which side the minimum lies and shrinks
+    the bracket; a Newton step that leaves the bracket goes to the end it crossed if that end
+    is untested (the minimum may lie beyond it), else to the bracket's geometric midpoint.
+    """
+    passes = 0
+    ends_open = [True, True]  # neither end of the bracket evaluated yet
+    for _ in range(max_iter):
+        g, h = current.grad, current.hess
+        if beta in (lo, hi):
+            ends_open[beta == hi] = False
+        if g > 0:
+            hi = beta
+        elif g < 0:
+            lo = beta
+        else:
+            return _Newton(beta, current, lo, hi, passes, True)
+        if (hi - lo) <= rtol * beta:
+            return _Newton(beta, current, lo, hi, passes, True)
+        # Convexity certifies f(β) − min f ≤ |ℓ'(β)| · (hi − lo): stop once that is negligible.
+        if abs(g) * (hi - lo) <= _LOSS_RTOL * max(n, abs(current.loss)):
+            return _Newton(beta, current, lo, hi, passes, True)
+        newton = beta - g / h if h > 0 else math.nan
+        if lo < newton < hi:
+            step = newton
+        elif ends_open[0] and newton <= lo:  # predicted beyond an untested end: test that end
+            step = lo
+        elif ends_open[1] and newton >= hi:
+            step = hi
+        else:
+            step = math.sqrt(lo * hi) if lo > 0 else 0.5 * (lo + hi)
+        if abs(step - beta) <= rtol * beta:
+            return _Newton(beta, current, lo, hi, passes, True)
+        beta = step
+        current = _loss_pass(sources, beta, validate=False)
+        passes += 1
+    return _Newton(beta, current, lo, hi, passes, False)
+
+
 def fit_temperature(
     logits: Any,
     targets: Any = None,
     *,
     bounds: tuple[float, float] = DEFAULT_BOUNDS,
+    widen: bool = True,
     rtol: float = 1e-7,
     max_iter: int = 60,
     chunk_elements: int = CHUNK_ELEMENTS,
@@ -330,67 +402,65 @@ def fit_temperature(
         Gaussian heatmaps); a list matching ``logits`` when several heads share T.
     bounds
         Range of temperatures searched, ``(T_min, T_max)``, both > 0.
+    widen
+        When the NLL still falls at a bound (the minimum lies outside ``bounds``), widen the
+        search ×10 at a time on that side, up to ``WIDEST_BOUNDS`` (or ``bounds`` where wider),
+        and warn (:class:`TemperatureBoundWarning`) with the T found. ``widen=False`` keeps T
+        inside ``bounds``.
     rtol
         Stop when the Newton step changes β by less than ``rtol · β``.
+
+    If the minimum lies beyond the widest bounds searched (a perfectly separated calibration
+    set: the NLL falls all the way to T → 0), T is that bound, ``at_bound=True``,
+    ``converged=False``, and a :class:`TemperatureBoundWarning` names the bound and the sign
+    of dNLL/dT there. ``converged=True`` means T is a minimum inside the searched range.
     """
+    widen = check_bool(widen, "widen")
     sources = _make_sources(logits, targets, chunk_elements)
     t_min, t_max = _check_bounds(bounds)
-    lo, hi = 1.0 / t_max, 1.0 / t_min
     first = _loss_pass(sources, 1.0, validate=True)
     n = _sample_count(first.n_samples)
     if first.grad == 0 and first.hess == 0:
         raise ValueError("every calibration sample has constant logits: no temperature fits them")
     nll_before = first.loss / n
 
+    lo, hi = 1.0 / t_max, 1.0 / t_min  # the bracket in β = 1/T
+    span = [lo, hi]  # every β searched so far
+    lo_limit = 1.0 / max(t_max, WIDEST_BOUNDS[1]) if widen else lo
+    hi_limit = 1.0 / min(t_min, WIDEST_BOUNDS[0]) if widen else hi
     beta = min(max(1.0, lo), hi)
     current = first if beta == 1.0 else _loss_pass(sources, beta, validate=False)
-    converged = False
-    at_bound = False
     iterations = 1 if beta == 1.0 else 2
-    for _ in range(max_iter):
-        g, h = current.grad, current.hess
-        if g > 0:
-            hi = beta
-        elif g < 0:
-            lo = beta
-        else:
-            converged = True
+    outside: tuple[float, bool] | None = None  # (requested bound β the minimum lay beyond, low side)
+    at_bound = False
+    while True:
+        run = _newton(sources, lo, hi, beta, current, n, rtol, max_iter)
+        beta, current, converged = run.beta, run.current, run.converged
+        iterations += run.passes
+        g = current.grad
+        low_side = g > 0 and run.lo == lo  # the minimum may lie below lo (T above T_max)
+        if not (low_side or (g < 0 and run.hi == hi)):
             break
-        if (hi - lo) <= rtol * beta:
-            converged = True
+        bound, limit = (lo, lo_limit) if low_side else (hi, hi_limit)
+        edge = current if beta == bound else _loss_pass(sources, bound, validate=False)
+        iterations += 0 if edge is current else 1
+        if edge.grad * g < 0:  # ℓ' changes sign between β and the bound: the minimum is inside
             break
-        # Convexity certifies f(β) − min f ≤ |ℓ'(β)| · (hi − lo): stop once that is negligible.
-        if abs(g) * (hi - lo) <= _LOSS_RTOL * max(n, abs(current.loss)):
-            bound = 1.0 / t_min if g < 0 else 1.0 / t_max
-            if (g < 0 and hi == bound) or (g > 0 and lo == bound):
-                # The loss is flat towards an open search bound: is the optimum on it?
-                edge = _loss_pass(sources, bound, validate=False)
-                iterations += 1
-                if edge.grad * g >= 0:
-                    beta, current, at_bound, converged = bound, edge, True, True
-                    break
-                lo, hi = (beta, bound) if g < 0 else (bound, beta)
-            else:
-                converged = True
-                break
-        newton = beta - g / h if h > 0 else math.nan
-        if lo < newton < hi:
-            step = newton
-        else:
-            step = math.sqrt(lo * hi) if lo > 0 else 0.5 * (lo + hi)
-        if abs(step - beta) <= rtol * beta:
-            converged = True
+        outside = (bound, low_side) if outside is None else outside
+        if edge.grad == 0 and bound != limit:  # flat to the bound (e^{βu} underflows): no minimum
+            edge, bound = _loss_pass(sources, limit, validate=False), limit
+            iterations += 1
+        span = [min(span[0], bound), max(span[1], bound)]
+        if bound == limit:
+            beta, current, converged, at_bound = bound, edge, False, True
             break
-        beta = step
-        current = _loss_pass(sources, beta, validate=False)
-        iterations += 1
-    if at_bound:
-        warnings.warn(
-            f"the fitted temperature {1.0 / beta:.4g} lies on the search bound {bounds}; the "
-            f"calibration set may be too easy (every target already most likely) or too small",
-            RuntimeWarning,
-            stacklevel=2,
-        )
+        lo, hi = (max(bound / WIDEN_FACTOR, lo_limit), bound) if low_side else \
+            (bound, min(bound * WIDEN_FACTOR, hi_limit))
+        span = [min(span[0], lo), max(span[1], hi)]
+        beta, current = bound, edge
+    searched = (1.0 / span[1], 1.0 / span[0])
+    if outside is not None:
+        _warn_about_bounds(bounds, searched, 1.0 / beta, at_bound, 1.0 / outside[0], outside[1])
     return TemperatureFit(
         temperature=1.0 / beta,
         nll_before=nll_before,
@@ -400,7 +470,34 @@ def fit_temperature(
         converged=converged,
         at_bound=at_bound,
         event_shapes=tuple(s.event_shape or () for s in sources),
+        bounds=searched,
     )
+
+
+def _warn_about_bounds(bounds: tuple[float, float], searched: tuple[float, float], temperature: float,
+                       at_bound: bool, outside: float, rising: bool) -> None:
+    """The TemperatureBoundWarning of a fit whose minimum lay beyond the bound T = ``outside``.
+
+    ``rising``: the NLL fell towards larger T there (dNLL/dT < 0), else towards smaller T.
+    """
+    slope = ("dNLL/dT < 0 (the NLL still falls as T grows)" if rising else
+             "dNLL/dT > 0 (the NLL still falls as T shrinks)")
+    requested = f"the requested bounds T ∈ [{bounds[0]:.4g}, {bounds[1]:.4g}]"
+    if at_bound:
+        why = ("the logits may carry almost no information about the targets" if rising else
+               "every calibration target may already be the most likely action (a perfectly "
+               "separated or too small calibration set)")
+        widened = "" if searched == tuple(float(b) for b in bounds) else f", widened from {requested}"
+        message = (f"the fitted temperature {temperature:.4g} lies on the search bound "
+                   f"(T ∈ [{searched[0]:.4g}, {searched[1]:.4g}]{widened}): there {slope}, so the "
+                   f"NLL minimum lies beyond it and T is a bound, not a minimum (at_bound=True, "
+                   f"converged=False); {why}")
+    else:
+        message = (f"the NLL minimum lies outside {requested}: at T = {outside:.4g}, {slope}; the "
+                   f"search was widened to T ∈ [{searched[0]:.4g}, {searched[1]:.4g}] and found "
+                   f"T = {temperature:.6g}. Pass bounds that contain it to fit without this "
+                   f"warning, or widen=False to keep T inside the bounds")
+    warnings.warn(message, TemperatureBoundWarning, stacklevel=3)
 
 
 def nll_profile(
@@ -470,11 +567,12 @@ class TemperatureScaler:
     before ``fit`` raises.
     """
 
-    def __init__(self, bounds: tuple[float, float] = DEFAULT_BOUNDS) -> None:
+    def __init__(self, bounds: tuple[float, float] = DEFAULT_BOUNDS, widen: bool = True) -> None:
         self.bounds = bounds
+        self.widen = widen
 
     def fit(self, logits: Any, targets: Any = None) -> "TemperatureScaler":
-        self.fit_ = fit_temperature(logits, targets, bounds=self.bounds)
+        self.fit_ = fit_temperature(logits, targets, bounds=self.bounds, widen=self.widen)
         self.temperature_ = self.fit_.temperature
         return self
 
