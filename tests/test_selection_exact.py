@@ -13,6 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import uanb.selection.exact as exact_module
+from uanb.geometry import NeighbourhoodCoversGridWarning
 from uanb.selection import greedy, neighbourhood_offsets, neighbourhood_sum, ua_select
 
 
@@ -272,5 +273,7 @@ def test_neighbourhoods_covering_the_whole_grid_tie_and_go_to_the_most_probable_
         for _ in range(5):
             p = rng.random(shape) / 3.0  # non-dyadic values: sums depend on their order
             with search_path_forced() if search else mock.patch.object(exact_module, "SEARCH_MIN_SIZE", 10**9):
-                assert ua_select(p, 100.0) == greedy(p)
-                assert ua_select(p, 100.0, "linf", periodic=True) == greedy(p)
+                with pytest.warns(NeighbourhoodCoversGridWarning, match="spans the whole grid"):
+                    assert ua_select(p, 100.0) == greedy(p)
+                with pytest.warns(NeighbourhoodCoversGridWarning, match="spans the whole grid"):
+                    assert ua_select(p, 100.0, "linf", periodic=True) == greedy(p)

@@ -12,17 +12,25 @@ Selection, neighbourhood calibration and plotting all read geometry from here.
 
 from __future__ import annotations
 
+import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
+from ._validate import check_bool, check_bools
+
 Metric = Literal["l2", "linf", "l1"]
 
 BOUNDARY_RTOL = 1e-9
 """Distances within this relative tolerance of τ count as equal to τ (3 · 0.1 m is 0.3 m)."""
 METRICS: tuple[str, ...] = ("l2", "linf", "l1")
+
+
+class NeighbourhoodCoversGridWarning(UserWarning):
+    """τ spans the whole grid along the axes it reaches: often τ in the wrong unit (m vs px)."""
 
 
 def _per_axis(value: float | bool | Sequence, ndim: int, name: str) -> tuple:
@@ -35,7 +43,10 @@ def _per_axis(value: float | bool | Sequence, ndim: int, name: str) -> tuple:
 
 @dataclass(frozen=True)
 class Grid:
-    """A regular action grid: ``Grid(shape=(36, 320, 160), spacing=(10.0, 1, 1), periodic=(True, False, False))``."""
+    """A regular action grid: ``Grid(shape=(36, 320, 160), spacing=(10.0, 1, 1), periodic=(True, False, False))``.
+
+    ``periodic`` holds real bools (numpy bools too); a string such as "no" raises TypeError.
+    """
 
     shape: tuple[int, ...]
     spacing: tuple[float, ...] = ()
@@ -51,7 +62,8 @@ class Grid:
         if not all(np.isfinite(s) and s > 0 for s in spacing):
             raise ValueError(f"spacing must be positive and finite, got {spacing}")
         units = tuple(str(u) for u in _per_axis(self.units or "cell", nd, "units"))
-        periodic = tuple(bool(p) for p in _per_axis(self.periodic or False, nd, "periodic"))
+        given = self.periodic
+        periodic = check_bools(False if isinstance(given, tuple) and not given else given, nd, "periodic")
         object.__setattr__(self, "shape", shape)
         object.__setattr__(self, "spacing", spacing)
         object.__setattr__(self, "units", units)
@@ -123,15 +135,61 @@ class Grid:
         offs = [o[int(bk)] for o, bk in zip(self.axis_offsets(a), b)]
         return float(combine_offsets([np.asarray(o) for o in offs], metric))
 
+    def axis_extents(self) -> tuple[float, ...]:
+        """Per axis, the longest offset between two cells: (n − 1)·s, or ⌊n/2⌋·s if periodic."""
+        return tuple((n // 2 if p else n - 1) * s for n, s, p in zip(self.shape, self.spacing, self.periodic))
+
+    def covered_axes(self, tau: float, metric: Metric = "l2", closed: bool = False) -> tuple[int, ...] | None:
+        """The axes along which every τ-neighbourhood spans the whole grid, if that is all it reaches.
+
+        An axis k is reached when a one-cell step s_k along it is within τ. If the farthest
+        pair of cells over the reached axes R (other axes at offset 0) is within τ too, the
+        neighbourhood of a is {a' : a'_k = a_k for k ∉ R}: the neighbourhood sum is the
+        marginal Σ over R, whatever the position along R. Returns R then, else None.
+        """
+        reached = tuple(k for k, (n, s) in enumerate(zip(self.shape, self.spacing))
+                        if n > 1 and within(s, tau, closed))
+        if not reached:
+            return None
+        ext = self.axis_extents()
+        far = combine_offsets([np.asarray(ext[k]) for k in reached], metric)
+        return reached if bool(within(far, tau, closed)) else None
+
+
+def check_reach(tau: float, spacing: Sequence[float], name: str = "tau") -> None:
+    """Refuse a radius whose length in cells, τ / s_k, overflows float64 on some axis."""
+    for k, s in enumerate(spacing):
+        cells = tau / s
+        if not math.isfinite(cells):
+            raise ValueError(
+                f"{name} = {tau!r} with spacing {s!r} on axis {k} is {cells} cells: τ / spacing "
+                f"overflows; give {name} and spacing in the same unit (metres, pixels, degrees)")
+
+
+def warn_if_covering(grid: Grid, tau: float, metric: Metric, closed: bool, name: str = "tau",
+                     stacklevel: int = 3) -> tuple[int, ...] | None:
+    """:meth:`Grid.covered_axes`, with a :class:`NeighbourhoodCoversGridWarning` when not None."""
+    axes = grid.covered_axes(tau, metric, closed)
+    if axes is not None:
+        ext = grid.axis_extents()
+        far = float(combine_offsets([np.asarray(ext[k]) for k in axes], metric))
+        warnings.warn(
+            f"{name} = {tau:g} spans the whole grid along axes {axes} (shape {grid.shape}, spacing "
+            f"{grid.spacing}; the farthest cells there are {far:g} apart under {metric}): every "
+            f"neighbourhood holds all of them, so its sum no longer depends on the position along "
+            f"those axes. Is {name} in the units of spacing (e.g. metres on a metre grid, not "
+            f"pixels)?", NeighbourhoodCoversGridWarning, stacklevel=stacklevel)
+    return axes
+
 
 def within(d: np.ndarray | float, tau: float, closed: bool) -> np.ndarray | bool:
     """The neighbourhood test 1(d < τ), or 1(d ≤ τ) with ``closed``, with a relative tolerance.
 
     Distances computed in floating point from physical units are compared with τ up to
     ``BOUNDARY_RTOL``: ``d < τ`` means d < τ(1 − 1e-9) and ``d ≤ τ`` means d ≤ τ(1 + 1e-9);
-    on integer-spaced grids this is the exact comparison.
+    on integer-spaced grids this is the exact comparison. ``closed`` must be a bool.
     """
-    if closed:
+    if check_bool(closed, "closed"):
         return d <= tau * (1.0 + BOUNDARY_RTOL)
     return d < tau * (1.0 - BOUNDARY_RTOL)
 

@@ -11,6 +11,8 @@ scipy needed):
   the authors ran it for PerAct; :func:`sparse_miss_example` builds a grid where it misses;
 - :func:`gaussian_blur`, :func:`gaussian_select`, :func:`gaussian_weights` — RVT's variant;
 - :func:`neighbourhood_offsets` — the neighbourhood as integer grid offsets;
+- :class:`NeighbourhoodCoversGridWarning` — τ spans the whole grid along the axes it reaches
+  (defined in :mod:`uanb.geometry`); a τ / spacing overflowing float64 raises ValueError;
 - :mod:`uanb.selection.reference` — slow literal versions (brute force, shifted adds, the
   dense-matrix Algorithm 2) for benchmarks and teaching.
 
@@ -25,6 +27,7 @@ Example (CLIPort's pick: an 11 × 11 box, τ = 5 px, on a 320 × 160 map)::
     ua_select(pick_probs, tau=5, metric="linf", closed=True)
 """
 
+from ..geometry import NeighbourhoodCoversGridWarning
 from .exact import greedy, ua_select
 from .gaussian import gaussian_blur, gaussian_select, gaussian_weights
 from .kernel import neighbourhood_offsets
@@ -33,6 +36,7 @@ from .sparse import SparseSearch, sparse_miss_example, sparse_search, ua_sparse_
 
 __all__ = [
     "METHODS",
+    "NeighbourhoodCoversGridWarning",
     "SparseSearch",
     "gaussian_blur",
     "gaussian_select",

@@ -29,6 +29,7 @@ fallback (float32 FFT, then exact re-evaluation of every cell within its error b
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from functools import lru_cache
 from typing import Any
@@ -230,9 +231,13 @@ def ua_select(
 
     Arguments as for :func:`uanb.selection.neighbourhood_sum`. Returns the index tuple of the
     chosen action (channel index first with ``channel_axis=True``). Ties: highest p̃, then
-    lowest flat index.
+    lowest flat index. When τ spans the whole grid along the axes it reaches (a warning says
+    so), S is constant along them and the choice is made from their marginal sums in one pass.
     """
-    p, layout, total, kernel, settings = prepare(probs, tau, metric, spacing, periodic, closed, channel_axis)
+    p, layout, total, kernel, settings, covered = prepare(probs, tau, metric, spacing, periodic, closed,
+                                                          channel_axis)
+    if covered is not None:
+        return index_tuple(_covered_winner(p, layout, covered, total), layout.shape)
     periodic_t = settings[4]
     offsets, per_full, coarsen = _full_axes(kernel, layout.channel_axis, periodic_t)
     flat = p.reshape(-1)
@@ -252,6 +257,26 @@ def ua_select(
     cells = np.stack(np.unravel_index(near, layout.shape), axis=1)
     winner = _finish(flat, layout.shape, cells, approx[near], err, offsets, per_full, total)
     return index_tuple(winner, layout.shape)
+
+
+def _covered_winner(p: np.ndarray, layout, axes: tuple[int, ...], total: float) -> int:
+    """Flat index of the winner when S(a) is the marginal of p̃ over the summed ``axes``.
+
+    Marginals within round-off (``TIE_RTOL``) of the best are re-summed with ``math.fsum``,
+    then the tie rule of :func:`_finish` applies: highest p̃ among the best groups' cells,
+    then lowest flat index.
+    """
+    full = tuple(layout.offset + k for k in axes)
+    groups = np.sum(p, axis=full, keepdims=True, dtype=np.float64)
+    best = groups >= float(groups.max()) - TIE_RTOL * total
+    if int(best.sum()) > 1:
+        exact = np.full(groups.shape, -np.inf)
+        for g in np.argwhere(best):
+            cell = tuple(slice(None) if k in full else int(i) for k, i in enumerate(g))
+            exact[tuple(g)] = math.fsum(p[cell].astype(np.float64).ravel().tolist())
+        best = exact == exact.max()
+    values = np.where(np.broadcast_to(best, p.shape), p, -np.inf)
+    return int(np.argmax(values))
 
 
 def _full_axes(kernel: Kernel, channel_axis: bool, periodic: tuple[bool, ...]):

@@ -6,7 +6,10 @@ The blur is separable over the summed axes (each 2-D view, or a 1-D rotation axi
 
 with a kernel truncated at half-width r_k (default ⌈3σ_k⌉) and normalised to sum 1. Outside
 a non-periodic axis the grid counts as 0 (zero padding, as RVT did); a periodic axis wraps
-(the right choice for angles, which RVT's zero padding was not). RVT's setting, a 3×3 kernel
+(the right choice for angles, which RVT's zero padding was not). σ must be positive and
+finite, in cells (ValueError otherwise); as σ → 0 the kernel tends to the unit impulse, and a
+σ so small that every w(j ≠ 0) underflows *is* the impulse: the blur leaves p̃ unchanged and
+:func:`gaussian_select` returns the greedy action. RVT's setting, a 3×3 kernel
 with σ = 3 (nearly a box), is ``sigma=3, radius=1``. A Gaussian blur is a weighted version of
 Algorithm 1's neighbourhood sum; with a box kernel it is S / |box|.
 """
@@ -23,9 +26,16 @@ from .validation import axis_geometry, check_positive, check_probs, index_tuple
 
 
 def gaussian_weights(sigma: float, radius: int) -> np.ndarray:
-    """The normalised 1-D kernel w(j), j = −radius … radius."""
-    j = np.arange(-radius, radius + 1, dtype=np.float64)
-    w = np.exp(-(j**2) / (2.0 * sigma**2))
+    """The normalised 1-D kernel w(j) ∝ exp(−(j/σ)²/2), j = −radius … radius (σ, radius in cells).
+
+    Written with j/σ (not j²/σ²) so that a tiny σ gives the unit impulse instead of 0/0.
+    """
+    sigma = check_positive(sigma, "sigma")
+    if isinstance(radius, (bool, np.bool_)) or int(radius) != radius or radius < 0:
+        raise ValueError(f"radius must be a non-negative integer number of cells, got {radius!r}")
+    j = np.arange(-int(radius), int(radius) + 1, dtype=np.float64)
+    with np.errstate(over="ignore"):
+        w = np.exp(-0.5 * (j / sigma) ** 2)
     return w / w.sum()
 
 

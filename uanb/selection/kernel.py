@@ -46,7 +46,7 @@ class Kernel:
 
 def _axis_offsets(n: int, s: float, periodic: bool, reach: float) -> np.ndarray:
     """Signed offsets on one axis whose own length |o|·s is within ``reach``."""
-    r = int(np.floor(reach / s))
+    r = int(np.floor(min(reach / s, float(n))))  # no axis has more than n cells to reach
     if periodic:
         lo, hi = -((n - 1) // 2), n // 2  # one representative per residue, |o| ≤ n/2
         return np.arange(max(lo, -r), min(hi, r) + 1)
@@ -107,9 +107,12 @@ def neighbourhood_offsets(
     closed: bool = False,
 ) -> np.ndarray:
     """The integer offsets o (K, ndim) with d(o) < τ (≤ τ if ``closed``) on a grid of ``shape``."""
-    from ..geometry import Grid
+    from .._validate import check_bool
+    from ..geometry import Grid, check_reach
     from .validation import check_positive
 
     grid = Grid.of(tuple(int(n) for n in shape), spacing=spacing, periodic=periodic)
     tau = check_positive(tau, "tau")
-    return neighbourhood_kernel(grid.shape, tau, metric, grid.spacing, grid.periodic, bool(closed)).offsets
+    check_reach(tau, grid.spacing)
+    return neighbourhood_kernel(grid.shape, tau, metric, grid.spacing, grid.periodic,
+                                check_bool(closed, "closed")).offsets

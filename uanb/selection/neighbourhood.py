@@ -32,9 +32,10 @@ from typing import Any, Literal
 import numpy as np
 import scipy.fft as sfft
 
-from ..geometry import Metric, check_metric
+from .._validate import check_bool
+from ..geometry import Grid, Metric, check_metric, check_reach, warn_if_covering
 from .kernel import Kernel, neighbourhood_kernel
-from .validation import Layout, axis_geometry, check_positive, check_probs
+from .validation import Layout, check_positive, check_probs
 
 Method = Literal["auto", "box", "rows", "fft", "direct"]
 METHODS: tuple[str, ...] = ("auto", "box", "rows", "fft", "direct")
@@ -257,14 +258,36 @@ def prepare(
     periodic: bool | Sequence[bool],
     closed: bool,
     channel_axis: bool,
+    build_kernel: bool = False,
 ):
-    """Checked (array, layout, total, kernel, settings) shared by the sums and the selectors."""
+    """Checked (array, layout, total, kernel, settings, covered) shared by the sums and selectors.
+
+    ``covered`` is :meth:`uanb.geometry.Grid.covered_axes` (the summed axes τ spans entirely,
+    with a :class:`~uanb.geometry.NeighbourhoodCoversGridWarning`), or None; when it is not
+    None the kernel is not built (it would hold every offset of the grid) unless
+    ``build_kernel``, and ``kernel`` is None.
+    """
     p, layout, total = check_probs(probs, channel_axis=channel_axis)
     tau = check_positive(tau, "tau")
     check_metric(metric)
-    spacing_t, periodic_t = axis_geometry(layout.summed, spacing, periodic)
-    settings = (layout.summed, tau, metric, spacing_t, periodic_t, bool(closed))
-    return p, layout, total, neighbourhood_kernel(*settings), settings
+    closed = check_bool(closed, "closed")
+    grid = Grid.of(layout.summed, spacing=spacing, periodic=periodic)
+    check_reach(tau, grid.spacing)
+    covered = warn_if_covering(grid, tau, metric, closed, stacklevel=4)
+    settings = (layout.summed, tau, metric, grid.spacing, grid.periodic, closed)
+    kernel = neighbourhood_kernel(*settings) if covered is None or build_kernel else None
+    return p, layout, total, kernel, settings, covered
+
+
+def covered_sum(p: np.ndarray, layout: Layout, axes: tuple[int, ...]) -> np.ndarray:
+    """S when τ spans the whole grid along the summed ``axes``: their marginal Σ p̃, broadcast.
+
+    Every neighbourhood is then {a' : a'_k = a_k off ``axes``}, so S(a) = Σ over ``axes`` of
+    p̃ at a's other coordinates (float64, one pass instead of one per neighbour offset).
+    """
+    full = tuple(layout.offset + k for k in axes)
+    marginal = np.sum(p, axis=full, keepdims=True, dtype=np.float64)
+    return np.ascontiguousarray(np.broadcast_to(marginal, p.shape))
 
 
 def sums_with(p: np.ndarray, layout: Layout, kernel: Kernel, settings, method: str) -> np.ndarray:
@@ -305,9 +328,15 @@ def neighbourhood_sum(
     pixels, degrees); ``periodic`` (bool or per summed axis) wraps an axis; ``closed=True``
     uses d ≤ τ (the paper's wording) instead of Algorithm 1's d < τ. Borders sum only over
     actions that exist (zero padding). ``method`` forces one of the exact algorithms of this
-    module; all give the same S up to float64 round-off.
+    module; all give the same S up to float64 round-off. A τ that spans the whole grid along
+    the axes it reaches warns (:class:`~uanb.geometry.NeighbourhoodCoversGridWarning`; often a
+    τ in metres on a pixel grid or the reverse), and ``auto`` then sums the marginal directly;
+    a τ / spacing that overflows float64 raises ValueError.
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    p, layout, _, kernel, settings = prepare(probs, tau, metric, spacing, periodic, closed, channel_axis)
+    p, layout, _, kernel, settings, covered = prepare(probs, tau, metric, spacing, periodic, closed,
+                                                      channel_axis, build_kernel=method != "auto")
+    if covered is not None and method == "auto":
+        return covered_sum(p, layout, covered)
     return sums_with(p, layout, kernel, settings, method)

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from .._arrays import as_float_array
+from .._validate import check_bool
 from ..geometry import Grid
 
 MAX_SUMMED_AXES = 3
@@ -46,9 +47,11 @@ def check_probs(
 ) -> tuple[np.ndarray, Layout, float]:
     """(array, layout, total mass Σ p̃) after checking values and rank.
 
-    Rejects: non-real dtypes, 0-D input, more than ``max_summed`` summed axes, NaN, ±inf,
-    negative values and an all-zero grid. Costs two passes (a float64 sum and a minimum).
+    Rejects: a ``channel_axis`` that is not a bool (TypeError), non-real dtypes, 0-D input,
+    more than ``max_summed`` summed axes, NaN, ±inf, negative values and an all-zero grid.
+    Costs two passes (a float64 sum and a minimum).
     """
+    channel_axis = check_bool(channel_axis, "channel_axis")
     p = as_float_array(probs, name)
     if p.dtype.kind in "iub":
         p = p.astype(np.float64)
