@@ -10,7 +10,9 @@ run never replaces the published files with partial ones.
 from __future__ import annotations
 
 import argparse
+import ast
 import contextlib
+import difflib
 import json
 import math
 import os
@@ -258,18 +260,150 @@ def _files_under(directory: Path) -> tuple[str, ...]:
                         if p.is_file()))
 
 
+class _NonFinite(ValueError):
+    """A --set value that is NaN or infinite."""
+
+
+def _reject_constant(token: str) -> Any:
+    raise _NonFinite(token)
+
+
+def _is_finite_value(value: Any) -> bool:
+    """False if ``value`` holds a NaN or infinite float anywhere (lists and dicts included)."""
+    if isinstance(value, float):
+        return math.isfinite(value)
+    if isinstance(value, list):
+        return all(_is_finite_value(v) for v in value)
+    if isinstance(value, dict):
+        return all(_is_finite_value(v) for v in value.values())
+    return True
+
+
 def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
     """``["name=value", ...]`` → {name: value}, each value read as JSON when it parses (numbers,
-    true/false, lists), else kept as a string."""
+    true/false, lists), else kept as a string. NaN and infinite numbers are refused."""
     out: dict[str, Any] = {}
     for item in items:
         name, sep, value = item.partition("=")
         if not sep or not name.isidentifier():
             raise ValueError(f"--set expects name=value, got {item!r}")
         try:
-            out[name] = json.loads(value)
+            parsed = json.loads(value, parse_constant=_reject_constant)
+        except _NonFinite:
+            parsed = math.nan
         except ValueError:
-            out[name] = value
+            parsed = value
+        if not _is_finite_value(parsed):
+            raise ValueError(f"--set {item}: NaN and infinite values are not valid parameters")
+        out[name] = parsed
+    return out
+
+
+UNTYPED = object()
+"""The default of a parameter whose value is not a Python literal: any value is accepted."""
+
+DRIVER_PARAMETERS = ("mode", "output_dir")
+"""Parameters the driver sets itself (from --mode and the staging folder), never --set."""
+
+
+def notebook_parameters(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """Name → default of every assignment in the notebook's ``parameters`` cell.
+
+    Names come from :func:`papermill.inspect_notebook` (the parser papermill injects with);
+    defaults are read with :func:`ast.literal_eval`, :data:`UNTYPED` where not a literal. A
+    notebook without a parameters cell declares nothing.
+    """
+    from papermill import inspect_notebook
+
+    out: dict[str, Any] = {}
+    for name, info in inspect_notebook(str(path)).items():
+        try:
+            out[name] = ast.literal_eval(str(info.get("default")))
+        except (ValueError, SyntaxError, TypeError, MemoryError, RecursionError):
+            out[name] = UNTYPED
+    return out
+
+
+def _kind(value: Any) -> str:
+    """The JSON-ish kind of a value, for messages: bool, int, float, str, list, dict."""
+    if isinstance(value, bool):
+        return "bool"
+    if isinstance(value, (list, tuple)):
+        return "list"
+    return type(value).__name__
+
+
+def _fits(value: Any, default: Any) -> bool:
+    """Whether ``value`` has the declared type of ``default`` (an int fits a float parameter).
+
+    bool only takes JSON true/false; a list takes a list whose items fit the default's items
+    when those share one kind; None and non-literal defaults take anything.
+    """
+    if default is None or default is UNTYPED:
+        return True
+    if isinstance(default, bool):
+        return isinstance(value, bool)
+    if isinstance(default, int):
+        return isinstance(value, int) and not isinstance(value, bool)
+    if isinstance(default, float):
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if isinstance(default, str):
+        return isinstance(value, str)
+    if isinstance(default, (list, tuple)):
+        if not isinstance(value, list):
+            return False
+        kinds = {_kind(d) for d in default}
+        return len(kinds) != 1 or all(_fits(v, default[0]) for v in value)
+    if isinstance(default, dict):
+        return isinstance(value, dict)
+    return True
+
+
+def check_override(name: str, value: Any, declared: Mapping[str, Any], notebook: str) -> None:
+    """ValueError unless ``name`` is a parameter of ``declared`` and ``value`` fits its default."""
+    if name in DRIVER_PARAMETERS:
+        raise ValueError(f"--set {name}: {name!r} is set by the reproduction driver (use --mode); "
+                         f"it cannot be overridden")
+    if name not in declared:
+        raise ValueError(_unknown_message(name, {notebook: declared}))
+    default = declared[name]
+    if not _fits(value, default):
+        hint = {"bool": "; write true or false (JSON), not a string",
+                "str": "; quote it as a JSON string, e.g. --set 'name=\"...\"'"}.get(_kind(default), "")
+        raise ValueError(
+            f"--set {name}={json.dumps(value)}: notebook {notebook} declares {name} = {default!r} "
+            f"({_kind(default)}), got a {_kind(value)}{hint}")
+
+
+def _unknown_message(name: str, declared: Mapping[str, Mapping[str, Any]]) -> str:
+    valid = sorted({n for d in declared.values() for n in d if n not in DRIVER_PARAMETERS})
+    close = difflib.get_close_matches(name, valid, n=3)
+    guess = f"; did you mean {', '.join(close)}?" if close else ""
+    return (f"--set {name}: no parameter {name!r} in the parameters cell of "
+            f"{', '.join(declared)}{guess} Their parameters: {', '.join(valid) or '(none)'}")
+
+
+def overrides_for(specs: Sequence[NotebookSpec], overrides: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
+    """Per notebook name, the overrides its parameters cell declares, each checked by type.
+
+    A name must be declared by at least one of ``specs`` (a misspelling raises ValueError
+    naming the parameters there); each notebook receives only the names it declares.
+    """
+    out: dict[str, dict[str, Any]] = {spec.name: {} for spec in specs}
+    if not overrides:
+        return out
+    declared = {spec.name: notebook_parameters(spec.resolved_path())
+                for spec in specs if spec.resolved_path().is_file()}
+    missing = [spec.name for spec in specs if spec.name not in declared]  # run_notebook reports them
+    for name, value in overrides.items():
+        if name in DRIVER_PARAMETERS:
+            check_override(name, value, {}, "")
+        owners = [n for n, params in declared.items() if name in params]
+        if not owners and not missing:
+            raise ValueError(_unknown_message(name, declared))
+        for owner in owners:
+            check_override(name, value, declared[owner], owner)
+            out[owner][name] = value
     return out
 
 
@@ -277,7 +411,10 @@ def run_notebook(spec: NotebookSpec, mode: str, output_dir: str | os.PathLike[st
                  executed_path: str | os.PathLike[str], log_progress: bool = True,
                  overrides: Mapping[str, Any] | None = None) -> NotebookRun:
     """Execute ``spec`` with papermill in ``mode`` (parameters: the spec's for the mode, then
-    ``overrides``), writing into ``output_dir``; verify promises."""
+    ``overrides``), writing into ``output_dir``; verify promises.
+
+    Every override must be a parameter of the notebook's parameters cell, of its default's type
+    (:func:`check_override`); ReproductionError otherwise, before anything runs."""
     import papermill
 
     if mode not in MODES:
@@ -291,6 +428,13 @@ def run_notebook(spec: NotebookSpec, mode: str, output_dir: str | os.PathLike[st
     notebook = spec.resolved_path()
     if not notebook.is_file():
         raise ReproductionError(f"notebook {spec.name}: {notebook} does not exist")
+    if overrides:
+        declared = notebook_parameters(notebook)
+        try:
+            for name, value in overrides.items():
+                check_override(name, value, declared, spec.name)
+        except ValueError as exc:
+            raise ReproductionError(str(exc)) from exc
     parameters = {**spec.parameters.get(mode, {}), **dict(overrides or {}), "mode": mode,
                   "output_dir": str(output_dir)}
 
@@ -391,12 +535,13 @@ def main(argv: Sequence[str] | None = None, *, manifest: Sequence[NotebookSpec] 
     parser.add_argument("--only", action="extend", nargs="+", metavar="NAME", default=[],
                         help="run only this notebook (repeatable)")
     parser.add_argument("--set", action="append", metavar="NAME=VALUE", default=[],
-                        help="override a notebook parameter (JSON value), recorded in the provenance "
-                             "of what it writes; e.g. --set run_missing=false")
+                        help="override a parameter of the notebooks' parameters cells (a JSON value "
+                             "of the default's type; names and types are checked), recorded in the "
+                             "provenance of what it writes; e.g. --set run_missing=false")
     args = parser.parse_args(argv)
     try:
         specs = select(manifest, args.only)
-        overrides = parse_overrides(args.set)
+        overrides = overrides_for(specs, parse_overrides(args.set))
     except ValueError as exc:
         parser.error(str(exc))
 
@@ -411,7 +556,7 @@ def main(argv: Sequence[str] | None = None, *, manifest: Sequence[NotebookSpec] 
             shutil.rmtree(staging)
         try:
             run = run_notebook(spec, args.mode, staging, runs_dir / f"{spec.name}.ipynb",
-                               log_progress=log_progress, overrides=overrides)
+                               log_progress=log_progress, overrides=overrides[spec.name])
         except ReproductionError as exc:
             print(f"\nFAILED: {exc}", file=sys.stderr)
             print(f"{_display(figures_dir)} keeps its previous files; partial outputs of this "
