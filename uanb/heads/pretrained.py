@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -27,17 +28,27 @@ def weights_dir() -> Path:
     return Path(__file__).resolve().parent / "weights"
 
 
-def provenance(name: str = DEFAULT_CLIPORT, directory: Path | None = None) -> dict[str, Any]:
-    """The provenance record of the committed weights ``name``."""
-    path = (directory or weights_dir()) / f"{name}.json"
+def _directory(directory: str | os.PathLike[str] | None) -> Path:
+    """``directory`` as a Path (a str or any os.PathLike), or the committed weights folder."""
+    return weights_dir() if directory is None else Path(directory)
+
+
+def provenance(name: str = DEFAULT_CLIPORT,
+               directory: str | os.PathLike[str] | None = None) -> dict[str, Any]:
+    """The provenance record of the weights ``name`` in ``directory`` (default: the committed ones)."""
+    path = _directory(directory) / f"{name}.json"
     if not path.is_file():
         raise FileNotFoundError(f"no provenance file {path}; train the weights with `make pretrain`")
     return json.loads(path.read_text(encoding="utf-8"))
 
 
-def load_cliport(name: str = DEFAULT_CLIPORT, directory: Path | None = None) -> CLIPortHead:
-    """The committed CLIPort-style head, after checking its file sha256 and vocabulary."""
-    directory = directory or weights_dir()
+def load_cliport(name: str = DEFAULT_CLIPORT,
+                 directory: str | os.PathLike[str] | None = None) -> CLIPortHead:
+    """The committed CLIPort-style head, after checking its file sha256 and vocabulary.
+
+    ``directory`` (a str or path; default the committed weights folder) holds ``<name>.json``.
+    """
+    directory = _directory(directory)
     info = provenance(name, directory)
     path = directory / info["file"]
     if not path.is_file():

@@ -113,15 +113,33 @@ class World:
 
     def __init__(self, physics: PhysicsParameters = PHYSICS, gui: bool = False) -> None:
         self.physics = physics
+        self._closed = False
         with _quiet_stdout():
-            self.client = bullet_client.BulletClient(connection_mode=p.GUI if gui else p.DIRECT)
+            self._client = bullet_client.BulletClient(connection_mode=p.GUI if gui else p.DIRECT)
         self.camera = HeightmapCamera()
         self.bodies: dict[int, Body] = {}
         self.steps = 0  # physics steps since the last reset
         self.table: Body | None = None
         self.observer = None  # optional callable(world), called every `observe_every` steps
         self.observe_every = 0
-        self._closed = False
+
+    @property
+    def client(self) -> bullet_client.BulletClient:
+        """This world's pybullet client; RuntimeError once :meth:`close` has disconnected it.
+
+        Every use of the physics server goes through here, so a world (or an environment that
+        owns one) used after ``close()`` says so instead of pybullet's "Not connected".
+        """
+        if self._closed:
+            raise RuntimeError("this environment was closed (close() or the end of its with block) "
+                               "and its physics server disconnected; make a new one with "
+                               "uanb.sim.make(...) (or World() for a bare world)")
+        return self._client
+
+    @property
+    def closed(self) -> bool:
+        """True once :meth:`close` has run."""
+        return self._closed
 
     # -- lifecycle -------------------------------------------------------------------------
     def reset(self) -> None:
@@ -138,10 +156,11 @@ class World:
         self.table = self.add(table, (0.5, 0.0), z=0.0, role="table")
 
     def close(self) -> None:
+        """Disconnect the physics server (idempotent); later use raises RuntimeError."""
         if not self._closed:
             self._closed = True
             try:
-                self.client.disconnect()
+                self._client.disconnect()
             except p.error:
                 pass
 
