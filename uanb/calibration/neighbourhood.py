@@ -51,7 +51,7 @@ def _probs_batch(probs: Any) -> np.ndarray:
     low = float(p.min())
     if low < 0:
         raise ValueError(f"probs must be non-negative, got a minimum of {low:g}")
-    atol = HALF_SUM_ATOL if half else SUM_ATOL
+    atol = HALF_SUM_ATOL if half or p.dtype == np.float16 else SUM_ATOL
     err = np.abs(sums - 1.0)
     if float(err.max()) > atol:
         i = int(np.argmax(err))
