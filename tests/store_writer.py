@@ -2,7 +2,7 @@
 
 ``python store_writer.py STORE N BATCH PAD WHO [CHUNK]``: appends the records of seeds 0..N-1
 (config "c", task "t", method "m") that the store does not hold yet, BATCH per append, each
-padded with PAD bytes; prints "ready" once its imports are done, so a test can time its kill.
+padded with PAD bytes; prints "ready" when it starts appending, so a test can time its kill.
 With CHUNK > 0, every ``os.write`` writes at most CHUNK bytes and then pauses (the short writes
 a kernel may return), so a kill is likely to land in the middle of an append.
 """
@@ -38,9 +38,9 @@ def main(path: str, n: int, batch: int, pad: int, who: str, chunk: int = 0) -> N
     if chunk > 0:
         short_writes(chunk)
     store = EpisodeStore(path)
-    print("ready", flush=True)
     done = store.keys()
     todo = [s for s in range(n) if episode_key(record(s, 0, who)) not in done]
+    print("ready", flush=True)
     for i in range(0, len(todo), batch):
         store.append([record(s, pad, who) for s in todo[i:i + batch]])
 

@@ -195,7 +195,7 @@ def test_killed_writer_loses_no_complete_record(tmp_path):
     store = EpisodeStore(path)
     mid_write, corrupted = 0, False
     for round_ in range(KILLS):
-        chunk = 0 if round_ % 2 else 4096  # every other writer's appends are short writes
+        chunk = 0 if round_ % 3 == 2 else 1024  # most writers' appends are slow short writes
         proc = start_writer(path, n, batch=40, pad=600, who=f"w{round_}", chunk=chunk)
         time.sleep(rng.uniform(0.02, 0.4))
         proc.send_signal(signal.SIGKILL)

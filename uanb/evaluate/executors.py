@@ -138,7 +138,7 @@ def run_processes(jobs: list[Job], workers: int, policy_factory, env_factory, to
                                initargs=(policy_factory, env_factory, torch_threads))
     pending: dict[Future, int] = {}
     failures: list[tuple[int, BaseException]] = []  # (job index, error), in the order seen
-    exit_codes: list[int] = []
+    procs: list[Any] = []
     try:
         pending = {pool.submit(_run_in_process, job): i for i, job in enumerate(jobs)}
         while pending and not failures:
@@ -150,7 +150,7 @@ def run_processes(jobs: list[Job], workers: int, policy_factory, env_factory, to
                 else:
                     failures.append((i, fut.exception()))
         if failures:
-            exit_codes = _exit_codes(pool)
+            procs = _processes(pool)  # read their exit codes once the pool has joined them
             for fut in [f for f in pending if f.done() and f.exception() is None]:
                 yield fut.result()  # finished alongside the failure: keep it
     finally:
@@ -164,25 +164,27 @@ def run_processes(jobs: list[Job], workers: int, policy_factory, env_factory, to
             suspects = [jobs[i] for i in sorted(i for i, _ in failures)[:workers]]
         else:
             suspects = [jobs[failures[0][0]]]
-        raise _worker_error(suspects, first, exit_codes) from first
+        raise _worker_error(suspects, first, _exit_codes(procs)) from first
 
 
 def _processes(pool: ProcessPoolExecutor) -> list[Any]:
     return list((getattr(pool, "_processes", None) or {}).values())  # private: best effort
 
 
-def _exit_codes(pool: ProcessPoolExecutor) -> list[int]:
-    """Exit codes of workers that ended on their own (not those the pool then terminated)."""
-    return sorted({p.exitcode for p in _processes(pool) if p.exitcode not in (None, 0, -signal.SIGTERM)})
+def _exit_codes(procs: list[Any]) -> list[int]:
+    """Exit codes of workers that ended on their own (not those terminated after the failure)."""
+    return sorted({p.exitcode for p in procs if p.exitcode not in (None, 0, -signal.SIGTERM)})
 
 
 def _stop(pool: ProcessPoolExecutor) -> None:
     """Cancel the jobs not started and end the workers now (their jobs in flight are lost)."""
-    pool.shutdown(wait=False, cancel_futures=True)
-    for proc in _processes(pool):
+    procs = _processes(pool)  # shutdown() forgets them
+    for proc in procs:
         if proc.is_alive():
-            proc.terminate()
-    pool.shutdown(wait=True)
+            proc.terminate()  # the pool sees broken workers, fails what is pending, and joins them
+    pool.shutdown(wait=True, cancel_futures=True)
+    for proc in procs:
+        proc.join()
 
 
 def _worker_error(suspects: list[Job], exc: BaseException, exit_codes: list[int]) -> WorkerError:
