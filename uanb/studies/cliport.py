@@ -136,16 +136,21 @@ def collect(policy: Any, task: str, n_demos: int, split: str = "calibration",
                     print(f"\r{task}: {len(seeds)}/{n_demos} calibration demonstrations", end="", flush=True)
         if progress:
             print(flush=True)
-        np.save(out / "pick.npy", np.stack(pick))
-        place = np.lib.format.open_memmap(out / "place.tmp.npy", mode="w+", dtype=np.float16,
+        # every file is written under a private name and renamed into place, so a killed run or
+        # a second run spooling the same cache never leaves a truncated file behind
+        private = f".{os.getpid()}.tmp"
+        np.save(out / f"pick{private}.npy", np.stack(pick))
+        os.replace(out / f"pick{private}.npy", out / "pick.npy")
+        place = np.lib.format.open_memmap(out / f"place{private}.npy", mode="w+", dtype=np.float16,
                                           shape=(len(rows_place), *PLACE_GRID.shape))
         for i, r in enumerate(rows_place):
             place[i] = r
         place.flush()
         del place
-        os.replace(out / "place.tmp.npy", out / "place.npy")
-        np.savez(out / "targets.npz", pick=np.array(targets["pick"]), place=np.array(targets["place"]),
-                 demo=np.array(demo))
+        os.replace(out / f"place{private}.npy", out / "place.npy")
+        np.savez(out / f"targets{private}.npz", pick=np.array(targets["pick"]),
+                 place=np.array(targets["place"]), demo=np.array(demo))
+        os.replace(out / f"targets{private}.npz", out / "targets.npz")
         write_atomic(out / "meta.json", json.dumps({"task": task, "split": split, "seeds": seeds,
                                                    "discarded": dropped, "rows": len(demo)}) + "\n")
     t = np.load(out / "targets.npz")
