@@ -3,7 +3,7 @@ MODE ?= quick
 WHAT ?= calibration
 ARGS ?=
 
-.PHONY: help bootstrap reproduce test test-slow lab bench pretrain
+.PHONY: help bootstrap reproduce test test-slow test-kernels test-packaging lab bench pretrain
 .DEFAULT_GOAL := help
 
 help:
@@ -12,6 +12,8 @@ help:
 	@echo "  make reproduce [MODE=quick|paper]         execute the notebooks, write figures/<mode>/"
 	@echo "  make test                                 fast tests + notebooks through nbval"
 	@echo "  make test-slow                            heavier tests marked slow"
+	@echo "  make test-kernels                         notebooks and key numbers under other CPU kernel paths"
+	@echo "  make test-packaging                       build the wheel, install it into fresh environments"
 	@echo "  make lab                                  register the uanb kernel and start JupyterLab"
 	@echo "  make bench [WHAT=calibration] [ARGS=...]  run a benchmark (python -m uanb.bench)"
 	@echo "  make pretrain [ARGS=...]                  retrain the committed CLIPort-style head (hours on CPU)"
@@ -27,6 +29,12 @@ test: bootstrap
 
 test-slow: bootstrap
 	.venv/bin/python -m uanb test --slow
+
+test-kernels: bootstrap
+	.venv/bin/python -m uanb test --kernel-paths
+
+test-packaging: bootstrap
+	.venv/bin/python -m uanb test --packaging
 
 lab: bootstrap
 	.venv/bin/python -m uanb lab

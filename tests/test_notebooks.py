@@ -1,8 +1,10 @@
-"""Each notebook of the manifest runs in quick mode and delivers what it promises.
+"""Each notebook of the manifest runs in quick mode, matches its stored outputs, and delivers
+what it promises.
 
-nbval (``pytest --nbval-lax notebooks/``) checks the marked cells' printed numbers; lax mode
-alone would let a near-empty notebook pass, so these tests also run every notebook through
-the reproduction driver into a temporary folder and check its figures and key numbers.
+One execution per notebook (:mod:`uanb.notebook_check`): nbval executes a copy prepared with the
+quick-mode parameters and compares the cells marked ``# NBVAL_CHECK_OUTPUT``; lax mode alone
+would let a near-empty notebook pass, so the tests then check the figures and key numbers that
+the same execution wrote (``tests/test_key_numbers.py`` checks their values).
 """
 
 from __future__ import annotations
@@ -35,9 +37,10 @@ def test_notebook_has_parameters_cell_with_scratch_output_dir_and_checked_number
 
 
 @pytest.mark.parametrize("spec", MANIFEST, ids=[s.name for s in MANIFEST])
-def test_notebook_run_in_quick_mode_writes_promised_figures_and_key_numbers(spec, tmp_path):
-    out = tmp_path / "out"
-    run = run_notebook(spec, "quick", out, tmp_path / "executed.ipynb", log_progress=False)
+def test_notebook_run_in_quick_mode_matches_stored_outputs_and_writes_its_promises(spec, checked_run):
+    run = checked_run(spec)
+    assert run.passed, f"nbval failed on {spec.name} (quick mode, {run.seconds:.0f} s):\n{run.report[-6000:]}"
+    out = run.output_dir
     assert check_promises(spec, out) == []
     for name in spec.figures:
         data = (out / name).read_bytes()
@@ -47,9 +50,6 @@ def test_notebook_run_in_quick_mode_writes_promised_figures_and_key_numbers(spec
     assert numbers["provenance"]["mode"] == "quick"
     index = json.loads((out / "provenance.json").read_text())
     assert set(spec.figures) <= set(index)
-    executed = nbformat.read(run.executed_path, as_version=4)
-    errors = [o for c in executed.cells for o in c.get("outputs", []) if o.get("output_type") == "error"]
-    assert not errors
 
 
 @pytest.mark.slow

@@ -40,6 +40,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.packaging
+
 REPO_ROOT = Path(__file__).resolve().parents[1]
 ENVIRONMENT = REPO_ROOT / "environment.txt"
 PACKAGE = "uanb"
@@ -48,7 +50,7 @@ CORE_DISTRIBUTIONS = ("numpy", "scipy")
 HEADS_DISTRIBUTIONS = ("numpy", "scipy", "torch", "pybullet")
 NOT_IN_CORE = ("torch", "pybullet", "pybullet_utils", "matplotlib")
 PIP_TIMEOUT_S = 300
-#: the issue's budget for the whole module, on a 2-core machine
+#: CI's budget for the whole module, on a 2-core machine
 BUDGET_S = 300
 
 _TIMES: dict[str, float] = {}

@@ -41,24 +41,50 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return reproduce.main(argv)
 
 
-def cmd_test(args: argparse.Namespace) -> int:
-    """Run pytest (and the notebooks through nbval) with the current interpreter."""
-    root = _repo_root()
-    if args.slow:
-        command = [sys.executable, "-m", "pytest", "-m", "slow", "tests"]
-    else:
-        paths = [p for p in ("tests", "notebooks") if (root / p).is_dir()]
-        command = [
-            sys.executable, "-m", "pytest", "-m", "not slow",
-            "--nbval-lax", "--nbval-current-env", *paths,
-        ]
-    print("$ " + " ".join(command), flush=True)
-    env = dict(os.environ, UANB_HEADLESS="1")
-    code = subprocess.run(command, cwd=root, env=env, check=False).returncode
+def _pytest(arguments: list[str], extra_env: dict[str, str] | None = None) -> int:
+    """Run ``python -m pytest ARGUMENTS`` headless in the repository; 1 if nothing was collected."""
+    command = [sys.executable, "-m", "pytest", *arguments]
+    prefix = " ".join(f"{k}={v}" for k, v in (extra_env or {}).items())
+    print("$ " + (prefix + " " if prefix else "") + " ".join(command), flush=True)
+    env = dict(os.environ, UANB_HEADLESS="1", **(extra_env or {}))
+    code = subprocess.run(command, cwd=_repo_root(), env=env, check=False).returncode
     if code == PYTEST_NO_TESTS_COLLECTED:
         print("uanb test: FAILED: pytest collected no tests (exit code 5).", file=sys.stderr)
         return 1
     return code
+
+
+def cmd_test(args: argparse.Namespace) -> int:
+    """Run pytest with the current interpreter: the fast tier (every notebook once under nbval),
+    the slow tier, the CPU kernel-path tier or the packaging tier."""
+    if args.slow:
+        return _pytest(["-m", "slow", "tests"])
+    if args.kernel_paths:
+        return _kernel_path_tier()
+    if args.packaging:
+        return _pytest(["-m", "packaging", "tests/test_packaging.py"])
+    return _pytest(["-m", "not slow and not packaging", "tests"])
+
+
+def _kernel_path_tier() -> int:
+    """The notebooks and the key-number tests again under each alternative CPU kernel path."""
+    import time
+
+    from uanb.kernel_paths import KERNEL_PATHS, KERNEL_PATH_TESTS
+
+    failed = []
+    for name, env in KERNEL_PATHS.items():
+        start = time.perf_counter()
+        code = _pytest(["-m", "not slow", *KERNEL_PATH_TESTS], env)
+        print(f"uanb test: kernel path {name}: {'passed' if code == 0 else 'FAILED'} in "
+              f"{time.perf_counter() - start:.0f} s", flush=True)
+        if code:
+            failed.append(name)
+    if failed:
+        print(f"uanb test: FAILED under kernel path(s) {', '.join(failed)}: an output depends on "
+              "how this CPU sums floats.", file=sys.stderr)
+        return 1
+    return 0
 
 
 def cmd_lab(args: argparse.Namespace) -> int:
@@ -131,7 +157,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("test", help="run the test suite and the notebooks (nbval)")
-    p.add_argument("--slow", action="store_true", help="run only the tests marked slow")
+    tier = p.add_mutually_exclusive_group()
+    tier.add_argument("--slow", action="store_true", help="run only the tests marked slow")
+    tier.add_argument("--kernel-paths", action="store_true",
+                      help="rerun the notebooks and key-number tests under other CPU kernel paths")
+    tier.add_argument("--packaging", action="store_true",
+                      help="build the wheel and test it in fresh virtual environments")
     p.set_defaults(func=cmd_test)
 
     p = sub.add_parser("lab", help="install the 'uanb' kernel and start JupyterLab")
