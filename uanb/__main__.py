@@ -139,6 +139,13 @@ def cmd_refresh_outputs(args: argparse.Namespace) -> int:
     return notebook_outputs.main(args.names)
 
 
+def cmd_compare_outputs(args: argparse.Namespace) -> int:
+    """Diff the key numbers and tables of two output folders."""
+    from uanb import output_diff
+
+    return output_diff.main([str(args.before), str(args.after), "--rel-tol", str(args.rel_tol)])
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``python -m uanb`` argument parser."""
     parser = argparse.ArgumentParser(
@@ -183,6 +190,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--stop-after-seconds", type=float, default=None, metavar="S",
                    help="end this call after S seconds (checkpointed; run again to resume)")
     p.set_defaults(func=cmd_pretrain)
+
+    p = sub.add_parser("compare-outputs", help="diff the key numbers and tables of two output folders")
+    p.add_argument("before", type=Path)
+    p.add_argument("after", type=Path)
+    p.add_argument("--rel-tol", type=float, default=0.0, help="tolerance for numbers (default 0: exact)")
+    p.set_defaults(func=cmd_compare_outputs)
 
     p = sub.add_parser("refresh-outputs", help="store the outputs nbval checks in the notebooks")
     p.add_argument("names", nargs="*", metavar="NAME")
