@@ -41,6 +41,17 @@ def _per_axis(value: float | bool | Sequence, ndim: int, name: str) -> tuple:
     return (value,) * ndim
 
 
+def check_positive(value: object, name: str) -> float:
+    """A positive finite float, or ValueError naming ``name``."""
+    try:
+        v = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a positive finite number, got {value!r}") from exc
+    if not math.isfinite(v) or v <= 0:
+        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+    return v
+
+
 @dataclass(frozen=True)
 class Grid:
     """A regular action grid: ``Grid(shape=(36, 320, 160), spacing=(10.0, 1, 1), periodic=(True, False, False))``.
@@ -135,6 +146,22 @@ class Grid:
         offs = [o[int(bk)] for o, bk in zip(self.axis_offsets(a), b)]
         return float(combine_offsets([np.asarray(o) for o in offs], metric))
 
+    def cells(self, length: float | Sequence[float], name: str = "tau") -> tuple[float, ...]:
+        """A length in the grid's units (τ, σ: metres, pixels, degrees) in cells, per axis: ℓ_k / s_k.
+
+        ``length`` is a scalar or one value per axis. ValueError, naming ``name``, unless every
+        ℓ_k is positive and finite and ℓ_k / s_k neither overflows (:func:`check_reach`) nor
+        underflows to 0 cells. With unit spacing the result is ``length`` itself, bit for bit.
+        """
+        lengths = tuple(check_positive(v, name) for v in _per_axis(length, self.ndim, name))
+        out = tuple(_axis_cells(v, s, k, name) for k, (v, s) in enumerate(zip(lengths, self.spacing)))
+        for k, (v, s, c) in enumerate(zip(lengths, self.spacing, out)):
+            if c == 0.0:
+                raise ValueError(
+                    f"{name} = {v!r} with spacing {s!r} on axis {k} is 0 cells: {name} / spacing "
+                    f"underflows; give {name} and spacing in the same unit (metres, pixels, degrees)")
+        return out
+
     def axis_extents(self) -> tuple[float, ...]:
         """Per axis, the longest offset between two cells: (n − 1)·s, or ⌊n/2⌋·s if periodic."""
         return tuple((n // 2 if p else n - 1) * s for n, s, p in zip(self.shape, self.spacing, self.periodic))
@@ -159,11 +186,17 @@ class Grid:
 def check_reach(tau: float, spacing: Sequence[float], name: str = "tau") -> None:
     """Refuse a radius whose length in cells, τ / s_k, overflows float64 on some axis."""
     for k, s in enumerate(spacing):
-        cells = tau / s
-        if not math.isfinite(cells):
-            raise ValueError(
-                f"{name} = {tau!r} with spacing {s!r} on axis {k} is {cells} cells: τ / spacing "
-                f"overflows; give {name} and spacing in the same unit (metres, pixels, degrees)")
+        _axis_cells(tau, s, k, name)
+
+
+def _axis_cells(length: float, s: float, axis: int, name: str) -> float:
+    """length / s, the length in cells along one axis; ValueError if that overflows float64."""
+    cells = length / s
+    if not math.isfinite(cells):
+        raise ValueError(
+            f"{name} = {length!r} with spacing {s!r} on axis {axis} is {cells} cells: {name} / spacing "
+            f"overflows; give {name} and spacing in the same unit (metres, pixels, degrees)")
+    return cells
 
 
 def warn_if_covering(grid: Grid, tau: float, metric: Metric, closed: bool, name: str = "tau",

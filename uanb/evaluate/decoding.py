@@ -88,16 +88,19 @@ def entropy(logits: np.ndarray, temperature: float) -> float:
 
 
 def select(method: Method, probs: np.ndarray, grid: Grid) -> tuple[int, ...]:
-    """The method's selector on calibrated probabilities over ``grid``."""
+    """The method's selector on calibrated probabilities over ``grid``.
+
+    Every selector gets the head's Grid, so τ and σ are read in its units (metres, pixels,
+    degrees) and converted to cells by the grid itself.
+    """
     from .. import selection
 
     if method.selector == "ua":
-        idx = selection.ua_select(probs, method.tau, metric=method.metric, spacing=grid.spacing,
-                                  periodic=grid.periodic, closed=method.closed)
+        idx = selection.ua_select(probs, method.tau, metric=method.metric, closed=method.closed, grid=grid)
     elif method.selector == "sparse":
-        idx = selection.ua_sparse_select(probs, method.tau, **method.sparse)
+        idx = selection.ua_sparse_select(probs, method.tau, grid=grid, **method.sparse)
     elif method.selector == "gaussian":
-        idx = selection.gaussian_select(probs, method.sigma, radius=method.radius, periodic=grid.periodic)
+        idx = selection.gaussian_select(probs, method.sigma, radius=method.radius, grid=grid)
     else:
         idx = selection.greedy(probs)
     return tuple(int(i) for i in idx)

@@ -23,7 +23,9 @@ TEMPERATURE_MODES = ("one", "fitted")
 @dataclass(frozen=True)
 class Method:
     """One way of deploying a policy. ``tau`` and ``sigma`` are in the head's grid units
-    (the ``spacing`` of its :class:`uanb.geometry.Grid`: metres, pixels or degrees)."""
+    (the ``spacing`` of its :class:`uanb.geometry.Grid`: metres, pixels or degrees), for every
+    selector; ``radius`` (Gaussian) and the ``sparse`` settings (``search_size``,
+    ``search_step``, ``k``) are counts of cells."""
 
     name: str
     selector: str = "greedy"

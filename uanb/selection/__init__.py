@@ -16,6 +16,14 @@ scipy needed):
 - :mod:`uanb.selection.reference` — slow literal versions (brute force, shifted adds, the
   dense-matrix Algorithm 2) for benchmarks and teaching.
 
+Units: τ and σ are in the units of ``spacing`` (default 1: cells), or of ``grid``, a head's
+:class:`uanb.geometry.Grid` over the summed axes, which every selector accepts instead of
+``spacing`` / ``periodic`` (``ua_select(p, 0.01, grid=PICK_GRID)``: 1 cm on 3.125 mm pixels).
+The sparse and Gaussian selectors convert them to cells once, per axis, with
+:meth:`uanb.geometry.Grid.cells` (τ / s_k, σ / s_k); the exact one compares distances in the
+grid's units. Counts of cells stay counts of cells: the Gaussian ``radius``, the sparse
+search's ``search_size``, ``search_step`` and ``k``.
+
 The channel axis: with ``channel_axis=True`` the first axis of ``probs`` is not summed over
 (CLIPort's 36 place rotations × H × W, RVT's 5 views × 220 × 220); ``spacing`` and
 ``periodic`` then describe the remaining axes, and returned indices start with the channel. A

@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from ..geometry import Metric
+from ..geometry import Grid, Metric
 from .gather import exact_sums, gather_sums
 from .kernel import Kernel
 from .neighbourhood import _fft_shape, add_shifted, fft_error_bound, fft_sum, prepare, sums_with
@@ -221,21 +221,25 @@ def ua_select(
     probs: Any,
     tau: float,
     metric: Metric = "l2",
-    spacing: float | Sequence[float] = 1.0,
-    periodic: bool | Sequence[bool] = False,
+    spacing: float | Sequence[float] | None = None,
+    periodic: bool | Sequence[bool] | None = None,
     closed: bool = False,
     *,
     channel_axis: bool = False,
+    grid: Grid | None = None,
 ) -> tuple[int, ...]:
     """Algorithm 1, exact over the whole grid: argmax_a Σ_{a'} p̃(a') 1(d(a, a') < τ).
 
-    Arguments as for :func:`uanb.selection.neighbourhood_sum`. Returns the index tuple of the
-    chosen action (channel index first with ``channel_axis=True``). Ties: highest p̃, then
-    lowest flat index. When τ spans the whole grid along the axes it reaches (a warning says
+    Arguments as for :func:`uanb.selection.neighbourhood_sum`: τ in the units of ``spacing``
+    (default 1: cells) or of ``grid``, a head's :class:`~uanb.geometry.Grid` over the summed
+    axes (``ua_select(p, 0.01, grid=PICK_GRID)``: τ = 1 cm, 3.2 pixels of 3.125 mm), never
+    both; distances d(a, a') combine the offsets |a_k − a'_k|·s_k in those units. Returns the
+    index tuple of the chosen action (channel index first with ``channel_axis=True``). Ties:
+    highest p̃, then lowest flat index. When τ spans the whole grid along the axes it reaches (a warning says
     so), S is constant along them and the choice is made from their marginal sums in one pass.
     """
     p, layout, total, kernel, settings, covered = prepare(probs, tau, metric, spacing, periodic, closed,
-                                                          channel_axis)
+                                                          channel_axis, grid=grid)
     if covered is not None:
         return index_tuple(_covered_winner(p, layout, covered, total), layout.shape)
     periodic_t = settings[4]

@@ -7,9 +7,12 @@ The blur is separable over the summed axes (each 2-D view, or a 1-D rotation axi
 with a kernel truncated at half-width r_k (default ⌈3σ_k⌉) and normalised to sum 1. Outside
 a non-periodic axis the grid counts as 0 (zero padding, as RVT did); a periodic axis wraps
 (the right choice for angles, which RVT's zero padding was not). σ must be positive and
-finite, in cells (ValueError otherwise); as σ → 0 the kernel tends to the unit impulse, and a
-σ so small that every w(j ≠ 0) underflows *is* the impulse: the blur leaves p̃ unchanged and
-:func:`gaussian_select` returns the greedy action. RVT's setting, a 3×3 kernel
+finite (ValueError otherwise), in the units of ``spacing`` (default 1: cells) or of a head's
+:class:`~uanb.geometry.Grid` (``grid=``); it is converted once to cells per axis,
+σ_k = σ / s_k (:meth:`~uanb.geometry.Grid.cells`: σ = 1 cm on 3.125 mm pixels is 3.2 cells),
+while ``radius`` r_k is always a count of cells. As σ → 0 the kernel tends to the unit
+impulse, and a σ so small that every w(j ≠ 0) underflows *is* the impulse: the blur leaves p̃
+unchanged and :func:`gaussian_select` returns the greedy action. RVT's setting, a 3×3 kernel
 with σ = 3 (nearly a box), is ``sigma=3, radius=1``. A Gaussian blur is a weighted version of
 Algorithm 1's neighbourhood sum; with a box kernel it is S / |box|.
 """
@@ -22,7 +25,8 @@ from typing import Any
 import numpy as np
 from scipy.ndimage import correlate1d
 
-from .validation import axis_geometry, check_positive, check_probs, index_tuple
+from ..geometry import Grid
+from .validation import check_positive, check_probs, index_tuple, resolve_grid
 
 
 def gaussian_weights(sigma: float, radius: int) -> np.ndarray:
@@ -51,18 +55,23 @@ def gaussian_blur(
     probs: Any,
     sigma: float | Sequence[float],
     radius: int | Sequence[int] | None = None,
-    periodic: bool | Sequence[bool] = False,
+    periodic: bool | Sequence[bool] | None = None,
     *,
     channel_axis: bool = False,
+    spacing: float | Sequence[float] | None = None,
+    grid: Grid | None = None,
 ) -> np.ndarray:
     """The blurred heatmap B (float64, same shape), per channel when ``channel_axis=True``.
 
-    ``sigma`` and ``radius`` are in cells, scalar or one per summed axis; ``radius=0`` leaves
-    an axis unblurred.
+    ``sigma`` (scalar or one per summed axis) is in the units of ``spacing`` (default 1:
+    cells) or of ``grid``, the head's Grid over the summed axes, which also gives the periodic
+    axes (not together with ``spacing`` / ``periodic``: TypeError). ``radius`` is in cells,
+    scalar or per summed axis (default ⌈3σ_k⌉ in cells); ``radius=0`` leaves an axis unblurred.
     """
     p, layout, _ = check_probs(probs, channel_axis=channel_axis)
     nd = len(layout.summed)
-    sigmas = tuple(check_positive(s, "sigma") for s in _per_axis(sigma, nd, "sigma"))
+    geometry = resolve_grid(layout.summed, grid, spacing, periodic)
+    sigmas = geometry.cells(sigma, "sigma")
     if radius is None:
         radii = tuple(int(np.ceil(3.0 * s)) for s in sigmas)
     else:
@@ -70,9 +79,8 @@ def gaussian_blur(
         if any(int(r) != r or r < 0 for r in radii):
             raise ValueError(f"radius must be a non-negative integer (per axis), got {radius!r}")
         radii = tuple(int(r) for r in radii)
-    _, periodic_t = axis_geometry(layout.summed, 1.0, periodic)
     out = p.astype(np.float64, copy=True)
-    for k, (s, r, wrap) in enumerate(zip(sigmas, radii, periodic_t)):
+    for k, (s, r, wrap) in enumerate(zip(sigmas, radii, geometry.periodic)):
         if r == 0:
             continue
         out = correlate1d(out, gaussian_weights(s, r), axis=layout.offset + k,
@@ -84,14 +92,18 @@ def gaussian_select(
     probs: Any,
     sigma: float | Sequence[float],
     radius: int | Sequence[int] | None = None,
-    periodic: bool | Sequence[bool] = False,
+    periodic: bool | Sequence[bool] | None = None,
     *,
     channel_axis: bool = False,
+    spacing: float | Sequence[float] | None = None,
+    grid: Grid | None = None,
 ) -> tuple[int, ...]:
     """argmax of :func:`gaussian_blur` as an index tuple (ties: lowest flat index).
 
-    With ``channel_axis=True`` the argmax runs over all channels (channel index first). For
-    heads selected independently (RVT's three Euler angles) call once per head.
+    σ in the units of ``spacing`` (default 1: cells) or of the head's ``grid``; ``radius`` in
+    cells. With ``channel_axis=True`` the argmax runs over all channels (channel index first).
+    For heads selected independently (RVT's three Euler angles) call once per head.
     """
-    blurred = gaussian_blur(probs, sigma, radius, periodic, channel_axis=channel_axis)
+    blurred = gaussian_blur(probs, sigma, radius, periodic, channel_axis=channel_axis,
+                            spacing=spacing, grid=grid)
     return index_tuple(int(np.argmax(blurred)), blurred.shape)

@@ -35,9 +35,10 @@ import scipy.fft as sfft
 from .._validate import check_bool
 from ..geometry import Grid, Metric, check_metric, check_reach, warn_if_covering
 from .kernel import Kernel, neighbourhood_kernel
-from .validation import Layout, check_positive, check_probs
+from .validation import Layout, check_positive, check_probs, resolve_grid
 
-Method = Literal["auto", "box", "rows", "fft", "direct"]
+SumMethod = Literal["auto", "box", "rows", "fft", "direct"]
+"""How :func:`neighbourhood_sum` computes S (not :class:`uanb.evaluate.Method`, a deployment method)."""
 METHODS: tuple[str, ...] = ("auto", "box", "rows", "fft", "direct")
 
 
@@ -254,13 +255,17 @@ def prepare(
     probs: Any,
     tau: float,
     metric: Metric,
-    spacing: float | Sequence[float],
-    periodic: bool | Sequence[bool],
+    spacing: float | Sequence[float] | None,
+    periodic: bool | Sequence[bool] | None,
     closed: bool,
     channel_axis: bool,
     build_kernel: bool = False,
+    grid: Grid | None = None,
 ):
     """Checked (array, layout, total, kernel, settings, covered) shared by the sums and selectors.
+
+    The geometry is ``grid`` or ``spacing`` / ``periodic`` (:func:`.validation.resolve_grid`);
+    τ stays in its units: the kernel compares offsets |o_k|·s_k with τ.
 
     ``covered`` is :meth:`uanb.geometry.Grid.covered_axes` (the summed axes τ spans entirely,
     with a :class:`~uanb.geometry.NeighbourhoodCoversGridWarning`), or None; when it is not
@@ -271,7 +276,7 @@ def prepare(
     tau = check_positive(tau, "tau")
     check_metric(metric)
     closed = check_bool(closed, "closed")
-    grid = Grid.of(layout.summed, spacing=spacing, periodic=periodic)
+    grid = resolve_grid(layout.summed, grid, spacing, periodic)
     check_reach(tau, grid.spacing)
     covered = warn_if_covering(grid, tau, metric, closed, stacklevel=4)
     settings = (layout.summed, tau, metric, grid.spacing, grid.periodic, closed)
@@ -313,19 +318,22 @@ def neighbourhood_sum(
     probs: Any,
     tau: float,
     metric: Metric = "l2",
-    spacing: float | Sequence[float] = 1.0,
-    periodic: bool | Sequence[bool] = False,
+    spacing: float | Sequence[float] | None = None,
+    periodic: bool | Sequence[bool] | None = None,
     closed: bool = False,
     *,
     channel_axis: bool = False,
-    method: Method = "auto",
+    method: SumMethod = "auto",
+    grid: Grid | None = None,
 ) -> np.ndarray:
     """S(a) = Σ_{a'} p̃(a') · 1(d(a, a') < τ) for every action a, as float64 of the input's shape.
 
     ``probs``: numpy array or torch tensor over 1, 2 or 3 summed axes; with
     ``channel_axis=True`` the first axis is a channel (rotations, views) summed separately.
-    ``tau`` and ``spacing`` (scalar or one per summed axis) share a unit (cells, metres,
-    pixels, degrees); ``periodic`` (bool or per summed axis) wraps an axis; ``closed=True``
+    ``tau`` and ``spacing`` (scalar or one per summed axis; default 1) share a unit (cells,
+    metres, pixels, degrees); ``periodic`` (bool or per summed axis; default False) wraps an
+    axis; ``grid``, a head's :class:`~uanb.geometry.Grid` over the summed axes, gives both
+    instead (not together with them: TypeError), τ then in its units; ``closed=True``
     uses d ≤ τ (the paper's wording) instead of Algorithm 1's d < τ. Borders sum only over
     actions that exist (zero padding). ``method`` forces one of the exact algorithms of this
     module; all give the same S up to float64 round-off. A τ that spans the whole grid along
@@ -336,7 +344,7 @@ def neighbourhood_sum(
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     p, layout, _, kernel, settings, covered = prepare(probs, tau, metric, spacing, periodic, closed,
-                                                      channel_axis, build_kernel=method != "auto")
+                                                      channel_axis, build_kernel=method != "auto", grid=grid)
     if covered is not None and method == "auto":
         return covered_sum(p, layout, covered)
     return sums_with(p, layout, kernel, settings, method)

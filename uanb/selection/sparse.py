@@ -7,14 +7,24 @@
    (not clipped) to lie inside the grid, sampled every ``search_step`` cells (the authors'
    ``linspace(lo, hi, ⌊(hi − lo)/step⌋ + 1)`` truncated to integers: 11³ = 1331 candidates for
    D = 20, step 2);
-5. score(h) = Σ_{a' ∈ 𝒜'} p̃(a') · 1(‖h − a'‖₂ < τ), distances in index units;
+5. score(h) = Σ_{a' ∈ 𝒜'} p̃(a') · 1(‖(h − a') · s‖₂ < τ), with τ and the spacing s in the
+   same unit: cells by default (s = 1, the authors' index units), or a head's
+   :class:`~uanb.geometry.Grid` (``grid=``) or ``spacing=`` with τ in metres, pixels, degrees.
+   τ is converted once to per-axis radii in cells, r_k = τ / s_k
+   (:meth:`~uanb.geometry.Grid.cells`), and the test is ‖(h − a') / r‖₂ < 1 in cells, with the
+   boundary tolerance of :func:`uanb.geometry.within` (0.14 m on 2 cm voxels is 7 cells);
 6. â = argmax_h score(h); if more than one candidate attains the maximum (for example all
    scores are 0), â = argmax_a p̃(a) instead.
+
+D, the sampling step and k are counts of cells, whatever the grid's unit: they choose which
+cells are candidates (the paper's D = 20 voxels, step 2). Algorithm 2 does not wrap: a
+periodic axis of the grid is searched and measured as if it were not periodic.
 
 Departures from the authors' code, all outside the case they ran (100³, D = 20): an empty 𝒜'
 selects argmax p̃ (their code fails); a cube wider than the grid is clipped to it (their shift
 would leave the grid); the mean is taken in float64 (theirs in float32). Scores come from a
-k-d tree (``scipy.spatial.cKDTree``) over 𝒜' with exact integer distances; maxima within
+k-d tree (``scipy.spatial.cKDTree``) over 𝒜' (exact integer squared distances when every
+axis has the same spacing, scaled offsets otherwise); maxima within
 round-off are re-summed with ``math.fsum`` so that ties are detected exactly. Measured
 single-thread on 100³ (``python -m uanb.bench selection``): 4.1 ms, against 133 ms for the
 dense 1331 × 4000 distance matrix (:func:`uanb.selection.reference.sparse_select_dense`).
@@ -23,13 +33,15 @@ dense 1331 × 4000 distance matrix (:func:`uanb.selection.reference.sparse_selec
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .validation import check_positive, check_probs, index_tuple
+from ..geometry import Grid, within
+from .validation import check_positive, check_probs, index_tuple, resolve_grid
 
 
 @dataclass(frozen=True)
@@ -75,10 +87,18 @@ def sparse_search(
     k: int = 4000,
     search_size: int = 20,
     search_step: int = 2,
+    *,
+    spacing: float | Sequence[float] | None = None,
+    grid: Grid | None = None,
 ) -> SparseSearch:
-    """Run Algorithm 2 and return all its intermediate results (see the module docstring)."""
+    """Run Algorithm 2 and return all its intermediate results (see the module docstring).
+
+    τ is in the units of ``spacing`` (default 1: cells) or of ``grid`` (the head's Grid, of
+    the shape of ``probs``), not both; ``search_size`` D and ``search_step`` are in cells.
+    """
     p, layout, total = check_probs(probs, max_summed=None)
     tau = check_positive(tau, "tau")
+    radius, scale = _radius_and_scale(resolve_grid(layout.shape, grid, spacing, None).cells(tau))
     if int(k) != k or k < 1:
         raise ValueError(f"k must be a positive integer, got {k!r}")
     if int(search_size) != search_size or search_size < 0:
@@ -102,7 +122,7 @@ def sparse_search(
     grids = np.meshgrid(*axes, indexing="ij")
     candidates = np.stack([g.ravel() for g in grids], axis=1)
     weights = flat[kept].astype(np.float64)
-    scores, pairs = _scores(candidates, coords, weights, tau)
+    scores, pairs = _scores(candidates, coords, weights, radius, scale)
     best = float(scores.max())
     near = np.flatnonzero(scores >= best - 1e-12 * float(weights.sum()))
     if len(near) > 1:  # re-sum the contenders exactly before deciding whether they tie
@@ -114,16 +134,35 @@ def sparse_search(
     return SparseSearch(kept, centre, candidates, scores, choice, False)
 
 
-def _scores(candidates: np.ndarray, coords: np.ndarray, weights: np.ndarray, tau: float):
-    """score(h) for every candidate, and for contenders the kept indices within τ."""
-    tree = cKDTree(coords)
-    cand_tree = cKDTree(candidates)
-    # radius slightly above τ; the strict test is redone on exact integer squared distances
-    pairs = cand_tree.sparse_distance_matrix(tree, tau * (1 + 1e-9) + 1e-9, output_type="ndarray")
+def _radius_and_scale(radii: tuple[float, ...]) -> tuple[float, np.ndarray | None]:
+    """(r, w): r = max_k r_k and w_k = r / r_k, so that ‖Δ / r_vec‖₂ < 1 ⟺ ‖Δ ∘ w‖₂ < r.
+
+    τ radii r_k in cells, per axis; w is None (no scaling: integer distances) when every r_k
+    is the same, as on any uniformly spaced grid.
+    """
+    r = max(radii)
+    if all(rk == r for rk in radii):
+        return r, None
+    return r, np.array([r / rk for rk in radii])
+
+
+def _scores(candidates: np.ndarray, coords: np.ndarray, weights: np.ndarray, radius: float,
+            scale: np.ndarray | None):
+    """score(h) for every candidate, and for contenders the kept indices within τ.
+
+    ``radius`` is τ in cells and ``scale`` the per-axis weights of :func:`_radius_and_scale`
+    (None: distances in plain index units, squared distances exact integers).
+    """
+    cand_pts, kept_pts = (candidates, coords) if scale is None else (candidates * scale, coords * scale)
+    tree = cKDTree(kept_pts)
+    cand_tree = cKDTree(cand_pts)
+    # radius slightly above τ; the strict test is redone on the offsets themselves
+    pairs = cand_tree.sparse_distance_matrix(tree, radius * (1 + 1e-9) + 1e-9, output_type="ndarray")
     i = pairs["i"].astype(np.int64)
     j = pairs["j"].astype(np.int64)
-    d2 = np.sum((candidates[i] - coords[j]) ** 2, axis=1)
-    inside = d2 < tau * tau
+    diff = candidates[i] - coords[j]
+    d2 = np.sum(diff**2 if scale is None else (diff * scale) ** 2, axis=1)
+    inside = np.asarray(within(np.sqrt(d2), radius, closed=False), dtype=bool)
     i, j = i[inside], j[inside]
     scores = np.bincount(i, weights=weights[j], minlength=len(candidates)).astype(np.float64)
     order = np.argsort(i, kind="stable")
@@ -140,9 +179,16 @@ def ua_sparse_select(
     k: int = 4000,
     search_size: int = 20,
     search_step: int = 2,
+    *,
+    spacing: float | Sequence[float] | None = None,
+    grid: Grid | None = None,
 ) -> tuple[int, ...]:
-    """The action Algorithm 2 selects (paper settings: α = 1/|A|, k = 4000, D = 20, step 2)."""
-    return sparse_search(probs, tau, alpha, k, search_size, search_step).choice
+    """The action Algorithm 2 selects (paper settings: α = 1/|A|, k = 4000, D = 20, step 2).
+
+    τ in the units of ``spacing`` (default 1: cells) or of the head's ``grid``; D and the step
+    in cells (:func:`sparse_search`).
+    """
+    return sparse_search(probs, tau, alpha, k, search_size, search_step, spacing=spacing, grid=grid).choice
 
 
 def sparse_miss_example(rng: np.random.Generator, shape: tuple[int, ...] = (100, 100, 100)) -> np.ndarray:

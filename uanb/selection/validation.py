@@ -3,7 +3,9 @@
 A selector's input is a grid of probabilities p̃(a) ≥ 0 over 1, 2 or 3 *summed* axes, with an
 optional leading *channel* axis (``channel_axis=True``) that is never summed over: 36 place
 rotations × H × W, or 5 virtual views × 220 × 220. Spacing and periodicity describe the summed
-axes only. Every check raises ``ValueError`` naming the problem.
+axes only; a head's :class:`~uanb.geometry.Grid` may be given instead (:func:`resolve_grid`).
+Every check raises ``ValueError`` naming the problem (``TypeError`` for a flag that is not a
+bool, or for a grid given together with spacing or periodic).
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import numpy as np
 
 from .._arrays import as_float_array
 from .._validate import check_bool
-from ..geometry import Grid
+from ..geometry import Grid, check_positive  # noqa: F401  (re-exported for the selectors)
 
 MAX_SUMMED_AXES = 3
 
@@ -82,25 +84,29 @@ def check_probs(
     return p, Layout(tuple(int(n) for n in p.shape), bool(channel_axis)), total
 
 
-def check_positive(value: Any, name: str) -> float:
-    """A positive finite float, or ValueError naming ``name``."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a positive finite number, got {value!r}") from exc
-    if not np.isfinite(v) or v <= 0:
-        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
-    return v
-
-
-def axis_geometry(
+def resolve_grid(
     summed_shape: tuple[int, ...],
-    spacing: float | Sequence[float],
-    periodic: bool | Sequence[bool],
-) -> tuple[tuple[float, ...], tuple[bool, ...]]:
-    """Per-summed-axis (spacing, periodic), validated by :class:`uanb.geometry.Grid`."""
-    grid = Grid.of(summed_shape, spacing=spacing, periodic=periodic)
-    return grid.spacing, grid.periodic
+    grid: Grid | None,
+    spacing: float | Sequence[float] | None,
+    periodic: bool | Sequence[bool] | None,
+) -> Grid:
+    """The :class:`~uanb.geometry.Grid` of the summed axes that τ and σ are measured on.
+
+    Either ``grid`` (a head's Grid, whose shape must be the summed shape) or ``spacing`` /
+    ``periodic`` (defaults 1 and False: τ and σ in cells), not both: TypeError then.
+    """
+    if grid is None:
+        return Grid.of(summed_shape, spacing=1.0 if spacing is None else spacing,
+                       periodic=False if periodic is None else periodic)
+    if not isinstance(grid, Grid):
+        raise TypeError(f"grid must be a uanb.geometry.Grid, got {type(grid).__name__}")
+    given = [n for n, v in (("spacing", spacing), ("periodic", periodic)) if v is not None]
+    if given:
+        raise TypeError(f"give grid= or {' and '.join(given)}=, not both: the grid already holds its "
+                        f"spacing {grid.spacing} and periodic axes {grid.periodic}")
+    if grid.shape != tuple(summed_shape):
+        raise ValueError(f"grid shape {grid.shape} does not match the summed axes of probs, {tuple(summed_shape)}")
+    return grid
 
 
 def index_tuple(flat: int, shape: tuple[int, ...]) -> tuple[int, ...]:
