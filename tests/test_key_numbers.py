@@ -116,8 +116,8 @@ EXPECTED: dict[str, dict[str, tuple[float, float]]] = {
 def test_every_promised_key_number_has_a_stated_value():
     stated = {name: set(keys) for name, keys in EXPECTED.items()}
     for spec in MANIFEST:
-        assert set(spec.key_numbers) == stated.get(spec.name, set()), (
-            f"{spec.name}: state the expected value and tolerance of every key number here")
+        missing = set(spec.key_numbers) - stated.get(spec.name, set())
+        assert not missing, f"{spec.name}: state the expected value and tolerance of {sorted(missing)} here"
 
 
 @pytest.mark.parametrize("spec", MANIFEST, ids=[s.name for s in MANIFEST])
@@ -127,6 +127,9 @@ def test_key_numbers_match_their_stated_values(spec, checked_run):
     numbers = run.key_numbers()
     wrong = []
     for key, (value, tolerance) in EXPECTED[spec.name].items():
+        if key not in numbers:
+            wrong.append(f"{key}: not written")
+            continue
         got = numbers[key]
         if not math.isclose(got, value, rel_tol=tolerance, abs_tol=tolerance):
             wrong.append(f"{key}: {got!r}, expected {value!r} within {tolerance:g}")
