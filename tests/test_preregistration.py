@@ -1,0 +1,63 @@
+"""A test-split run needs a committed pre-registration that matches it exactly."""
+
+from __future__ import annotations
+
+import subprocess
+
+import pytest
+
+from uanb.studies.preregistration import (
+    PreregistrationError, make_plan, require_preregistered, write_preregistration)
+
+METHODS = [{"name": "greedy", "kind": "greedy"}, {"name": "ua_pick_cal", "kind": "ua", "tau": 0.00625}]
+
+
+def _plan(seeds=(13000, 13001, 13002), tau=0.00625, t_pick=1.02):
+    methods = [METHODS[0], {**METHODS[1], "tau": tau}]
+    return make_plan("ab" * 32, "ravens-sim-1", {"kits": {"pick": t_pick, "place": 0.9}}, methods,
+                     {"kits": list(seeds)})
+
+
+@pytest.fixture
+def repo(tmp_path):
+    for args in (["init", "-q"], ["config", "user.email", "t@example.org"], ["config", "user.name", "t"]):
+        subprocess.run(["git", *args], cwd=tmp_path, check=True)
+    return tmp_path
+
+
+def _commit(repo, path):
+    subprocess.run(["git", "add", path.name], cwd=repo, check=True)
+    subprocess.run(["git", "commit", "-q", "-m", "plan"], cwd=repo, check=True)
+
+
+def test_a_committed_matching_plan_is_accepted_also_for_a_prefix_of_its_seeds(repo):
+    path = write_preregistration(repo / "prereg.json", _plan(), {"statistic": "paired difference, SE"})
+    _commit(repo, path)
+    require_preregistered(path, _plan())
+    require_preregistered(path, _plan(seeds=(13000, 13001)))
+
+
+@pytest.mark.parametrize("changed", [dict(tau=0.01), dict(t_pick=1.1), dict(seeds=(13000, 13005))])
+def test_a_run_that_differs_from_the_registered_plan_is_refused(repo, changed):
+    path = write_preregistration(repo / "prereg.json", _plan(), {})
+    _commit(repo, path)
+    with pytest.raises(PreregistrationError, match="differs"):
+        require_preregistered(path, _plan(**changed))
+
+
+def test_a_missing_or_uncommitted_pre_registration_is_refused(repo):
+    with pytest.raises(PreregistrationError, match="no pre-registration"):
+        require_preregistered(repo / "prereg.json", _plan())
+    path = write_preregistration(repo / "prereg.json", _plan(), {})
+    with pytest.raises(PreregistrationError, match="not tracked"):
+        require_preregistered(path, _plan())
+    _commit(repo, path)
+    path.write_text(path.read_text().replace("13002", "13003"))
+    with pytest.raises(PreregistrationError, match="not committed"):
+        require_preregistered(path, _plan())
+
+
+def test_an_existing_pre_registration_is_never_overwritten_with_another_plan(repo):
+    path = write_preregistration(repo / "prereg.json", _plan(), {})
+    with pytest.raises(PreregistrationError, match="another plan"):
+        write_preregistration(path, _plan(tau=0.01), {})

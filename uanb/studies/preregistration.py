@@ -1,0 +1,104 @@
+"""Pre-registration: what a run on test-split seeds will do, committed before its first episode.
+
+A study writes a *plan* — the checkpoint's sha256, the simulator version, the temperatures, the
+methods with their τ, and the seeds — together with the analysis it will report, into a JSON file
+under ``figures/paper/``, and that file is committed. Before any test-split episode runs,
+:func:`require_preregistered` compares the plan about to run with the committed file and refuses
+on any difference, so the reported numbers are the ones decided before the test seeds were seen.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from ..artifacts import write_atomic
+
+PLAN_FIELDS = ("checkpoint_sha256", "sim_version", "temperatures", "methods", "seeds")
+
+
+class PreregistrationError(RuntimeError):
+    """A test-split run without a committed pre-registration that matches it."""
+
+
+def make_plan(checkpoint_sha256: str, sim_version: str, temperatures: Mapping[str, Mapping[str, float]],
+              methods: Sequence[Mapping[str, Any]], seeds: Mapping[str, Sequence[int]]) -> dict[str, Any]:
+    """The comparable content of a run: ``seeds`` per task, ``methods`` as ``Method.to_dict()``
+    (name, kind, τ in grid units, temperature rule), ``temperatures[task][head]``."""
+    return {
+        "checkpoint_sha256": str(checkpoint_sha256),
+        "sim_version": str(sim_version),
+        "temperatures": {t: {h: round(float(v), 12) for h, v in sorted(hs.items())}
+                         for t, hs in sorted(temperatures.items())},
+        "methods": sorted((dict(m) for m in methods), key=lambda m: str(m.get("name"))),
+        "seeds": {t: [int(s) for s in ss] for t, ss in sorted(seeds.items())},
+    }
+
+
+def write_preregistration(path: str | Path, plan: Mapping[str, Any], analysis: Mapping[str, Any]) -> Path:
+    """Write ``plan`` and ``analysis`` (statistics, tables, what counts as a gain) to ``path``.
+
+    An existing file with another plan is never overwritten: a pre-registration is changed by a
+    new file and a note, not in place.
+    """
+    path = Path(path)
+    missing = [f for f in PLAN_FIELDS if f not in plan]
+    if missing:
+        raise ValueError(f"a plan needs {', '.join(PLAN_FIELDS)}; missing {', '.join(missing)}")
+    if path.is_file():
+        old = json.loads(path.read_text(encoding="utf-8"))
+        if _differences(old.get("plan", {}), plan):
+            raise PreregistrationError(f"{path} already pre-registers another plan; write a new file")
+    body = {"plan": dict(plan), "analysis": dict(analysis)}
+    return write_atomic(path, json.dumps(body, indent=2, sort_keys=True) + "\n")
+
+
+def _differences(registered: Mapping[str, Any], plan: Mapping[str, Any]) -> list[str]:
+    out = []
+    for field in PLAN_FIELDS:
+        if json.dumps(registered.get(field), sort_keys=True) != json.dumps(plan.get(field), sort_keys=True):
+            out.append(field)
+    return out
+
+
+def _is_committed(path: Path) -> str | None:
+    """None if ``path`` is tracked by git and unchanged since the last commit, else why not."""
+    try:
+        tracked = subprocess.run(["git", "ls-files", "--error-unmatch", path.name], cwd=path.parent,
+                                 capture_output=True, text=True, check=False)
+        if tracked.returncode != 0:
+            return "it is not tracked by git (commit it first)"
+        changed = subprocess.run(["git", "diff", "--quiet", "HEAD", "--", path.name], cwd=path.parent,
+                                 capture_output=True, text=True, check=False)
+    except OSError as exc:
+        return f"git could not be run to check it ({exc})"
+    return None if changed.returncode == 0 else "it has changes that are not committed"
+
+
+def require_preregistered(path: str | Path, plan: Mapping[str, Any]) -> None:
+    """Refuse (PreregistrationError) unless ``path`` is committed and pre-registers ``plan`` exactly.
+
+    The test seeds of ``plan`` may be a prefix of the registered ones per task (a resumable run
+    stopped early); everything else must be equal.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise PreregistrationError(
+            f"no pre-registration {path}: test-split seeds run only after the plan (checkpoint, "
+            "simulator, temperatures, methods with tau, seeds) and the analysis were written with "
+            "uanb.studies.preregistration.write_preregistration and committed")
+    why = _is_committed(path)
+    if why:
+        raise PreregistrationError(f"pre-registration {path} cannot be used: {why}")
+    registered = json.loads(path.read_text(encoding="utf-8")).get("plan", {})
+    wanted = dict(plan)
+    reg_seeds = registered.get("seeds", {})
+    prefix = {t: reg_seeds.get(t, [])[:len(s)] for t, s in wanted.get("seeds", {}).items()}
+    if prefix == wanted.get("seeds"):
+        wanted["seeds"] = reg_seeds
+    differ = _differences(registered, wanted)
+    if differ:
+        raise PreregistrationError(f"the run differs from pre-registration {path} in: {', '.join(differ)}")
