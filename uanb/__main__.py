@@ -63,7 +63,7 @@ def cmd_test(args: argparse.Namespace) -> int:
         return _kernel_path_tier()
     if args.packaging:
         return _pytest(["-m", "packaging", "tests/test_packaging.py"])
-    return _pytest(["-m", "not slow and not packaging", "tests"])
+    return _pytest(["-m", "not slow and not packaging", "--durations=15", "tests"])
 
 
 def _kernel_path_tier() -> int:
