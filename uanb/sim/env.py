@@ -108,7 +108,8 @@ class TabletopEnv:
         return self.task.expert(self.world, self._oracle_rng)
 
     def step(self, action):
-        """Execute one pick-and-place; reward = change in banked reward (Ravens)."""
+        """Execute one pick-and-place; reward = change in banked reward (Ravens);
+        ``info["success"]`` is the task's :meth:`~uanb.sim.tasks.base.Task.is_success`."""
         if self._over:
             raise RuntimeError("the episode is over (or never started): call reset(seed=...)")
         act = PickPlace.parse(action)
@@ -132,6 +133,7 @@ class TabletopEnv:
             "physics_steps": result.steps,
             "total_reward": self.total_reward,
             "goals_left": len(self.task.goals),
+            "success": bool(self.task.is_success()),
             "step": self.steps,
         }
         return self.observe(), float(reward), bool(terminated), bool(truncated), info

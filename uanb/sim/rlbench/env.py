@@ -11,7 +11,8 @@
 An action is a :class:`~uanb.sim.rlbench.keyframe.Keyframe` (or a mapping with its fields, or
 an (8,) array); a position outside the workspace cube raises ValueError and is not counted.
 The reward is 1 on the keyframe after which the task's success condition holds (the episode
-then terminates), else 0, as in RLBench; an episode is truncated after 25 keyframes.
+then terminates; ``info["success"]`` is the task's ``is_success``), else 0, as in RLBench; an
+episode is truncated after 25 keyframes.
 
 ``obs`` (with the default ``observe=True``):
 
@@ -146,7 +147,7 @@ class RLBenchEnv:
         keyframe = Keyframe.parse(action)
         t0 = time.perf_counter()
         result = self.motion.execute(keyframe)
-        success = bool(self.task.success(self.world, self.gripper))
+        success = self.task.is_success(self.world, self.gripper)
         self.timings["physics"] += time.perf_counter() - t0
         self.steps += 1
         terminated = success

@@ -123,6 +123,15 @@ class Task:
     def done(self) -> bool:
         return not self.goals
 
+    def is_success(self) -> bool:
+        """True once every sub-goal is banked (each within 0.01 of its maximum, :meth:`reward`).
+
+        The banked reward is the episode's total reward, so success is exactly a total above
+        0.99: while a goal is open the total is at most 0.99 (the open goal is at least 0.01
+        short of its maximum), and banking the last one brings it within 0.01 of 1.
+        """
+        return not self.goals
+
     def reward(self, world: World) -> float:
         """Ravens' reward: the change in banked reward; bank the goal when it is complete."""
         if not self.goals:

@@ -55,6 +55,11 @@ class RLBenchTask:
     def success(self, world: World, gripper: Gripper) -> bool:
         raise NotImplementedError
 
+    def is_success(self, world: World, gripper: Gripper) -> bool:
+        """Whether the task's success condition holds now: the name both task families share
+        (the environment reports it as ``info["success"]``); task files write :meth:`success`."""
+        return bool(self.success(world, gripper))
+
     def expert(self, world: World, gripper: Gripper, rng: np.random.Generator) -> Iterator[Keyframe]:
         raise NotImplementedError
 
