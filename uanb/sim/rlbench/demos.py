@@ -1,6 +1,7 @@
 """Expert rollouts of the RLBench-style tasks: keyframes, outcomes, and what a camera saw.
 
-A demonstration is kept only when its episode succeeds (RLBench discards failed demos too);
+A demonstration is kept only when its episode succeeds (RLBench discards failed demos too):
+:func:`uanb.sim.demos.expert_episodes` serves both task families;
 :func:`expert_success` reports the expert's success rate over consecutive seeds of a split,
 none dropped, which is what the tests check (≥ 0.9).
 """
@@ -13,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import splits
+from ..demos import play
 from .keyframe import Keyframe
 from .physics import RLBENCH_SIM_VERSION
 from .registry import make
@@ -36,27 +38,21 @@ class Rollout:
 
 def rollout(env, seed: int, policy: Callable[[dict], object] | None = None, camera: str | None = None) -> Rollout:
     """Run one episode of ``env`` from ``seed`` with ``policy(obs)`` (default: the expert);
-    keep ``camera``'s RGB image before every keyframe and after the last one."""
-    obs, info = env.reset(seed=seed)
-    keyframes, motions, frames, captions = [], [], [], []
-    success = False
-    for k in range(env.max_steps):
-        action = Keyframe.parse(env.oracle_action() if policy is None else policy(obs))
-        if camera:
-            frames.append(obs[f"{camera}_rgb"])
+    keep ``camera``'s RGB image before every keyframe and after the last one. ``success`` is the
+    environment's ``info["success"]`` after the last keyframe."""
+    played = play(env, seed, policy=policy)
+    info = played.reset_info
+    keyframes = [Keyframe.parse(s.action) for s in played.steps]
+    frames, captions = [], []
+    if camera:
+        for k, (s, action) in enumerate(zip(played.steps, keyframes)):
+            frames.append(s.obs[f"{camera}_rgb"])
             captions.append(f"{k}: {'open' if action.gripper_open else 'close'}"
                             f"{', avoid' if action.avoid_collisions else ''}")
-        obs, reward, terminated, truncated, step = env.step(action)
-        keyframes.append(action)
-        motions.append(step["motion"])
-        success = reward > 0
-        if terminated or truncated:
-            break
-    if camera:
-        frames.append(obs[f"{camera}_rgb"])
-        captions.append("success" if success else "failure")
-    return Rollout(env.name, int(seed), info["variation"], info["instruction"], keyframes, motions, success,
-                   frames, captions)
+        frames.append(played.final_obs[f"{camera}_rgb"])
+        captions.append("success" if played.success else "failure")
+    return Rollout(env.name, int(seed), info["variation"], info["instruction"], keyframes,
+                   [s.info["motion"] for s in played.steps], played.success, frames, captions)
 
 
 def expert_success(names, split: str = "validation", n: int = 10, start: int = 0) -> list[dict]:
