@@ -1,7 +1,7 @@
 """A tiny deterministic environment and heatmap policy for testing the evaluation engine.
 
 Not a task of the kit: a 1-D line of 24 cells with a hidden target; each of 3 steps rewards
-1/3 when the chosen cell is within one cell of the target. The policy's logits have a broad
+1/3 when the chosen cell is within one cell of the target; the episode succeeds on 3 hits. The policy's logits have a broad
 bump on the target and, on some steps, an isolated spike elsewhere, all drawn from (seed, step),
 so greedy and neighbourhood selection differ in a known way.
 """
@@ -28,7 +28,7 @@ class LineEnv:
     def reset(self, seed: int):
         self.rng = np.random.default_rng(seed + 1000 * self.offset)
         self.target = int(self.rng.integers(3, CELLS - 3))
-        self.t = 0
+        self.t, self.hits = 0, 0
         return {"step": 0, "target_hint": self.target}, {}
 
     def step(self, action: int):
@@ -36,9 +36,10 @@ class LineEnv:
             time.sleep(self.delay)
         self.t += 1
         hit = abs(int(action) - self.target) <= 1
+        self.hits += hit
         reward = (1 / 3) if hit else 0.0
-        info = {"outcome": "hit" if hit else "miss"}
         truncated = self.t >= self.max_steps
+        info = {"outcome": "hit" if hit else "miss", "success": self.hits == self.max_steps}
         return {"step": self.t, "target_hint": self.target}, reward, False, truncated, info
 
     def oracle_action(self) -> int:

@@ -6,7 +6,8 @@ place map is computed around the expert's pick, not the policy's). The logits ar
 disk (one ``.npy`` per head and step, float32) so a head of millions of cells never has to fit
 in memory, and each head's temperature is fitted by :func:`uanb.calibration.fit_temperature`
 streaming from those files — one T per head, or one shared T for all heads (PerAct/RVT style).
-Only demonstrations that reach reward 1 are used. Temperatures are stored per (policy, task).
+Only successful demonstrations are used (the environment's ``info["success"]``, from
+:func:`uanb.sim.demos.expert_episodes`). Temperatures are stored per (policy, task).
 """
 
 from __future__ import annotations
@@ -71,34 +72,28 @@ class TemperatureStore:
 
 def collect_demonstrations(policy: CalibratablePolicy, env: Any, task: str, seeds: Sequence[int],
                            spool: Path) -> tuple[dict[str, list[Path]], dict[str, list[int]], dict[str, int]]:
-    """Run the expert on ``seeds``; spool each head's logits; keep only successful demos."""
+    """Run the expert on every one of ``seeds`` (:func:`uanb.sim.demos.expert_episodes`); spool
+    each head's logits of the successful demonstrations; count demos tried, kept and steps."""
+    from ..sim.demos import expert_episodes
+
+    def logits(obs: Mapping[str, Any], action: Any, env: Any) -> dict[str, tuple[np.ndarray, int]]:
+        return {h: (np.asarray(lg, dtype=np.float32), int(i))
+                for h, (lg, i) in policy.calibration_logits(obs, action, env).items()}
+
     files: dict[str, list[Path]] = {}
     targets: dict[str, list[int]] = {}
-    counts = {"demos": 0, "kept": 0, "steps": 0}
-    for seed in seeds:
-        policy.begin_episode(task, seed)
-        obs, _ = env.reset(seed=seed)
-        demo: list[dict[str, tuple[Any, int]]] = []
-        total, done = 0.0, False
-        while not done:
-            action = env.oracle_action()
-            demo.append({h: (np.asarray(lg, dtype=np.float32), int(i))
-                         for h, (lg, i) in policy.calibration_logits(obs, action, env).items()})
-            obs, reward, terminated, truncated, _ = env.step(action)
-            total += float(reward)
-            done = terminated or truncated
-        counts["demos"] += 1
-        if total < 1.0 - 1e-6:
-            continue
-        counts["kept"] += 1
-        for step, heads in enumerate(demo):
-            for head, (logits, index) in heads.items():
-                path = spool / f"{head}-{seed}-{step}.npy"
-                np.save(path, logits[None])
+    steps = 0
+    run = expert_episodes(task, seeds=seeds, env=env, record=logits,
+                          begin=lambda seed: policy.begin_episode(task, seed))
+    for episode in run:
+        for step, s in enumerate(episode.steps):
+            for head, (values, index) in s.record.items():
+                path = spool / f"{head}-{episode.seed}-{step}.npy"
+                np.save(path, values[None])
                 files.setdefault(head, []).append(path)
                 targets.setdefault(head, []).append(index)
-            counts["steps"] += 1
-    return files, targets, counts
+            steps += 1
+    return files, targets, {"demos": run.tried, "kept": len(run.kept), "steps": steps}
 
 
 def _chunks(paths: list[Path], targets: list[int]) -> Callable[[], Any]:

@@ -38,7 +38,8 @@ class Policy(Protocol):
 
 def run_episode(env: Any, policy: Policy, method: Method, temperatures: Mapping[str, float],
                 task: str, seed: int) -> dict[str, Any]:
-    """One episode with ``method``: the record of what happened, step by step."""
+    """One episode with ``method``: the record of what happened, step by step; ``success`` is
+    the environment's ``info["success"]`` after the last step."""
     start = time.perf_counter()
     policy.begin_episode(task, seed)
     obs, info = env.reset(seed=seed)
@@ -57,7 +58,10 @@ def run_episode(env: Any, policy: Policy, method: Method, temperatures: Mapping[
             "outcome": to_jsonable(info.get("outcome")),
             **({"diagnostics": diagnostics} if diagnostics is not None else {}),
         })
-    success = bool(info.get("success", total >= 1.0 - 1e-6))
+    if "success" not in info:
+        raise KeyError(f"{type(env).__name__}.step did not report info['success']: the engine records "
+                       "the environment's own success (its task's is_success), never a reward threshold")
+    success = bool(info["success"])
     return {
         "task": task,
         "seed": int(seed),

@@ -100,40 +100,27 @@ def _collect_dir(run_dir: Path, checkpoint_hash: str, task: str, split: str, n: 
 
 def collect(policy: Any, task: str, n_demos: int, split: str = "calibration",
             run_dir: Path | None = None, progress: bool = True) -> dict[str, HeadData]:
-    """Spool both heads' logits over the first ``n_demos`` successful expert demonstrations."""
-    from ..sim import make, splits
+    """Spool both heads' logits over the first ``n_demos`` successful expert demonstrations
+    (:func:`uanb.sim.demos.expert_episodes` on consecutive seeds of ``split``)."""
+    from ..sim.demos import expert_episodes
 
     run_dir = Path(run_dir or default_run_dir())
     out = _collect_dir(run_dir, policy.checkpoint_hash, task, split, n_demos)
     if not (out / "meta.json").is_file():
         out.mkdir(parents=True, exist_ok=True)
-        pick, place, targets, demo, seeds, dropped = [], None, {h: [] for h in HEADS}, [], [], []
-        rows_place: list[np.ndarray] = []
-        with make(task) as env:
-            for seed in splits.seeds(split, min(2 * n_demos + 10, len(splits.SPLITS[split]))):
-                if len(seeds) == n_demos:
-                    break
-                policy.begin_episode(task, seed)
-                obs, _ = env.reset(seed=seed)
-                steps, total, done = [], 0.0, False
-                while not done:
-                    action = env.oracle_action()
-                    steps.append(policy.calibration_logits(obs, action, env))
-                    obs, reward, terminated, truncated, _ = env.step(action)
-                    total += float(reward)
-                    done = terminated or truncated
-                if total < 1.0 - 1e-6:
-                    dropped.append(int(seed))
-                    continue
-                for s in steps:
-                    pick.append(np.asarray(s["pick"][0], dtype=np.float32))
-                    rows_place.append(np.asarray(s["place"][0], dtype=np.float16))
-                    for h in HEADS:
-                        targets[h].append(int(s[h][1]))
-                    demo.append(len(seeds))
-                seeds.append(int(seed))
-                if progress:
-                    print(f"\r{task}: {len(seeds)}/{n_demos} calibration demonstrations", end="", flush=True)
+        pick, targets, demo, rows_place = [], {h: [] for h in HEADS}, [], []
+        run = expert_episodes(task, split, n_demos, record=policy.calibration_logits,
+                              begin=lambda seed: policy.begin_episode(task, seed))
+        for episode in run:
+            for s in (step.record for step in episode.steps):
+                pick.append(np.asarray(s["pick"][0], dtype=np.float32))
+                rows_place.append(np.asarray(s["place"][0], dtype=np.float16))
+                for h in HEADS:
+                    targets[h].append(int(s[h][1]))
+                demo.append(len(run.kept) - 1)
+            del episode  # its full-precision place maps, before the expert plays the next seed
+            if progress:
+                print(f"\r{task}: {len(run.kept)}/{n_demos} calibration demonstrations", end="", flush=True)
         if progress:
             print(flush=True)
         # every file is written under a private name and renamed into place, so a killed run or
@@ -151,8 +138,8 @@ def collect(policy: Any, task: str, n_demos: int, split: str = "calibration",
         np.savez(out / f"targets{private}.npz", pick=np.array(targets["pick"]),
                  place=np.array(targets["place"]), demo=np.array(demo))
         os.replace(out / f"targets{private}.npz", out / "targets.npz")
-        write_atomic(out / "meta.json", json.dumps({"task": task, "split": split, "seeds": seeds,
-                                                   "discarded": dropped, "rows": len(demo)}) + "\n")
+        write_atomic(out / "meta.json", json.dumps({"task": task, "split": split, "seeds": run.kept,
+                                                   "discarded": run.discarded, "rows": len(demo)}) + "\n")
     t = np.load(out / "targets.npz")
     return {h: HeadData(np.load(out / f"{h}.npy", mmap_mode="r"), t[h], t["demo"]) for h in HEADS}
 

@@ -1,8 +1,8 @@
 """Demonstration datasets for pre-training: expert steps as arrays, cached per (task, split, range).
 
 A demonstration set is named by (task, split, first seed index, count) and regenerated bit for
-bit from the seeds (:mod:`uanb.sim.demos`): only successful expert episodes are kept (reward
-> 0.99), the discarded seeds are listed. Each set is one ``.npz`` of
+bit from the seeds by :func:`uanb.sim.demos.expert_episodes`: only successful expert episodes
+are kept (the task's ``is_success``), the discarded seeds are listed. Each set is one ``.npz`` of
 
 * ``color`` (N, 320, 160, 3) uint8 and ``height`` (N, 320, 160) float16 (metres; float16 is
   exact to 0.1 mm below 0.28 m), the observation *before* each expert step;
@@ -28,8 +28,6 @@ from pathlib import Path
 import numpy as np
 
 from ..artifacts import repo_root, write_atomic
-
-SUCCESS = 0.99
 
 
 @dataclass(frozen=True)
@@ -59,43 +57,26 @@ def _sim_dir(cache: Path) -> Path:
 
 def generate(demo_set: DemoSet, max_tries: int | None = None) -> tuple[dict[str, np.ndarray], dict]:
     """Run the expert; return (arrays, record) of ``demo_set`` (see the module docstring)."""
-    from ..sim import SIM_VERSION, make, splits
+    from ..sim import SIM_VERSION
     from ..sim.camera import action_cells
+    from ..sim.demos import expert_episodes
 
-    max_tries = 2 * demo_set.count + 10 if max_tries is None else max_tries
-    available = len(splits.SPLITS[demo_set.split]) - demo_set.start
-    candidates = splits.seeds(demo_set.split, min(max_tries, available), demo_set.start)
     cols: dict[str, list] = {k: [] for k in ("color", "height", "pick_rc", "place_rc", "rotation",
                                              "instruction", "seed", "step")}
-    episodes, discarded = [], []
-    with make(demo_set.task) as env:
-        for seed in candidates:
-            if len(episodes) == demo_set.count:
-                break
-            obs, _ = env.reset(seed=seed)
-            rows, total, done = [], 0.0, False
-            while not done:
-                action = env.oracle_action()
-                pick_rc, place_rc, rotation = action_cells(action)
-                rows.append({"color": obs["color"], "height": obs["height"].astype(np.float16),
-                             "pick_rc": pick_rc, "place_rc": place_rc, "rotation": rotation,
-                             "instruction": str(obs["instruction"]), "seed": seed,
-                             "step": len(rows), "action": [list(action.pick), list(action.place)]})
-                obs, reward, terminated, truncated, _ = env.step(action)
-                total += float(reward)
-                done = terminated or truncated
-            if total <= SUCCESS:
-                discarded.append(int(seed))
-                continue
-            episodes.append({"seed": int(seed), "steps": [
-                {"instruction": r["instruction"], "action": r["action"]} for r in rows]})
-            for r in rows:
-                for k in cols:
-                    cols[k].append(r[k])
-    if len(episodes) < demo_set.count:
-        raise RuntimeError(f"{demo_set.task}: only {len(episodes)} of {demo_set.count} expert "
-                           f"demonstrations succeeded in {len(episodes) + len(discarded)} seeds "
-                           f"of {demo_set.split!r}")
+    episodes = []
+    run = expert_episodes(demo_set.task, demo_set.split, demo_set.count, start=demo_set.start,
+                          max_tries=max_tries)
+    for episode in run:
+        steps = []
+        for k, s in enumerate(episode.steps):
+            pick_rc, place_rc, rotation = action_cells(s.action)
+            instruction = str(s.obs["instruction"])
+            for key, value in (("color", s.obs["color"]), ("height", s.obs["height"].astype(np.float16)),
+                               ("pick_rc", pick_rc), ("place_rc", place_rc), ("rotation", rotation),
+                               ("instruction", instruction), ("seed", episode.seed), ("step", k)):
+                cols[key].append(value)
+            steps.append({"instruction": instruction, "action": [list(s.action.pick), list(s.action.place)]})
+        episodes.append({"seed": episode.seed, "steps": steps})
     arrays = {
         "color": np.stack(cols["color"]).astype(np.uint8),
         "height": np.stack(cols["height"]).astype(np.float16),
@@ -108,7 +89,7 @@ def generate(demo_set: DemoSet, max_tries: int | None = None) -> tuple[dict[str,
     }
     record = {"task": demo_set.task, "split": demo_set.split, "start": demo_set.start,
               "count": demo_set.count, "sim_version": SIM_VERSION, "kept": len(episodes),
-              "discarded_seeds": discarded, "steps": int(len(arrays["seed"])), "episodes": episodes}
+              "discarded_seeds": run.discarded, "steps": int(len(arrays["seed"])), "episodes": episodes}
     return arrays, record
 
 
