@@ -1,9 +1,10 @@
 """A tiny deterministic environment and heatmap policy for testing the evaluation engine.
 
 Not a task of the kit: a 1-D line of 24 cells with a hidden target; each of 3 steps rewards
-1/3 when the chosen cell is within one cell of the target; the episode succeeds on 3 hits. The policy's logits have a broad
-bump on the target and, on some steps, an isolated spike elsewhere, all drawn from (seed, step),
-so greedy and neighbourhood selection differ in a known way.
+1/3 when the chosen cell is within one cell of the target, and the episode succeeds on 3 hits
+(``info["success"]``). The policy's logits have a broad bump on the target and, on some steps,
+an isolated spike elsewhere, all drawn from (seed, step), so greedy and neighbourhood selection
+differ in a known way.
 """
 
 from __future__ import annotations

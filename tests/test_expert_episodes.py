@@ -171,13 +171,17 @@ def test_rlbench_env_reports_its_tasks_is_success_as_info_success():
 def _provenance_sets(split: str) -> list[dict]:
     from uanb.artifacts import repo_root
 
-    return [r for r in json.loads((repo_root() / PROVENANCE).read_text())["demonstrations"] if r["split"] == split]
+    records = json.loads((repo_root() / PROVENANCE).read_text())["demonstrations"]
+    return [r for r in records if r["split"] == split]
 
 
 def _check_against_provenance(record: dict) -> None:
-    run = expert_episodes(record["task"], record["split"], record["count"], start=record["start"], render=False)
+    """The set's kept seeds, discarded seeds and step count, regenerated (rendering off)."""
+    run = expert_episodes(record["task"], record["split"], record["count"], start=record["start"],
+                          render=False)
     steps = sum(len(e.steps) for e in run)
-    assert (run.kept, run.discarded, steps) == (record["seeds"], record["discarded_seeds"], record["steps"]), record["task"]
+    expected = (record["seeds"], record["discarded_seeds"], record["steps"])
+    assert (run.kept, run.discarded, steps) == expected, record["task"]
 
 
 @pytest.mark.parametrize("record", _provenance_sets("validation"), ids=lambda r: r["task"])
