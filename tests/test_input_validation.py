@@ -211,7 +211,7 @@ def test_numpy_integer_seeds_are_seeds():
     from uanb.sim.splits import require_seed, split_of
 
     assert require_seed(np.int64(11000)) == 11000 and type(require_seed(np.int64(11000))) is int
-    assert split_of(np.int32(12000)) == "test"
+    assert split_of(np.int32(12000)) == "development" and split_of(np.int32(13000)) == "test"
     with pytest.raises(TypeError, match="seed"):
         split_of(True)
 

@@ -71,9 +71,21 @@ def test_completed_seeds_is_the_complete_prefix(tmp_path):
     assert st.completed_seeds(other, ["a"], ["g", "u"], [5, 6, 7], checkpoint_hash="old") == []
 
 
-def test_sweep_refuses_test_seeds(tmp_path):
-    with pytest.raises(ValueError, match="validation seeds only"):
-        st.sweep(lambda: None, ["stack-block-pyramid-seq-seen-colors"], [12000], {}, tmp_path / "s.jsonl")
+@pytest.mark.parametrize("seed", [13000, 12000, 11000, 11100])
+def test_sweep_refuses_seeds_outside_the_validation_range_reserved_for_sweeps(tmp_path, seed):
+    with pytest.raises(ValueError, match="reserved for sweeps"):
+        st.sweep(lambda: None, ["stack-block-pyramid-seq-seen-colors"], [seed], {}, tmp_path / "s.jsonl")
+
+
+def test_the_test_stage_refuses_test_seeds_without_a_committed_pre_registration(tmp_path):
+    from uanb.studies.preregistration import PreregistrationError
+
+    study = st.CLIPortStudy(tmp_path, progress=False)
+    with pytest.raises(PreregistrationError, match="no pre-registration"):
+        study.test(["stack-block-pyramid-seq-seen-colors"], 1, {v: 2.0 for v, _, _ in st.VARIANTS},
+                   {"stack-block-pyramid-seq-seen-colors": {"pick": 1.0, "place": 1.0}}, split="test",
+                   preregistration=tmp_path / "missing.json")
+    assert not (tmp_path / "test.jsonl").exists()  # nothing ran
 
 
 def test_calibration_on_real_demonstrations_lowers_nll_and_reports_both_events(tmp_path):

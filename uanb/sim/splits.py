@@ -5,8 +5,15 @@ for training can never be a calibration, validation or test episode:
 
 * ``train`` 0–9 999: pre-training demonstrations;
 * ``calibration`` 10 000–10 999: temperature fitting (the paper's few target-task demos);
-* ``validation`` 11 000–11 999: hyper-parameter sweeps (τ, window sizes), expert checks;
-* ``test`` 12 000–19 999: reported numbers only; nothing is tuned on them.
+* ``validation`` 11 000–11 999: choices made before testing, in three disjoint ranges
+  (:data:`VALIDATION_RANGES`): checkpoint selection during pre-training 11 000–11 099,
+  held-out calibration metrics 11 100–11 499, hyper-parameter sweeps (τ, σ) 11 500–11 999;
+* ``development`` 12 000–12 999: the "test" stage of quick and interactive runs (smoke runs and
+  teaching, never reported as evidence);
+* ``test`` 13 000–19 999: reported numbers only, run after a committed pre-registration;
+  nothing is tuned on them.
+
+:func:`reported_split` says which of the last two a reproduction mode draws its test stage from.
 
 The split also sets a task's *mode*, as in Ravens: train seeds build training scenes
 (training colours, training kit shapes); every other split builds evaluation scenes (the
@@ -21,8 +28,19 @@ SPLITS: dict[str, range] = {
     "train": range(0, 10_000),
     "calibration": range(10_000, 11_000),
     "validation": range(11_000, 12_000),
-    "test": range(12_000, 20_000),
+    "development": range(12_000, 13_000),
+    "test": range(13_000, 20_000),
 }
+
+VALIDATION_RANGES: dict[str, range] = {
+    "checkpoint": range(11_000, 11_100),  # validation loss during pre-training
+    "holdout": range(11_100, 11_500),  # held-out calibration metrics (ECE, NLL)
+    "sweep": range(11_500, 12_000),  # τ, σ and other hyper-parameters
+}
+"""Disjoint uses of the validation split, so no validation seed serves two choices."""
+
+REPORTED_SPLIT: dict[str, str] = {"paper": "test", "quick": "development", "interactive": "development"}
+"""The split a reproduction mode draws its test stage from."""
 
 
 def check_disjoint(splits: dict[str, range] = SPLITS) -> None:
@@ -34,6 +52,28 @@ def check_disjoint(splits: dict[str, range] = SPLITS) -> None:
 
 
 check_disjoint()
+check_disjoint(VALIDATION_RANGES)
+if min(r.start for r in VALIDATION_RANGES.values()) != SPLITS["validation"].start or \
+        max(r.stop for r in VALIDATION_RANGES.values()) != SPLITS["validation"].stop:
+    raise ValueError("VALIDATION_RANGES must tile the validation split")
+
+
+def reported_split(mode: str) -> str:
+    """``"test"`` for paper mode, ``"development"`` for quick and interactive runs."""
+    try:
+        return REPORTED_SPLIT[mode]
+    except KeyError:
+        raise ValueError(f"unknown mode {mode!r}; modes: {', '.join(REPORTED_SPLIT)}") from None
+
+
+def validation_seeds(purpose: str, n: int | None = None, start: int = 0) -> list[int]:
+    """``n`` consecutive validation seeds reserved for ``purpose`` (checkpoint, holdout, sweep)."""
+    try:
+        r = VALIDATION_RANGES[purpose]
+    except KeyError:
+        raise ValueError(f"unknown validation purpose {purpose!r}; purposes: "
+                         f"{', '.join(VALIDATION_RANGES)}") from None
+    return _take(r, f"validation ({purpose})", n, start)
 
 
 def seeds(split: str, n: int | None = None, start: int = 0) -> list[int]:
@@ -42,9 +82,15 @@ def seeds(split: str, n: int | None = None, start: int = 0) -> list[int]:
         r = SPLITS[split]
     except KeyError:
         raise ValueError(f"unknown split {split!r}; splits: {', '.join(SPLITS)}") from None
+    return _take(r, split, n, start)
+
+
+def _take(r: range, name: str, n: int | None, start: int) -> list[int]:
+    if n is not None and (isinstance(n, bool) or int(n) != n):
+        raise TypeError(f"the number of seeds must be an integer, got {n!r}")
     n = len(r) - start if n is None else int(n)
     if start < 0 or n < 0 or start + n > len(r):
-        raise ValueError(f"split {split!r} has {len(r)} seeds; asked for {n} from index {start}")
+        raise ValueError(f"split {name!r} has {len(r)} seeds; asked for {n} from index {start}")
     return list(r[start:start + n])
 
 

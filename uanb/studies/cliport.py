@@ -9,9 +9,10 @@ The steps, each resumable and cached under one run directory:
    the first ``n`` demonstrations; :func:`reliability` — (confidence, correct) pairs for the
    exact-pixel event and for the neighbourhood event (expert within r of the argmax; the
    confidence is the calibrated mass within r), at any T.
-3. :func:`sweep` — validation seeds only: every method variant gets its own τ (shared by
+3. :func:`sweep` — the validation seeds reserved for sweeps only: every method variant gets its own τ (shared by
    the tasks, scored by the mean validation reward over them).
-4. :func:`evaluate_test` — test seeds: the final methods, paired, seed-major, resumable.
+4. :func:`evaluate_test` (development seeds) and :meth:`CLIPortStudy.test` (development, or test
+   seeds after a committed pre-registration): the final methods, paired, seed-major, resumable.
 
 τ is the half-width of an L∞ box in pixels, closed (|Δrow|, |Δcol| ≤ τ): τ = 5 is the
 authors' 11 × 11 window (±1.6 cm); their sweep {5, 11, 15, 21} px windows is τ ∈ {2, 5, 7, 10}.
@@ -98,18 +99,35 @@ def _collect_dir(run_dir: Path, checkpoint_hash: str, task: str, split: str, n: 
     return run_dir / "calibration" / checkpoint_hash[:16] / f"{task}--{split}-{n}"
 
 
+def _demo_seeds(split: str) -> tuple[str, int]:
+    """(split, index of the first seed) of a study's demonstration set: ``"holdout"`` is the
+    validation range reserved for held-out calibration metrics, any other name a whole split."""
+    from ..sim import splits
+
+    if split != "holdout":
+        return split, 0
+    return "validation", splits.VALIDATION_RANGES["holdout"].start - splits.SPLITS["validation"].start
+
+
 def collect(policy: Any, task: str, n_demos: int, split: str = "calibration",
             run_dir: Path | None = None, progress: bool = True) -> dict[str, HeadData]:
     """Spool both heads' logits over the first ``n_demos`` successful expert demonstrations
-    (:func:`uanb.sim.demos.expert_episodes` on consecutive seeds of ``split``)."""
-    from ..sim.demos import expert_episodes
+    (:func:`uanb.sim.demos.expert_episodes` on consecutive seeds of ``split``; ``"holdout"``:
+    the validation seeds reserved for held-out calibration metrics)."""
+    from ..sim import splits
+    from ..sim.demos import expert_episodes, seed_budget
 
     run_dir = Path(run_dir or default_run_dir())
     out = _collect_dir(run_dir, policy.checkpoint_hash, task, split, n_demos)
     if not (out / "meta.json").is_file():
         out.mkdir(parents=True, exist_ok=True)
         pick, targets, demo, rows_place = [], {h: [] for h in HEADS}, [], []
-        run = expert_episodes(task, split, n_demos, record=policy.calibration_logits,
+        source, start = _demo_seeds(split)
+        tries = seed_budget(source, n_demos, start)
+        if split == "holdout" and tries[-1] not in splits.VALIDATION_RANGES["holdout"]:
+            raise ValueError(f"{n_demos} held-out demonstrations would try seeds up to {tries[-1]}, "
+                             f"beyond the held-out range {splits.VALIDATION_RANGES['holdout']}")
+        run = expert_episodes(task, source, n_demos, start=start, record=policy.calibration_logits,
                               begin=lambda seed: policy.begin_episode(task, seed))
         for episode in run:
             for s in (step.record for step in episode.steps):
@@ -208,9 +226,11 @@ def sweep(factory: Callable[[], Any], tasks: Sequence[str], seeds: Sequence[int]
     """Validation τ sweep: {variant: chosen τ (px)} and rows (variant, τ, task, reward, SE)."""
     from ..sim import splits
 
-    bad = [s for s in seeds if splits.split_of(int(s)) != "validation"]
+    reserved = splits.VALIDATION_RANGES["sweep"]
+    bad = [s for s in seeds if int(s) not in reserved]
     if bad:
-        raise ValueError(f"the τ sweep runs on validation seeds only; got {bad[:5]} from other splits")
+        raise ValueError(f"the τ sweep runs on the validation seeds reserved for sweeps ({reserved.start}–"
+                         f"{reserved.stop - 1}) only; got {bad[:5]}")
     methods = [greedy()] + [ua_method(v, t, name=f"{v}@{t:g}") for v, _, _ in VARIANTS for t in taus_px]
     records = evaluate(factory, list(tasks), methods, list(seeds), store, temperatures=temperatures,
                        workers=workers, progress=progress)
@@ -226,11 +246,18 @@ def evaluate_test(factory: Callable[[], Any], tasks: Sequence[str], n_episodes: 
                   taus: dict[str, float], temperatures: dict[str, dict[str, float]],
                   store: EpisodeStore | str | os.PathLike[str], workers: int | None = None,
                   progress: bool = True, start: int = 0) -> list[dict[str, Any]]:
-    """The final methods on the first ``n_episodes`` test seeds of each task (paired)."""
+    """The final methods on the first ``n_episodes`` development seeds of each task (paired).
+
+    Test-split seeds run only through :meth:`CLIPortStudy.test`, which checks the committed
+    pre-registration first."""
     from ..sim import splits
 
-    return evaluate(factory, list(tasks), final_methods(taus), splits.seeds("test", n_episodes, start),
+    return evaluate(factory, list(tasks), final_methods(taus), splits.seeds("development", n_episodes, start),
                     store, temperatures=temperatures, workers=workers, progress=progress)
+
+
+PREREGISTRATION = Path(__file__).resolve().parents[2] / "figures" / "paper" / "04_cliport_preregistration.json"
+"""The committed pre-registration of the CLIPort-style study's test-split run."""
 
 
 # -- the mechanism ------------------------------------------------------------------------------
@@ -366,7 +393,7 @@ class CLIPortStudy:
         import json
 
         cache = self.run_dir / (f"size_study-{self.policy.checkpoint_hash[:16]}-{'-'.join(map(str, sizes))}"
-                                f"-{n_holdout}-{radius_px:g}.json")
+                                f"-holdout{n_holdout}-{radius_px:g}.json")
         if cache.is_file():
             cached = json.loads(cache.read_text())
             if cached["tasks"] == list(tasks):
@@ -375,7 +402,7 @@ class CLIPortStudy:
         n_max = max(sizes)
         for task in tasks:
             cal = self.calibration_data(task, n_max)
-            held = self.calibration_data(task, n_holdout, split="validation")
+            held = self.calibration_data(task, n_holdout, split="holdout")
             for n in sizes:
                 fits = fit(cal, n)
                 for h in HEADS:
@@ -399,7 +426,7 @@ class CLIPortStudy:
               taus_px: Sequence[float] = TAUS_PX) -> tuple[dict[str, float], list[dict[str, Any]]]:
         from ..sim import splits
 
-        chosen, rows = sweep(self.factory, tasks, splits.seeds("validation", n_seeds), temperatures,
+        chosen, rows = sweep(self.factory, tasks, splits.validation_seeds("sweep", n_seeds), temperatures,
                              self.validation_store(), taus_px, self.workers, self.progress)
         save_json(self.run_dir / "taus.json", {"chosen": chosen, "rows": rows, "tasks": list(tasks),
                                                "validation_seeds": n_seeds})
@@ -410,7 +437,7 @@ class CLIPortStudy:
         """Validation reward of ``variant`` with T fitted on n demos, for each n, and greedy's."""
         from ..sim import splits
 
-        seeds = splits.seeds("validation", n_seeds)
+        seeds = splits.validation_seeds("sweep", n_seeds)
         rows = []
         for n in sizes:
             temps, _ = self.temperatures_from(tasks, max(sizes), n)
@@ -423,13 +450,28 @@ class CLIPortStudy:
         return rows
 
     def test(self, tasks: Sequence[str], n_episodes: int, taus: dict[str, float],
-             temperatures: dict[str, dict[str, float]], run_missing: bool = True) -> list[dict[str, Any]]:
-        """Test-split records of the final methods; ``run_missing=False`` only reads the store
-        (the longest complete seed-major prefix of the first ``n_episodes`` test seeds)."""
-        from ..sim import splits
+             temperatures: dict[str, dict[str, float]], run_missing: bool = True,
+             split: str = "development", preregistration: str | os.PathLike[str] | None = None,
+             ) -> list[dict[str, Any]]:
+        """Records of the final methods on the first ``n_episodes`` seeds of ``split``
+        (``splits.reported_split(mode)``: development for quick runs, test for paper mode);
+        ``run_missing=False`` only reads the store (the longest complete seed-major prefix).
 
-        seeds = splits.seeds("test", n_episodes)
+        Before a test-split episode runs, the committed ``preregistration`` file (default
+        :data:`PREREGISTRATION`) must match the checkpoint, simulator, temperatures, methods with
+        τ and seeds (:func:`uanb.studies.preregistration.require_preregistered`)."""
+        from ..sim import SIM_VERSION, splits
+        from .preregistration import make_plan, require_preregistered
+
+        if split not in ("development", "test"):
+            raise ValueError(f"the test stage runs on development or test seeds, not {split!r}")
+        seeds = splits.seeds(split, n_episodes)
         methods = final_methods(taus)
+        if split == "test" and run_missing:
+            plan = make_plan(self.policy.checkpoint_hash, SIM_VERSION,
+                             {t: temperatures.get(t, {}) for t in tasks}, [m.to_dict() for m in methods],
+                             {t: seeds for t in tasks})
+            require_preregistered(preregistration or PREREGISTRATION, plan)
         if not run_missing:
             seeds = completed_seeds(self.test_store(), tasks, [m.name for m in methods], seeds,
                                     self.policy.checkpoint_hash)

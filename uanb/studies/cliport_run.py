@@ -62,6 +62,8 @@ def collect_all(run_dir: Path, tasks, n: int, split: str, weights: str | None, w
 
 def run(mode: str = "paper", run_dir: str | os.PathLike[str] | None = None, workers: int = 2,
         weights: str | None = None) -> None:
+    from ..sim import splits
+
     s = MODES[mode]
     run_dir = Path(run_dir or st.default_run_dir())
     tasks = list(PAPER_TASKS)
@@ -78,17 +80,17 @@ def run(mode: str = "paper", run_dir: str | os.PathLike[str] | None = None, work
     taus, _ = study.sweep(tasks, s.n_val, temps, s.taus_px)
     print(f"  chosen τ (px): {taus}", flush=True)
     stage("calibration-set size: held-out demonstrations")
-    collect_all(run_dir, st.MAIN_TASKS, s.n_holdout, "validation", weights, workers)
+    collect_all(run_dir, st.MAIN_TASKS, s.n_holdout, "holdout", weights, workers)
     study.size_study(st.MAIN_TASKS, s.sizes, s.n_holdout)
     stage(f"test: first {s.first_test} episodes per task")
-    study.test(tasks, s.first_test, taus, temps)
+    study.test(tasks, s.first_test, taus, temps, split=splits.reported_split(mode))
     stage("calibration-set size: validation rewards")
     st.save_json(run_dir / "size_study_gain.json",
                  study.size_gain(st.MAIN_TASKS, s.sizes, s.n_val_gain, taus["ua_pick_cal"]))
     stage(f"test: up to {s.n_test} episodes per task (seed-major)")
     step = max(s.first_test, 50)
     for n in range(s.first_test + step, s.n_test + step, step):
-        study.test(tasks, min(n, s.n_test), taus, temps)
+        study.test(tasks, min(n, s.n_test), taus, temps, split=splits.reported_split(mode))
         stage(f"  {min(n, s.n_test)} test episodes per task stored")
     stage("done")
 
