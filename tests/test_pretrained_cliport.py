@@ -135,6 +135,8 @@ def test_demonstrations_come_from_the_train_and_validation_splits_only(info):
         assert r["seeds"] and all(s in split for s in r["seeds"]), (r["task"], r["split"])
         if r["split"] == "train":
             assert all(0 <= s <= 9_999 for s in r["seeds"])
+        else:  # checkpoint selection has its own validation seeds, disjoint from held-out metrics
+            assert all(s in splits.VALIDATION_RANGES["checkpoint"] for s in r["seeds"] + r["discarded_seeds"])
         assert r["kept"] == r["count"] == len(r["seeds"]) == len(set(r["seeds"]))
         assert not set(r["discarded_seeds"]) & set(r["seeds"])
         key = (r["task"], r["split"])
