@@ -16,7 +16,9 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 import engine_fakes  # noqa: E402
 
+from uanb.calibration import apply_temperature  # noqa: E402
 from uanb.evaluate import (  # noqa: E402
+    Decoder,
     EpisodeStore,
     Method,
     evaluate,
@@ -66,11 +68,64 @@ def test_rerun_skips_finished_episodes(tmp_path):
     assert len(more) == len(first) // 4 * 6
 
 
+def _picks(records, method):
+    return {(r["task"], r["seed"]): [s["heads"][0]["index"] for s in r["step_records"]]
+            for r in records if r["method"] == method}
+
+
 def test_temperature_changes_ua_but_never_greedy(tmp_path):
-    records = run(tmp_path / "s.jsonl", seeds=range(20))
+    greedy_fitted = Method("greedy_fitted", temperature="fitted")
+    records = evaluate(engine_fakes.make_policy, TASKS, [*METHODS, greedy_fitted], list(range(20)),
+                       tmp_path / "s.jsonl", temperatures=TEMPS, env_factory=engine_fakes.make_env,
+                       executor="inline", progress=False)
     rows = {(r["task"], r["method"]): r for r in summarize(records)}
     for task in TASKS:
         assert rows[(task, "ua_calibrated")]["reward"] >= rows[(task, "greedy")]["reward"]
+    assert _picks(records, "greedy_fitted") == _picks(records, "greedy")
+    assert _picks(records, "ua_calibrated") != _picks(records, "ua_t1")
+    used = {r["method"]: {s["heads"][0]["temperature"] for s in r["step_records"]} for r in records}
+    assert used["ua_calibrated"] == used["greedy_fitted"] == {3.0} and used["ua_t1"] == {1.0}
+
+
+SPIKE_AND_BUMP = np.zeros(24)
+SPIKE_AND_BUMP[3] = 6.0  # one sharp cell: e^6 outweighs the bump's five cells at T = 1 ...
+SPIKE_AND_BUMP[13:18] = 3.5  # ... and no longer at T = 3, where the bump's mass wins
+
+
+def test_the_decoder_applies_fitted_temperatures_to_ua_and_they_never_move_greedy():
+    fitted = {"pick": 3.0}
+    ua_t1, ua_fit = ua(2.0, calibrated=False), ua(2.0, calibrated=True)
+    choose = lambda m: Decoder(m, fitted).choose("pick", SPIKE_AND_BUMP, engine_fakes.GRID)  # noqa: E731
+    assert choose(ua_t1).index == (3,) and choose(ua_fit).index in {(14,), (15,), (16,)}
+    g_fit = Method("greedy_fitted", temperature="fitted")
+    assert choose(greedy()).index == choose(g_fit).index == (3,)
+    assert choose(ua_fit).temperature == 3.0 and choose(ua_t1).temperature == 1.0
+
+
+def test_keep_carries_exactly_the_probabilities_the_selector_saw(monkeypatch):
+    from uanb.evaluate import decoding
+
+    seen = []
+    real_select = decoding.select
+    monkeypatch.setattr(decoding, "select", lambda m, p, g: seen.append(p) or real_select(m, p, g))
+    kept = Decoder(ua(2.0), {"pick": 3.0}, keep=True).choose("pick", SPIKE_AND_BUMP, engine_fakes.GRID)
+    assert kept.probs is seen[0] and kept.logits is SPIKE_AND_BUMP
+    np.testing.assert_array_equal(kept.probs, apply_temperature(SPIKE_AND_BUMP, 3.0))
+    plain = Decoder(ua(2.0), {"pick": 3.0}).choose("pick", SPIKE_AND_BUMP, engine_fakes.GRID)
+    assert plain.probs is None and plain.logits is None
+    assert plain.to_dict() == kept.to_dict() and plain == kept
+
+
+def test_temperature_for_is_the_one_rule_for_every_head(monkeypatch):
+    fitted = {"pick": 3.0, "place": 0.5}
+    assert ua(2.0).temperature_for("place", fitted) == 0.5
+    assert ua(2.0, calibrated=False).temperature_for("anything", {}) == 1.0
+    with pytest.raises(ValueError, match="none is stored for head 'rotate'"):
+        ua(2.0).temperature_for("rotate", fitted)
+    assert ua(2.0).temperatures_used(fitted) == fitted and greedy().temperatures_used(fitted) == {}
+    monkeypatch.setattr(Method, "temperature_for", lambda self, head, fitted: 7.0)
+    choice = Decoder(greedy(), fitted).choose("pick", SPIKE_AND_BUMP, engine_fakes.GRID)
+    assert choice.temperature == 7.0
 
 
 def test_one_and_two_workers_give_identical_records(tmp_path):

@@ -4,13 +4,15 @@ A policy calls :meth:`Decoder.choose` once per action head, in its own order, be
 head may depend on an earlier choice (CLIPort's place map is computed around the chosen pick).
 For each head the decoder computes p̃ = softmax(logits / T_head) over the head's grid, picks an
 index with the method's selector, and records the chosen cell's calibrated probability, the
-mass within τ of it (for neighbourhood methods) and the entropy H(p̃) in nats.
+mass within τ of it (for neighbourhood methods) and the entropy H(p̃) in nats. A decoder made
+with ``keep=True`` also hands back, with each choice, the logits it was given and the calibrated
+probabilities its selector saw (references, never copies), so figures never re-run a head.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -33,6 +35,8 @@ class HeadChoice:
     confidence: float
     entropy: float
     neighbourhood_mass: float | None = None
+    logits: np.ndarray | None = field(default=None, repr=False, compare=False)
+    probs: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     def to_dict(self) -> dict[str, Any]:
         return {"head": self.head, "index": list(self.index), "greedy_index": list(self.greedy_index),
@@ -41,28 +45,30 @@ class HeadChoice:
 
 
 class Decoder:
-    """Decodes the heads of one step for one method, with per-head temperatures."""
+    """Decodes the heads of one step for one method, with per-head temperatures.
 
-    def __init__(self, method: Method, temperatures: Mapping[str, float] | None = None) -> None:
+    ``keep``: attach each head's logits and calibrated probabilities to its :class:`HeadChoice`
+    (off by default: records and speed are the same either way).
+    """
+
+    def __init__(self, method: Method, temperatures: Mapping[str, float] | None = None,
+                 keep: bool = False) -> None:
         self.method = method
         self.temperatures = dict(temperatures or {})
+        self.keep = bool(keep)
         self.choices: list[HeadChoice] = []
 
     def temperature(self, head: str) -> float:
-        """T for ``head``: 1 unless the method uses fitted temperatures."""
-        if self.method.temperature == "one":
-            return 1.0
-        if head not in self.temperatures:
-            raise ValueError(
-                f"method {self.method.name!r} uses fitted temperatures but none is stored for head "
-                f"{head!r} (have {sorted(self.temperatures)}); run the calibration step first")
-        return float(self.temperatures[head])
+        """T for ``head``, by the method's rule (:meth:`Method.temperature_for`)."""
+        return self.method.temperature_for(head, self.temperatures)
+
+    def probabilities(self, head: str, logits: Any, grid: Grid) -> np.ndarray:
+        """p̃ = softmax(logits / T_head) over ``grid``, what the selector sees (no choice recorded)."""
+        return apply_temperature(_checked(head, logits, grid), self.temperature(head), event_ndim=grid.ndim)
 
     def choose(self, head: str, logits: Any, grid: Grid) -> HeadChoice:
         """Select an index of ``grid`` for ``head`` from its logits (shape = grid.shape)."""
-        z = to_numpy(logits, f"logits of head {head!r}")
-        if tuple(z.shape) != grid.shape:
-            raise ValueError(f"logits of head {head!r} have shape {z.shape}, its grid is {grid.shape}")
+        z = _checked(head, logits, grid)
         t = self.temperature(head)
         p = apply_temperature(z, t, event_ndim=grid.ndim)
         greedy_index = tuple(int(i) for i in np.unravel_index(int(np.argmax(p)), grid.shape))
@@ -72,9 +78,18 @@ class Decoder:
             if self.method.tau is not None:
                 mass = min(1.0, mass_within(p, grid, index, self.method.tau, self.method.metric,
                                             self.method.closed))
-        choice = HeadChoice(head, index, greedy_index, t, float(p[index]), entropy(z, t), mass)
+        kept = {"logits": z, "probs": p} if self.keep else {}
+        choice = HeadChoice(head, index, greedy_index, t, float(p[index]), entropy(z, t), mass, **kept)
         self.choices.append(choice)
         return choice
+
+
+def _checked(head: str, logits: Any, grid: Grid) -> np.ndarray:
+    """``logits`` as a numpy array, refused unless its shape is the grid's."""
+    z = to_numpy(logits, f"logits of head {head!r}")
+    if tuple(z.shape) != grid.shape:
+        raise ValueError(f"logits of head {head!r} have shape {z.shape}, its grid is {grid.shape}")
+    return z
 
 
 def entropy(logits: np.ndarray, temperature: float) -> float:

@@ -42,7 +42,7 @@ def _sim_version() -> str:
 
 def config_id(policy_hash: str, sim_version: str, method: Method, temperatures: Mapping[str, float]) -> str:
     """Identity of an episode's configuration: policy, simulator, method and temperatures used."""
-    used = {k: round(float(v), 12) for k, v in temperatures.items()} if method.temperature == "fitted" else {}
+    used = {k: round(v, 12) for k, v in method.temperatures_used(temperatures).items()}
     blob = json.dumps({"policy": policy_hash, "sim": sim_version, "method": method.to_dict(),
                        "temperatures": used}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
@@ -89,7 +89,7 @@ def evaluate(
     store = store if isinstance(store, EpisodeStore) else EpisodeStore(store)
     temperatures = {t: dict(v) for t, v in (temperatures or {}).items()}
     for m in methods:
-        if m.temperature == "fitted":
+        if m.uses_fitted_temperatures:
             missing = [t for t in tasks if not temperatures.get(t)]
             if missing:
                 raise ValueError(f"method {m.name!r} needs fitted temperatures for tasks {missing}")

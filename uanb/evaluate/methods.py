@@ -14,6 +14,7 @@ import hashlib
 import json
 import math
 from dataclasses import asdict, dataclass, field
+from collections.abc import Mapping
 from typing import Any
 
 SELECTORS = ("greedy", "ua", "sparse", "gaussian")
@@ -57,6 +58,28 @@ class Method:
     def applies_to(self, head: str) -> bool:
         """Whether the selector (not greedy) decodes ``head``."""
         return self.selector != "greedy" and (self.heads is None or head in self.heads)
+
+    @property
+    def uses_fitted_temperatures(self) -> bool:
+        """Whether the method applies the temperatures fitted on calibration demonstrations."""
+        return self.temperature == "fitted"
+
+    def temperature_for(self, head: str, fitted: Mapping[str, float]) -> float:
+        """T for ``head``: its fitted temperature if the method uses them, else 1.
+
+        The one place this rule lives; a fitted method without ``head`` in ``fitted`` raises.
+        """
+        if not self.uses_fitted_temperatures:
+            return 1.0
+        if head not in fitted:
+            raise ValueError(
+                f"method {self.name!r} uses fitted temperatures but none is stored for head "
+                f"{head!r} (have {sorted(fitted)}); run the calibration step first")
+        return float(fitted[head])
+
+    def temperatures_used(self, fitted: Mapping[str, float]) -> dict[str, float]:
+        """The fitted temperatures this method applies (every head's), or {} at T = 1."""
+        return {k: float(v) for k, v in fitted.items()} if self.uses_fitted_temperatures else {}
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready description (``from_dict`` inverts it)."""

@@ -67,7 +67,7 @@ def run_episode(env: Any, policy: Policy, method: Method, temperatures: Mapping[
         "seed": int(seed),
         "method": method.name,
         "method_config": method.to_dict(),
-        "temperatures": {k: float(v) for k, v in temperatures.items()} if method.temperature == "fitted" else {},
+        "temperatures": method.temperatures_used(temperatures),
         "reward": total,
         "success": success,
         "steps": len(steps),

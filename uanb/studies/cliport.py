@@ -35,6 +35,7 @@ from ..artifacts import repo_root, to_jsonable, write_atomic
 from ..calibration import (apply_temperature, expected_calibration_error, fit_temperature,
                            neighbourhood_pairs, top_label_pairs)
 from ..evaluate import EpisodeStore, Method, evaluate, greedy, summarize, ua
+from ..evaluate.decoding import Decoder, HeadChoice
 from ..sim.camera import PICK_GRID, PIXEL_SIZE, PLACE_GRID
 from ..sim.registry import PAPER_TASKS
 
@@ -516,23 +517,18 @@ def qualitative_step(policy: Any, task: str, seed: int, temperatures: dict[str, 
 
     ``execute``: "ua" or "greedy", which of the two actions is stepped.
     """
-    from ..evaluate import Decoder
     from ..sim import make
 
     method = ua_method(variant, tau_px)
     with make(task) as env:
         policy.begin_episode(task, seed)
         obs = replay(env, seed, prefix)
-        decoder = Decoder(method if execute == "ua" else greedy(), temperatures)
+        decoder = Decoder(method if execute == "ua" else greedy(), temperatures, keep=True)
         action = policy.act(obs, decoder, env)
         pick_choice, place_choice = decoder.choices
-        pick_logits = policy.pick_logits(obs)
-        t_pick = temperatures.get("pick", 1.0) if method.temperature == "fitted" else 1.0
-        pick_probs = apply_temperature(pick_logits, t_pick, event_ndim=2)
-        ua_pick = Decoder(method, temperatures).choose("pick", pick_logits, PICK_GRID).index
-        place_logits = policy.place_logits(obs, pick_choice.index)
-        t_place = temperatures.get("place", 1.0) if method.temperature == "fitted" else 1.0
-        place_probs = apply_temperature(place_logits, t_place, event_ndim=3)
+        ua_choice, place_probs = _method_view(method, temperatures, pick_choice, place_choice,
+                                              decoded_by_method=execute == "ua")
+        pick_probs, ua_pick = ua_choice.probs, ua_choice.index
         k = place_choice.index[0]
         diag = policy.diagnose(obs, action, env)
         after, reward, _, _, info = env.step(action)
@@ -544,6 +540,18 @@ def qualitative_step(policy: Any, task: str, seed: int, temperatures: dict[str, 
             "grasped": info.get("grasped"), "pick_offset_m": diag["pick_offset_m"],
             "pick_mass_greedy": float(_box_mass(pick_probs, pick_choice.greedy_index, tau_px)),
             "pick_mass_ua": float(_box_mass(pick_probs, ua_pick, tau_px))}
+
+
+def _method_view(method: Method, temperatures: dict[str, float], pick: HeadChoice, place: HeadChoice,
+                 decoded_by_method: bool) -> tuple[HeadChoice, np.ndarray]:
+    """``method``'s pick choice and calibrated place map (every rotation) for a step whose
+    choices were kept: those choices themselves when ``method`` decoded the step, else the
+    method applied to the logits they kept (the head is not run again)."""
+    if decoded_by_method:
+        return pick, place.probs
+    decoder = Decoder(method, temperatures, keep=True)
+    return (decoder.choose("pick", pick.logits, PICK_GRID),
+            decoder.probabilities("place", place.logits, PLACE_GRID))
 
 
 def _box_mass(p: np.ndarray, rc: Sequence[int], tau_px: float) -> float:
@@ -563,7 +571,6 @@ def distractor_step_cases(policy: Any, records: Sequence[dict[str, Any]],
     pick's distance from the nearest distractor's centre (m, privileged state, analysis only).
     ``limit`` stops after that many cases.
     """
-    from ..evaluate import Decoder
     from ..sim import make
     from ..sim.camera import pixel_to_world
 
@@ -580,15 +587,13 @@ def distractor_step_cases(policy: Any, records: Sequence[dict[str, Any]],
             with make(task) as env:
                 policy.begin_episode(task, seed)
                 obs = replay(env, seed, rec["step_records"][:k])
-                decoder = Decoder(method, temps)
+                decoder = Decoder(method, temps, keep=True)
                 action = policy.act(obs, decoder, env)
                 pick = decoder.choices[0]
-                logits = policy.pick_logits(obs)  # the map the choice was made on, for its masses
+                p = pick.probs  # the calibrated map the choice was made on, for its masses
                 centres = np.array([env.world.xy_yaw(b)[:2] for b in env.world.bodies.values()
                                     if b.role == "distractor"])
                 _, _, _, _, info = env.step(action)
-            t_pick = temps.get("pick", 1.0) if method.temperature == "fitted" else 1.0
-            p = apply_temperature(logits, t_pick, event_ndim=2)
             row = {"task": task, "seed": seed, "step": k, "greedy": tuple(pick.greedy_index),
                    "ua": tuple(pick.index), "ua_outcome": str(info["outcome"].value),
                    "greedy_peak": float(p[tuple(pick.greedy_index)]),
