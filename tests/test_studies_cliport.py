@@ -138,7 +138,6 @@ def test_replay_reproduces_recorded_steps_and_refuses_a_diverging_record():
 
 def test_distractor_step_cases_replays_a_greedy_distractor_grasp_and_lets_ua_choose():
     from uanb import sim
-    from uanb.heads.cliport import CLIPortHead, CLIPortPolicy
 
     task, seed = "stack-block-pyramid-seq-seen-colors-diff-sizes", sim.seeds("validation", 1)[0]
     with sim.make(task) as env:
@@ -150,11 +149,51 @@ def test_distractor_step_cases_replays_a_greedy_distractor_grasp_and_lets_ua_cho
     assert info["outcome"].value == "grasped distractor"
     record = {"task": task, "seed": seed, "method": "greedy", "step_records": [_step_record(action, info)]}
     other = {**record, "method": "ua_pick_cal"}  # only greedy episodes are replayed
-    policy = CLIPortPolicy(CLIPortHead(seed=0))
+    policy = _counting_policy()
     rows = st.distractor_step_cases(policy, [record, other], {task: {"pick": 1.0, "place": 1.0}}, 5)
-    assert len(rows) == 1
+    assert len(rows) == 1 and policy.runs == {"pick": 1, "place": 1}  # each head once per case
     row = rows[0]
     assert (row["task"], row["seed"], row["step"]) == (task, seed, 0)
     assert row["ua_outcome"] in {o.value for o in sim.suction.Outcome}
     assert 0 < row["greedy_peak"] <= row["greedy_box_mass"] <= 1
     assert row["greedy_distractor_m"] >= 0 and row["ua_distractor_m"] >= 0
+
+
+
+def _counting_policy():
+    """A CLIPort policy (untrained head) that counts how often each head runs."""
+    from uanb.heads.cliport import CLIPortHead, CLIPortPolicy
+
+    class Counting(CLIPortPolicy):
+        runs = {"pick": 0, "place": 0}
+
+        def pick_logits(self, obs):
+            self.runs["pick"] += 1
+            return super().pick_logits(obs)
+
+        def place_logits(self, obs, pick_rc):
+            self.runs["place"] += 1
+            return super().place_logits(obs, pick_rc)
+
+    return Counting(CLIPortHead(seed=0))
+
+
+@pytest.mark.parametrize("execute", ["ua", "greedy"])
+def test_qualitative_step_runs_each_head_once_and_shows_the_maps_the_choices_were_made_on(execute):
+    from uanb import sim
+    from uanb.calibration import apply_temperature
+
+    policy = _counting_policy()
+    task, seed = "stack-block-pyramid-seq-seen-colors", sim.seeds("validation", 1)[0]
+    temps = {"pick": 2.0, "place": 0.5}
+    case = st.qualitative_step(policy, task, seed, temps, 5, "ua_both_cal", execute)
+    assert policy.runs == {"pick": 1, "place": 1}
+    with sim.make(task) as env:
+        obs, _ = env.reset(seed=seed)
+    method = st.ua_method("ua_both_cal", 5)
+    ua_pick = Decoder(method, temps).choose("pick", policy.pick_logits(obs), PICK_GRID)
+    np.testing.assert_array_equal(case["pick_probs"], apply_temperature(policy.pick_logits(obs), 2.0, 2))
+    assert case["ua_pick"] == ua_pick.index and case["greedy_pick"] == ua_pick.greedy_index
+    executed = ua_pick.index if execute == "ua" else ua_pick.greedy_index
+    place = apply_temperature(policy.place_logits(obs, executed), 0.5, 3)
+    np.testing.assert_array_equal(case["place_probs"], place[int(case["rotation_deg"] // 10)])
