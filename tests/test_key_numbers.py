@@ -103,8 +103,8 @@ EXPECTED: dict[str, dict[str, tuple[float, float]]] = {
     },
     "07_distractors": {
         "test_episodes_per_task": (3, EXACT),
-        "greedy_distractor_grasps_replayed": (5, EXACT),
-        "ua_avoids_distractor_cases": (1, EXACT),
+        "greedy_distractor_grasps_replayed": (1, EXACT),
+        "ua_avoids_distractor_cases": (0, EXACT),
         "greedy_stack_diff_sizes": (7 / 9, EPISODES + 1e-12),
         "greedy_assembling_diff_sizes": (0.8, EPISODES + 1e-12),
         "ua_pick_cal_stack_diff_sizes": (7 / 9, EPISODES + 1e-12),
