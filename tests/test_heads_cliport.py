@@ -220,3 +220,19 @@ def test_full_resolution_place_correlation_gives_the_same_grid():
     assert place.shape == (1, BINS, H, W) and torch.isfinite(place).all()
     with pytest.raises(ValueError, match="place_scale"):
         CLIPortHead(place_scale=4)
+
+
+def test_bf16_on_a_cpu_without_native_bf16_kernels_warns_that_it_is_slow(monkeypatch):
+    import warnings
+
+    from uanb.heads import cliport as hc
+
+    head = hc.CLIPortHead(seed=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", hc.SlowBF16Warning)
+        monkeypatch.setattr(hc, "native_bf16", lambda: True)
+        hc.CLIPortPolicy(head, bf16=True)
+        monkeypatch.setattr(hc, "native_bf16", lambda: False)
+        hc.CLIPortPolicy(head, bf16=False)  # fp32 never warns
+        with pytest.raises(hc.SlowBF16Warning, match="no native bf16 kernels"):
+            hc.CLIPortPolicy(head, bf16=True)
