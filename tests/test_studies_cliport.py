@@ -197,3 +197,41 @@ def test_qualitative_step_runs_each_head_once_and_shows_the_maps_the_choices_wer
     executed = ua_pick.index if execute == "ua" else ua_pick.greedy_index
     place = apply_temperature(policy.place_logits(obs, executed), 0.5, 3)
     np.testing.assert_array_equal(case["place_probs"], place[int(case["rotation_deg"] // 10)])
+
+
+def _box_mass_reference(p, rc, tau_px):
+    """The study's former slice: rows/columns within int(τ) px of ``rc``, clipped at the edges."""
+    r, c, k = int(rc[0]), int(rc[1]), int(tau_px)
+    return float(p[max(0, r - k):r + k + 1, max(0, c - k):c + k + 1].sum(dtype=np.float64))
+
+
+def _nll_reference(d, temperature):
+    """The study's former held-out NLL: float64 logsumexp row by row."""
+    from scipy.special import logsumexp
+
+    total = 0.0
+    for i in range(len(d.targets)):
+        z = np.asarray(d.logits[i], dtype=np.float64).reshape(-1) / temperature
+        total += float(logsumexp(z) - z[int(d.targets[i])])
+    return total / len(d.targets)
+
+
+def test_box_mass_is_the_closed_linf_box_clipped_at_the_map_edges():
+    rng = np.random.default_rng(3)
+    for _ in range(40):
+        logits = rng.normal(scale=rng.uniform(0.5, 8), size=PICK_GRID.shape)
+        p = np.exp(logits - logits.max())
+        p = (p / p.sum()).astype(np.float32)
+        for rc in [(0, 0), (319, 159), (0, 159), (3, 80), (316, 2), tuple(rng.integers(0, (320, 160)))]:
+            for tau in (1, 5, 5.5, 10):
+                assert st._box_mass(p, rc, tau) == _box_mass_reference(p, rc, tau)
+
+
+def test_heldout_nll_matches_a_float64_logsumexp_on_float16_and_float32_spools():
+    rng = np.random.default_rng(4)
+    for dtype, shape in ((np.float32, (320, 160)), (np.float16, (36, 20, 10))):
+        logits = rng.normal(scale=4, size=(7, *shape)).astype(dtype)
+        targets = rng.integers(0, int(np.prod(shape)), size=7)
+        d = st.HeadData(logits, targets, np.arange(7) // 3)
+        for t in (1.0, 0.37, 2.9):
+            assert st._nll(d, t) == pytest.approx(_nll_reference(d, t), rel=1e-12, abs=0)

@@ -33,7 +33,8 @@ import numpy as np
 
 from ..artifacts import repo_root, to_jsonable, write_atomic
 from ..calibration import (apply_temperature, expected_calibration_error, fit_temperature,
-                           neighbourhood_pairs, top_label_pairs)
+                           neighbourhood_pairs, nll_profile, top_label_pairs)
+from ..calibration.neighbourhood import mass_within
 from ..evaluate import EpisodeStore, Method, evaluate, greedy, summarize, ua
 from ..evaluate.decoding import Decoder, HeadChoice
 from ..sim.camera import PICK_GRID, PIXEL_SIZE, PLACE_GRID
@@ -483,14 +484,14 @@ class CLIPortStudy:
 
 
 def _nll(d: HeadData, temperature: float) -> float:
-    """Mean NLL (nats) of the expert's index under softmax(logits / T), over every row of ``d``."""
-    from scipy.special import logsumexp
+    """Mean NLL (nats) of the expert's index under softmax(logits / T), over every row of ``d``
+    (:func:`~uanb.calibration.nll_profile`, fed one row at a time in float64: the spool is float16 /
+    float32 and the core sums in its chunks' precision, so widening keeps the held-out NLL exact)."""
+    def rows():
+        for i in range(len(d.targets)):
+            yield np.asarray(d.logits[i:i + 1], dtype=np.float64), d.targets[i:i + 1]
 
-    total = 0.0
-    for i in range(len(d.targets)):
-        z = np.asarray(d.logits[i], dtype=np.float64).reshape(-1) / temperature
-        total += float(logsumexp(z) - z[int(d.targets[i])])
-    return total / max(1, len(d.targets))
+    return float(nll_profile(rows, None, [temperature])[0])
 
 
 # -- qualitative cases --------------------------------------------------------------------------
@@ -555,8 +556,8 @@ def _method_view(method: Method, temperatures: dict[str, float], pick: HeadChoic
 
 
 def _box_mass(p: np.ndarray, rc: Sequence[int], tau_px: float) -> float:
-    r, c, k = int(rc[0]), int(rc[1]), int(tau_px)
-    return float(p[max(0, r - k):r + k + 1, max(0, c - k):c + k + 1].sum(dtype=np.float64))
+    """Pick-map mass within the closed L∞ τ-box around pixel ``rc`` (the UA selector's event)."""
+    return mass_within(p, PICK_GRID, rc, tau_metres(tau_px), metric="linf", closed=True)
 
 
 def distractor_step_cases(policy: Any, records: Sequence[dict[str, Any]],
