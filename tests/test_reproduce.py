@@ -158,3 +158,39 @@ def test_parse_overrides_reads_json_values_and_refuses_malformed_items():
     for bad in ("run_missing", "=3", "not a name=1"):
         with pytest.raises(ValueError, match="name=value"):
             parse_overrides([bad])
+
+
+def _value(v):
+    return list(v) if isinstance(v, tuple) else v
+
+
+@pytest.mark.parametrize("mode", reproduce.MODES)
+def test_the_cliport_run_uses_the_manifests_settings_of_notebooks_04_and_07(mode) -> None:
+    """`python -m uanb.studies.cliport_run --mode M` produces what notebooks 04 and 07 read in mode M."""
+    from uanb.studies import cliport, cliport_run
+
+    settings = cliport_run.MODES[mode]
+    specs = {s.name: s for s in reproduce.MANIFEST}
+    for notebook in ("04_cliport", "07_distractors"):
+        params = specs[notebook].parameters[mode]
+        shared = {f: n for f, n in cliport_run.MANIFEST_NAMES.items() if n in params}
+        assert shared, notebook
+        for field_name, name in shared.items():
+            assert _value(getattr(settings, field_name)) == params[name], (notebook, mode, name)
+    assert set(cliport_run.MANIFEST_NAMES) | set(cliport_run.RUN_ONLY[mode]) == set(
+        cliport_run.Settings.__dataclass_fields__)
+    if mode == "paper":
+        assert list(cliport.TAUS_PX) == specs["04_cliport"].parameters["paper"]["taus_px"]
+
+
+def test_notebooks_04_and_07_default_to_the_quick_settings_of_the_cliport_run() -> None:
+    from uanb.studies import cliport_run
+
+    quick = {s.name: s.parameters["quick"] for s in reproduce.MANIFEST}
+    for notebook in ("04_cliport", "07_distractors"):
+        spec = next(s for s in reproduce.MANIFEST if s.name == notebook)
+        declared = reproduce.notebook_parameters(spec.resolved_path())
+        for field_name, name in cliport_run.MANIFEST_NAMES.items():
+            if name in quick[notebook]:
+                assert declared[name] == quick[notebook][name] == _value(
+                    getattr(cliport_run.MODES["quick"], field_name)), (notebook, name)

@@ -34,12 +34,31 @@ class Settings:
     first_test: int
 
 
-MODES = {
-    "paper": Settings(n_cal=100, n_holdout=20, sizes=(5, 10, 25, 50, 100), n_val=10, n_val_gain=10,
-                      taus_px=st.TAUS_PX, n_test=1000, first_test=100),
-    "quick": Settings(n_cal=5, n_holdout=2, sizes=(2, 5), n_val=2, n_val_gain=2, taus_px=(5,),
-                      n_test=3, first_test=3),
-}
+#: Settings field → the name of the same number among notebook 04's (and 07's) parameters in
+#: :data:`uanb.reproduce.MANIFEST`, where the quick and paper values are defined.
+MANIFEST_NAMES = {"n_cal": "n_calibration", "n_holdout": "n_holdout", "sizes": "calibration_sizes",
+                  "n_val": "n_validation", "taus_px": "taus_px", "n_test": "n_test"}
+#: The numbers only this run uses (validation episodes of the size study, first test block).
+RUN_ONLY = {"paper": {"n_val_gain": 10, "first_test": 100},
+            "quick": {"n_val_gain": 2, "first_test": 3}}
+
+
+def manifest_parameters(mode: str) -> dict:
+    """Notebook 04's parameters for ``mode`` in the reproduction manifest."""
+    from ..reproduce import MANIFEST
+
+    (spec,) = (s for s in MANIFEST if s.name == "04_cliport")
+    return dict(spec.parameters[mode])
+
+
+def settings(mode: str) -> Settings:
+    """The run's sizes for ``mode``: the manifest's notebook-04 parameters plus :data:`RUN_ONLY`."""
+    p = manifest_parameters(mode)
+    shared = {f: tuple(p[n]) if isinstance(p[n], list) else p[n] for f, n in MANIFEST_NAMES.items()}
+    return Settings(**shared, **RUN_ONLY[mode])
+
+
+MODES = {mode: settings(mode) for mode in RUN_ONLY}
 
 
 def _collect_task(args: tuple[str, str, int, str, str]) -> str:
