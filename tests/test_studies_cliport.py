@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -88,13 +86,28 @@ def test_the_test_stage_refuses_test_seeds_without_a_committed_pre_registration(
     assert not (tmp_path / "test.jsonl").exists()  # nothing ran
 
 
-def test_calibration_on_real_demonstrations_lowers_nll_and_reports_both_events(tmp_path):
+def _counting(monkeypatch, module, name):
+    """Replace ``module.name`` by a wrapper that records each call's arguments and calls the original."""
+    calls, real = [], getattr(module, name)
+
+    def wrapper(*args, **kwargs):
+        calls.append((args, kwargs))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(module, name, wrapper)
+    return calls
+
+
+def test_calibration_on_real_demonstrations_lowers_nll_and_reports_both_events(tmp_path, monkeypatch):
     """Committed head, two calibration demonstrations of the pyramid: the fit lowers the NLL of
     both heads, and the reliability pairs cover every expert step."""
     from uanb.heads.pretrained import cliport_policy
+    from uanb.sim import demos
 
+    experts = _counting(monkeypatch, demos, "expert_episodes")
     policy = cliport_policy()
     data = st.collect(policy, "stack-block-pyramid-seq-seen-colors", 2, run_dir=tmp_path, progress=False)
+    assert len(experts) == 1
     assert data["pick"].logits.shape[1:] == (320, 160) and data["place"].logits.shape[1:] == (36, 320, 160)
     assert len(data["pick"].targets) == len(data["place"].targets) >= 12
     fits = st.fit(data)
@@ -107,8 +120,89 @@ def test_calibration_on_real_demonstrations_lowers_nll_and_reports_both_events(t
     assert all(r["n"] == len(data["pick"].targets) for r in rows)
     # cached: a second call reads the spool instead of rerunning the expert
     again = st.collect(policy, "stack-block-pyramid-seq-seen-colors", 2, run_dir=tmp_path, progress=False)
-    np.testing.assert_array_equal(again["pick"].targets, data["pick"].targets)
-    assert Path(tmp_path, "calibration").is_dir()
+    assert len(experts) == 1
+    for head in ("pick", "place"):
+        np.testing.assert_array_equal(again[head].targets, data[head].targets)
+        np.testing.assert_array_equal(again[head].logits, data[head].logits)
+    # another number of demonstrations is another spool: the expert runs again, on the same seeds
+    one = st.collect(policy, "stack-block-pyramid-seq-seen-colors", 1, run_dir=tmp_path, progress=False)
+    assert len(experts) == 2
+    np.testing.assert_array_equal(one["pick"].targets, data["pick"].first(1).targets)
+
+
+def _synthetic_collect(monkeypatch):
+    """Replace :func:`st.collect` by small synthetic spools (two rows per demonstration, the real
+    grid shapes); returns the list of (task, n_demos, split) it is asked for."""
+    import zlib
+
+    collected = []
+
+    def fake_collect(policy, task, n_demos, split="calibration", run_dir=None, progress=True):
+        collected.append((task, n_demos, split))
+        rng = np.random.default_rng(zlib.crc32(f"{task}|{split}".encode()))
+        demo = np.repeat(np.arange(n_demos), 2)
+        out = {}
+        for head, grid, dtype in (("pick", PICK_GRID, np.float32), ("place", st.PLACE_GRID, np.float16)):
+            logits = (3.0 * rng.standard_normal((len(demo), *grid.shape))).astype(dtype)
+            targets = rng.integers(0, int(np.prod(grid.shape)), len(demo))
+            logits.reshape(len(demo), -1)[np.arange(0, len(demo), 2), targets[::2]] += 12  # half found
+            out[head] = st.HeadData(logits, targets, demo)
+        return out
+
+    monkeypatch.setattr(st, "collect", fake_collect)
+    return collected
+
+
+def _stub_study(run_dir, checkpoint_hash="ab" * 32):
+    """A study whose policy is a stand-in with only a checkpoint hash."""
+    from types import SimpleNamespace
+
+    study = st.CLIPortStudy(run_dir, progress=False)
+    study._policy = SimpleNamespace(checkpoint_hash=checkpoint_hash)
+    return study
+
+
+def test_cached_temperatures_are_not_refitted_and_a_changed_argument_refits(tmp_path, monkeypatch):
+    fits = _counting(monkeypatch, st, "fit")
+    collected = _synthetic_collect(monkeypatch)
+    study = _stub_study(tmp_path)
+    task, other = "stack-block-pyramid-seq-seen-colors", "put-block-in-bowl-seen-colors"
+    temps, fitted = study.temperatures_from([task], 2, 2)
+    assert len(fits) == 1 and collected == [(task, 2, "calibration")]
+    assert set(temps[task]) == {"pick", "place"} and temps[task]["pick"] == fitted[task]["pick"]["temperature"]
+    # the same arguments again, and from a new study on the same run directory: read, not refitted
+    assert study.temperatures_from([task], 2, 2) == (temps, fitted)
+    fresh = _stub_study(tmp_path)
+    assert fresh.temperatures_from([task], 2, 2) == (temps, fitted)
+    assert len(fits) == 1 and len(collected) == 1
+    # fewer demonstrations of the same pool: a new fit, on the first demonstration only
+    _, first = study.temperatures_from([task], 2, 1)
+    assert len(fits) == 2 and first[task]["pick"]["rows"] == 2 and fitted[task]["pick"]["rows"] == 4
+    # a second task fits that task only
+    study.temperatures_from([task, other], 2, 2)
+    assert len(fits) == 3 and collected[-1] == (other, 2, "calibration")
+    # another head's weights do not read this head's fits
+    third = _stub_study(tmp_path, checkpoint_hash="cd" * 32)
+    third.temperatures_from([task], 2, 2)
+    assert len(fits) == 4
+
+
+def test_cached_size_study_is_not_recomputed_and_changed_arguments_recompute(tmp_path, monkeypatch):
+    fits = _counting(monkeypatch, st, "fit")
+    collected = _synthetic_collect(monkeypatch)
+    study = _stub_study(tmp_path)
+    task, other = "stack-block-pyramid-seq-seen-colors", "put-block-in-bowl-seen-colors"
+    rows = study.size_study([task], (1, 2), 1)
+    assert len(fits) == 2 and collected == [(task, 2, "calibration"), (task, 1, "holdout")]
+    assert {(r["n_demos"], r["head"], r["event"]) for r in rows} == {
+        (n, h, e) for n in (1, 2) for h in ("pick", "place") for e in ("exact", "neighbourhood")}
+    assert study.size_study([task], (1, 2), 1) == rows
+    assert len(fits) == 2 and len(collected) == 2
+    # other sizes, or other tasks, are not read from that cache
+    assert {r["n_demos"] for r in study.size_study([task], (1,), 1)} == {1}
+    assert len(fits) == 3
+    both = study.size_study([task, other], (1, 2), 1)
+    assert len(fits) == 7 and {r["task"] for r in both} == {task, other}  # the whole study again
 
 
 def _step_record(action, info):
