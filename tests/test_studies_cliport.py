@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from uanb.evaluate import Decoder, EpisodeStore
-from uanb.sim.camera import PICK_GRID, PIXEL_SIZE
+from uanb.sim.camera import PICK_GRID, PIXEL_SIZE, pixel_to_world
 from uanb.studies import cliport as st
 
 
@@ -236,6 +236,7 @@ def test_distractor_step_cases_replays_a_greedy_distractor_grasp_and_lets_ua_cho
     task, seed = "stack-block-pyramid-seq-seen-colors-diff-sizes", sim.seeds("validation", 1)[0]
     with sim.make(task) as env:
         env.reset(seed=seed)
+        centres = [np.array(env.world.xy_yaw(b)[:2]) for b in env.world.bodies.values() if b.role == "distractor"]
         cube = next(b for b in env.world.bodies.values() if b.role == "distractor")
         x, y, _ = env.world.xy_yaw(cube)
         action = {"pick": (x, y, 0.0), "place": (x, y + 0.1, 0.0)}
@@ -250,7 +251,9 @@ def test_distractor_step_cases_replays_a_greedy_distractor_grasp_and_lets_ua_cho
     assert (row["task"], row["seed"], row["step"]) == (task, seed, 0)
     assert row["ua_outcome"] in {o.value for o in sim.suction.Outcome}
     assert 0 < row["greedy_peak"] <= row["greedy_box_mass"] <= 1
-    assert row["greedy_distractor_m"] >= 0 and row["ua_distractor_m"] >= 0
+    for name in ("greedy", "ua"):  # each pick's distance from the nearest distractor centre
+        xy = np.array(pixel_to_world(*row[name]))
+        assert row[f"{name}_distractor_m"] == pytest.approx(min(np.linalg.norm(c - xy) for c in centres))
 
 
 
