@@ -53,7 +53,11 @@ def test_every_method_runs_on_the_same_seeds_and_records_each_head(tmp_path):
         by_method.setdefault(r["method"], set()).add((r["task"], r["seed"]))
         assert r["synthetic"] is True and r["checkpoint_hash"] == "test-0"
         head = r["step_records"][0]["heads"][0]
-        assert head["head"] == "pick" and 0 < head["confidence"] <= 1 and head["entropy"] >= 0
+        assert head["head"] == "pick" and 0 < head["confidence"] <= 1
+        # H(p) lies between the min-entropy −log max p (greedy's confidence is max p) and log |A|
+        assert head["entropy"] <= np.log(engine_fakes.CELLS) + 1e-9
+        if r["method"] == "greedy":
+            assert head["entropy"] >= -np.log(head["confidence"]) - 1e-9
     assert len({frozenset(v) for v in by_method.values()}) == 1
 
 

@@ -150,7 +150,8 @@ def test_checkpoint_hash_is_the_sha256_of_the_weights_and_follows_them():
     policy = CLIPortPolicy(CLIPortHead(seed=5))
     assert isinstance(policy, Policy)
     before = policy.checkpoint_hash
-    assert len(before) == 64 and int(before, 16) >= 0 and policy.synthetic is False
+    assert len(before) == 64 and set(before) <= set("0123456789abcdef") and policy.synthetic is False
+    assert before == state_dict_sha256(policy.head) == state_dict_sha256(CLIPortHead(seed=5))
     with torch.no_grad():
         next(policy.head.parameters())[0].add_(1.0)
     assert policy.checkpoint_hash != before

@@ -154,7 +154,11 @@ def test_float32_and_bfloat16_softmax_maps_pass_the_sum_check():
     assert np.all((conf > 0) & (conf <= 1))
     half = torch.from_numpy(z[:, :8, :8].copy()).flatten(1).softmax(-1).to(torch.bfloat16)
     conf, correct = top_label_pairs(half, np.array([0, 1]))
-    assert expected_calibration_error(conf, correct) >= 0
+    ref = half.float().numpy()
+    np.testing.assert_array_equal(conf, ref.max(axis=1))
+    np.testing.assert_array_equal(correct, ref.argmax(axis=1) == [0, 1])
+    assert not correct.any()  # every bin's accuracy is 0, so the ECE is the mean confidence
+    assert expected_calibration_error(conf, correct) == pytest.approx(float(conf.mean()), rel=1e-12)
 
 
 # ----------------------------------------------------------------------------- Gaussian σ
@@ -430,8 +434,13 @@ def test_load_cliport_and_provenance_accept_a_directory_given_as_a_string():
     pytest.importorskip("torch")
     from uanb.heads import pretrained
 
+    from uanb.heads.cliport import CLIPortHead, state_dict_sha256
+
     directory = str(pretrained.weights_dir())
-    assert pretrained.provenance(directory=directory)["file"]
-    assert pretrained.load_cliport(directory=directory) is not None
+    info = pretrained.provenance(directory=directory)
+    assert info == pretrained.provenance() and info["file"]
+    head = pretrained.load_cliport(directory=directory)
+    assert isinstance(head, CLIPortHead) and state_dict_sha256(head) == info["state_dict_sha256"]
+    assert sum(p.numel() for p in head.parameters()) == info["parameters"]
     with pytest.raises(FileNotFoundError, match="no provenance file"):
         pretrained.load_cliport(directory="w")
