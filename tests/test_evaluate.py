@@ -63,13 +63,30 @@ def test_every_method_runs_on_the_same_seeds_and_records_each_head(tmp_path):
 
 def test_rerun_skips_finished_episodes(tmp_path):
     store = EpisodeStore(tmp_path / "s.jsonl")
-    first = run(store, seeds=range(4))
+    resets = []
+
+    def counting_env(task):  # counts the episodes that are played, not read from the store
+        env = engine_fakes.make_env(task)
+        reset = env.reset
+
+        def counted(*args, **kwargs):
+            resets.append(task)
+            return reset(*args, **kwargs)
+
+        env.reset = counted
+        return env
+
+    first = run(store, seeds=range(4), env=counting_env)
+    played = len(resets)
+    assert played == len(TASKS) * len(METHODS) * 4
     lines_before = len(store.path.read_text().splitlines())
-    again = run(store, seeds=range(4))
+    again = run(store, seeds=range(4), env=counting_env)
+    assert len(resets) == played  # nothing played again
     assert len(store.path.read_text().splitlines()) == lines_before
     assert strip_timing(first) == strip_timing(again)
-    more = run(store, seeds=range(6))
+    more = run(store, seeds=range(6), env=counting_env)
     assert len(more) == len(first) // 4 * 6
+    assert len(resets) == played + len(TASKS) * len(METHODS) * 2  # only the two new seeds
 
 
 def _picks(records, method):
