@@ -143,7 +143,7 @@ def cmd_compare_outputs(args: argparse.Namespace) -> int:
     """Diff the key numbers and tables of two output folders."""
     from uanb import output_diff
 
-    return output_diff.main([str(args.before), str(args.after), "--rel-tol", str(args.rel_tol)])
+    return output_diff.main(args.argv)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -192,9 +192,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_pretrain)
 
     p = sub.add_parser("compare-outputs", help="diff the key numbers and tables of two output folders")
-    p.add_argument("before", type=Path)
-    p.add_argument("after", type=Path)
-    p.add_argument("--rel-tol", type=float, default=0.0, help="tolerance for numbers (default 0: exact)")
+    p.add_argument("argv", nargs=argparse.REMAINDER, metavar="BEFORE AFTER [--rel-tol X]")
     p.set_defaults(func=cmd_compare_outputs)
 
     p = sub.add_parser("refresh-outputs", help="store the outputs nbval checks in the notebooks")

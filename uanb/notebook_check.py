@@ -15,7 +15,6 @@ import os
 import subprocess
 import sys
 import time
-from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -58,11 +57,12 @@ def quick_parameters(spec: NotebookSpec, output_dir: Path, run_dir: Path | None 
     return {**params, "mode": "quick", "output_dir": str(output_dir)}
 
 
-def run_under_nbval(spec: NotebookSpec, workdir: Path, env: Mapping[str, str] | None = None,
-                    run_dir: Path | None = None, timeout_s: float = 1800) -> CheckedRun:
+def run_under_nbval(spec: NotebookSpec, workdir: Path, run_dir: Path | None = None,
+                    timeout_s: float = 1800) -> CheckedRun:
     """Prepare ``spec`` with its quick parameters in ``workdir`` and execute it under nbval.
 
-    ``env`` adds environment variables for the kernel (a CPU kernel path, for example).
+    The kernel inherits this process's environment (a CPU kernel path set by
+    ``make test-kernels``, for example).
     ``run_dir`` replaces the study cache folder (default: the one the spec names, under
     ``runs/``), so that a run on another kernel path recomputes instead of reading a cache.
     """
@@ -77,7 +77,7 @@ def run_under_nbval(spec: NotebookSpec, workdir: Path, env: Mapping[str, str] | 
                                kernel_name="python3", language="python", progress_bar=False)
     command = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--nbval-lax",
                "--nbval-current-env", f"--nbval-cell-timeout={int(timeout_s)}", prepared.name]
-    run_env = {**os.environ, "UANB_HEADLESS": "1", "MPLBACKEND": "Agg", **dict(env or {})}
+    run_env = {**os.environ, "UANB_HEADLESS": "1", "MPLBACKEND": "Agg"}
     start = time.perf_counter()
     proc = subprocess.run(command, cwd=workdir, env=run_env, capture_output=True, text=True,
                           timeout=timeout_s, check=False)

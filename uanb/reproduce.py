@@ -260,14 +260,6 @@ def _files_under(directory: Path) -> tuple[str, ...]:
                         if p.is_file()))
 
 
-class _NonFinite(ValueError):
-    """A --set value that is NaN or infinite."""
-
-
-def _reject_constant(token: str) -> Any:
-    raise _NonFinite(token)
-
-
 def _is_finite_value(value: Any) -> bool:
     """False if ``value`` holds a NaN or infinite float anywhere (lists and dicts included)."""
     if isinstance(value, float):
@@ -288,9 +280,7 @@ def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
         if not sep or not name.isidentifier():
             raise ValueError(f"--set expects name=value, got {item!r}")
         try:
-            parsed = json.loads(value, parse_constant=_reject_constant)
-        except _NonFinite:
-            parsed = math.nan
+            parsed = json.loads(value)  # NaN, Infinity and 1e999 parse to non-finite floats
         except ValueError:
             parsed = value
         if not _is_finite_value(parsed):

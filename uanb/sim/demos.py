@@ -39,8 +39,13 @@ def seed_budget(split: str, n: int, start: int = 0, max_tries: int | None = None
     consecutive seeds of ``split`` from its ``start``-th seed, fewer where the split ends."""
     if split not in splits.SPLITS:
         raise ValueError(f"unknown split {split!r}; splits: {', '.join(splits.SPLITS)}")
-    tries = 2 * int(n) + EXTRA_TRIES if max_tries is None else int(max_tries)
+    tries = tries_for(n) if max_tries is None else int(max_tries)
     return splits.seeds(split, min(tries, len(splits.SPLITS[split]) - start), start)
+
+
+def tries_for(n: int) -> int:
+    """How many seeds a set of ``n`` demonstrations may try: ``2·n + 10``."""
+    return 2 * int(n) + EXTRA_TRIES
 
 
 @dataclass

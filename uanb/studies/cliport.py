@@ -11,8 +11,8 @@ The steps, each resumable and cached under one run directory:
    confidence is the calibrated mass within r), at any T.
 3. :func:`sweep` — the validation seeds reserved for sweeps only: every method variant gets its own τ (shared by
    the tasks, scored by the mean validation reward over them).
-4. :func:`evaluate_test` (development seeds) and :meth:`CLIPortStudy.test` (development, or test
-   seeds after a committed pre-registration): the final methods, paired, seed-major, resumable.
+4. :meth:`CLIPortStudy.test` (development seeds, or test seeds after a committed
+   pre-registration): the final methods, paired, seed-major, resumable.
 
 τ is the half-width of an L∞ box in pixels, closed (|Δrow|, |Δcol| ≤ τ): τ = 5 is the
 authors' 11 × 11 window (±1.6 cm); their sweep {5, 11, 15, 21} px windows is τ ∈ {2, 5, 7, 10}.
@@ -101,35 +101,22 @@ def _collect_dir(run_dir: Path, checkpoint_hash: str, task: str, split: str, n: 
     return run_dir / "calibration" / checkpoint_hash[:16] / f"{task}--{split}-{n}"
 
 
-def _demo_seeds(split: str) -> tuple[str, int]:
-    """(split, index of the first seed) of a study's demonstration set: ``"holdout"`` is the
-    validation range reserved for held-out calibration metrics, any other name a whole split."""
-    from ..sim import splits
-
-    if split != "holdout":
-        return split, 0
-    return "validation", splits.VALIDATION_RANGES["holdout"].start - splits.SPLITS["validation"].start
-
-
 def collect(policy: Any, task: str, n_demos: int, split: str = "calibration",
             run_dir: Path | None = None, progress: bool = True) -> dict[str, HeadData]:
     """Spool both heads' logits over the first ``n_demos`` successful expert demonstrations
     (:func:`uanb.sim.demos.expert_episodes` on consecutive seeds of ``split``; ``"holdout"``:
     the validation seeds reserved for held-out calibration metrics)."""
     from ..sim import splits
-    from ..sim.demos import expert_episodes, seed_budget
+    from ..sim.demos import expert_episodes, seed_budget, tries_for
 
     run_dir = Path(run_dir or default_run_dir())
     out = _collect_dir(run_dir, policy.checkpoint_hash, task, split, n_demos)
     if not (out / "meta.json").is_file():
         out.mkdir(parents=True, exist_ok=True)
         pick, targets, demo, rows_place = [], {h: [] for h in HEADS}, [], []
-        source, start = _demo_seeds(split)
-        tries = seed_budget(source, n_demos, start)
-        if split == "holdout" and tries[-1] not in splits.VALIDATION_RANGES["holdout"]:
-            raise ValueError(f"{n_demos} held-out demonstrations would try seeds up to {tries[-1]}, "
-                             f"beyond the held-out range {splits.VALIDATION_RANGES['holdout']}")
-        run = expert_episodes(task, source, n_demos, start=start, record=policy.calibration_logits,
+        tries = (splits.validation_seeds("holdout", tries_for(n_demos)) if split == "holdout"
+                 else seed_budget(split, n_demos))
+        run = expert_episodes(task, seeds=tries, n=n_demos, record=policy.calibration_logits,
                               begin=lambda seed: policy.begin_episode(task, seed))
         for episode in run:
             for s in (step.record for step in episode.steps):
@@ -242,20 +229,6 @@ def sweep(factory: Callable[[], Any], tasks: Sequence[str], seeds: Sequence[int]
         means = {t: np.mean([r["reward"] for r in rows if r["method"] == f"{v}@{t:g}"]) for t in taus_px}
         chosen[v] = float(max(taus_px, key=lambda t: (means[t], -t)))  # ties → smaller τ
     return chosen, rows
-
-
-def evaluate_test(factory: Callable[[], Any], tasks: Sequence[str], n_episodes: int,
-                  taus: dict[str, float], temperatures: dict[str, dict[str, float]],
-                  store: EpisodeStore | str | os.PathLike[str], workers: int | None = None,
-                  progress: bool = True, start: int = 0) -> list[dict[str, Any]]:
-    """The final methods on the first ``n_episodes`` development seeds of each task (paired).
-
-    Test-split seeds run only through :meth:`CLIPortStudy.test`, which checks the committed
-    pre-registration first."""
-    from ..sim import splits
-
-    return evaluate(factory, list(tasks), final_methods(taus), splits.seeds("development", n_episodes, start),
-                    store, temperatures=temperatures, workers=workers, progress=progress)
 
 
 PREREGISTRATION = Path(__file__).resolve().parents[2] / "figures" / "paper" / "04_cliport_preregistration.json"

@@ -84,6 +84,7 @@ def run(mode: str = "paper", run_dir: str | os.PathLike[str] | None = None, work
     from ..sim import splits
 
     s = MODES[mode]
+    test_split = splits.reported_split(mode)
     run_dir = Path(run_dir or st.default_run_dir())
     tasks = list(PAPER_TASKS)
     study = st.CLIPortStudy(run_dir, weights=weights, workers=workers)
@@ -102,14 +103,14 @@ def run(mode: str = "paper", run_dir: str | os.PathLike[str] | None = None, work
     collect_all(run_dir, st.MAIN_TASKS, s.n_holdout, "holdout", weights, workers)
     study.size_study(st.MAIN_TASKS, s.sizes, s.n_holdout)
     stage(f"test: first {s.first_test} episodes per task")
-    study.test(tasks, s.first_test, taus, temps, split=splits.reported_split(mode))
+    study.test(tasks, s.first_test, taus, temps, split=test_split)
     stage("calibration-set size: validation rewards")
     st.save_json(run_dir / "size_study_gain.json",
                  study.size_gain(st.MAIN_TASKS, s.sizes, s.n_val_gain, taus["ua_pick_cal"]))
     stage(f"test: up to {s.n_test} episodes per task (seed-major)")
     step = max(s.first_test, 50)
     for n in range(s.first_test + step, s.n_test + step, step):
-        study.test(tasks, min(n, s.n_test), taus, temps, split=splits.reported_split(mode))
+        study.test(tasks, min(n, s.n_test), taus, temps, split=test_split)
         stage(f"  {min(n, s.n_test)} test episodes per task stored")
     stage("done")
 
