@@ -5,8 +5,8 @@ Weights live in ``uanb/heads/weights/<name>.pt`` (a plain state dict, loaded wit
 configuration, the demonstration seeds and counts, the simulator version, the code commit, the
 sha256 of the file and of the state dict, the losses, the training curve and the wall time.
 :func:`load_cliport` refuses a file whose sha256 or vocabulary does not match its provenance.
-:func:`load_or_train` loads the committed weights, or trains them (``make pretrain``) when
-they are missing or ``retrain=True``.
+Retraining them is :func:`uanb.train.cliport.pretrain` (``make pretrain``): training sits
+above the heads, so this module never imports it.
 """
 
 from __future__ import annotations
@@ -71,16 +71,3 @@ def load_cliport(name: str = DEFAULT_CLIPORT,
 def cliport_policy(name: str = DEFAULT_CLIPORT, bf16: bool = True) -> CLIPortPolicy:
     """A :class:`CLIPortPolicy` over the committed weights (picklable via this module function)."""
     return CLIPortPolicy(load_cliport(name), bf16=bf16, name=f"CLIPort-style head ({name})")
-
-
-def load_or_train(name: str = DEFAULT_CLIPORT, retrain: bool = False, **train_kwargs: Any) -> CLIPortHead:
-    """Load the committed weights; train and export them first when missing or ``retrain``."""
-    if not retrain:
-        try:
-            return load_cliport(name)
-        except FileNotFoundError:
-            pass
-    from ..train.cliport import pretrain
-
-    pretrain(name=name, **train_kwargs)
-    return load_cliport(name)
