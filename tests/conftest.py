@@ -49,9 +49,9 @@ def make_notebook(tmp_path: Path) -> Callable[..., Path]:
 @pytest.fixture(scope="session")
 def checked_run(tmp_path_factory: pytest.TempPathFactory):
     """``checked_run(spec)``: the notebook's one quick-mode execution under nbval, run on first
-    use and shared by every test of the session (see :mod:`uanb.notebook_check`). The study
+    use and shared by every test of the session (see :mod:`uanb.repro.notebook_check`). The study
     caches go to one fresh folder per session (notebooks 04 and 07 share it), never runs/."""
-    from uanb.notebook_check import run_under_nbval
+    from uanb.repro.notebook_check import run_under_nbval
 
     cache: dict[str, object] = {}
     study_dir = tmp_path_factory.mktemp("study-runs")

@@ -245,7 +245,7 @@ PARAMETERS = ('mode = "quick"\noutput_dir = "."\nn_simulations = 1  # per point\
 
 def _fake_runs(monkeypatch) -> dict:
     """Replace run_notebook by a recorder of the overrides each notebook would receive."""
-    from uanb import reproduce
+    from uanb.repro import reproduce
 
     seen: dict = {}
 
@@ -258,7 +258,7 @@ def _fake_runs(monkeypatch) -> dict:
 
 
 def _main(tmp_path, specs, *sets):
-    from uanb import reproduce
+    from uanb.repro import reproduce
 
     argv = [a for s in sets for a in ("--set", s)]
     return reproduce.main(argv, manifest=tuple(specs), figures_root=tmp_path / "figures",
@@ -266,7 +266,7 @@ def _main(tmp_path, specs, *sets):
 
 
 def _spec(path, name="00_tiny"):
-    from uanb.reproduce import NotebookSpec
+    from uanb.repro.reproduce import NotebookSpec
 
     return NotebookSpec(name=name, path=path, parameters={"quick": {}, "paper": {}})
 
@@ -308,7 +308,7 @@ def test_valid_set_overrides_reach_only_the_notebooks_that_declare_them(make_not
 
 
 def test_run_notebook_refuses_an_override_its_notebook_does_not_declare(make_notebook, tmp_path):
-    from uanb.reproduce import ReproductionError, run_notebook
+    from uanb.repro.reproduce import ReproductionError, run_notebook
 
     notebook = make_notebook("00_tiny", PARAMETERS, ["raise RuntimeError('must not run')"])
     with pytest.raises(ReproductionError, match="no parameter 'n_sims'"):
@@ -317,7 +317,7 @@ def test_run_notebook_refuses_an_override_its_notebook_does_not_declare(make_not
 
 
 def test_every_manifest_parameter_is_declared_by_its_notebook_with_its_type():
-    from uanb.reproduce import MANIFEST, check_override, notebook_parameters
+    from uanb.repro.reproduce import MANIFEST, check_override, notebook_parameters
 
     for spec in MANIFEST:
         declared = notebook_parameters(spec.resolved_path())

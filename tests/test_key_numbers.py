@@ -2,7 +2,7 @@
 
 The numbers come from the one quick-mode execution per notebook that ``test_notebooks.py``
 checks under nbval (the ``checked_run`` fixture), so nothing runs twice. ``make test-kernels``
-runs this file again under other CPU kernel paths (``uanb/kernel_paths.py``): a number that
+runs this file again under other CPU kernel paths (``uanb/repro/kernel_paths.py``): a number that
 moves there depends on how the CPU sums floats and must be computed more stably, not rounded.
 
 Tolerances, by where a number comes from:
@@ -30,7 +30,7 @@ import math
 
 import pytest
 
-from uanb.reproduce import MANIFEST
+from uanb.repro.reproduce import MANIFEST
 
 EXACT = 0.0
 CONVEX = 1e-6

@@ -10,7 +10,7 @@ sim = pytest.importorskip("uanb.sim", reason="the simulator extra (pybullet) is 
 
 from uanb.evaluate import evaluate, greedy, summarize, ua  # noqa: E402
 from uanb.evaluate.calibrate import TemperatureStore, calibrate  # noqa: E402
-from uanb.evaluate.noisy_expert import make_noisy_expert  # noqa: E402
+from uanb.heads.noisy_expert import make_noisy_expert  # noqa: E402
 
 TASK = "stack-block-pyramid-seq-seen-colors"
 

@@ -1,7 +1,7 @@
 """Each notebook of the manifest runs in quick mode, matches its stored outputs, and delivers
 what it promises.
 
-One execution per notebook (:mod:`uanb.notebook_check`): nbval executes a copy prepared with the
+One execution per notebook (:mod:`uanb.repro.notebook_check`): nbval executes a copy prepared with the
 quick-mode parameters and compares the cells marked ``# NBVAL_CHECK_OUTPUT``; lax mode alone
 would let a near-empty notebook pass, so the tests then check the figures and key numbers that
 the same execution wrote (``tests/test_key_numbers.py`` checks their values).
@@ -15,8 +15,8 @@ import math
 import nbformat
 import pytest
 
-from uanb.notebook_outputs import is_checked
-from uanb.reproduce import MANIFEST, check_promises, run_notebook
+from uanb.repro.notebook_outputs import is_checked
+from uanb.repro.reproduce import MANIFEST, check_promises, run_notebook
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from uanb.output_diff import compare_folders
+from uanb.repro.output_diff import compare_folders
 
 
 def _folder(root: Path, name: str, numbers: dict, rows: list[str]) -> Path:

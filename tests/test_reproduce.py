@@ -1,4 +1,4 @@
-"""The papermill reproduction driver (uanb.reproduce), on tiny throwaway notebooks."""
+"""The papermill reproduction driver (uanb.repro.reproduce), on tiny throwaway notebooks."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from uanb import reproduce
-from uanb.reproduce import NotebookSpec, ReproductionError
+from uanb.repro import reproduce
+from uanb.repro.reproduce import NotebookSpec, ReproductionError
 
 PARAMETERS = 'mode = "quick"\noutput_dir = "."\nn_simulations = 1\n'
 
@@ -151,7 +151,7 @@ def test_missing_promised_figure_is_reported(make_notebook, kernel_can_import_ua
 
 
 def test_parse_overrides_reads_json_values_and_refuses_malformed_items():
-    from uanb.reproduce import parse_overrides
+    from uanb.repro.reproduce import parse_overrides
 
     assert parse_overrides(["run_missing=false", "n_test=1000", "taus_px=[2, 5]", "run_dir=../runs/x"]) == {
         "run_missing": False, "n_test": 1000, "taus_px": [2, 5], "run_dir": "../runs/x"}

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from uanb import selection as sel
-from uanb import selection_demos as demos
+from uanb.teaching import selection_demos as demos
 
 
 @pytest.fixture(scope="module")
@@ -170,7 +170,7 @@ def test_figures_of_the_notebook_are_drawn(toy):
     import matplotlib
 
     matplotlib.use("Agg")
-    from uanb import plots_selection as ps
+    from uanb.plots import selection as ps
 
     p = demos.softmax_grid(toy.logits, 1.0)
     figs = [
@@ -193,7 +193,7 @@ def test_figures_of_the_notebook_are_drawn(toy):
 
 
 def test_ua_explorer_prints_the_note_and_returns_none_when_headless(toy, capsys, monkeypatch):
-    from uanb import plots_selection as ps
+    from uanb.plots import selection as ps
 
     monkeypatch.setenv("UANB_HEADLESS", "1")
     assert ps.ua_explorer(toy.logits) is None

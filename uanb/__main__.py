@@ -31,7 +31,7 @@ def cmd_bootstrap(args: argparse.Namespace) -> int:
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     """Execute the notebooks with papermill and publish figures/tables."""
-    from uanb import reproduce
+    from uanb.repro import reproduce
 
     argv = ["--mode", args.mode]
     for name in args.only or ():
@@ -70,7 +70,7 @@ def _kernel_path_tier() -> int:
     """The notebooks and the key-number tests again under each alternative CPU kernel path."""
     import time
 
-    from uanb.kernel_paths import KERNEL_PATHS, KERNEL_PATH_TESTS
+    from uanb.repro.kernel_paths import KERNEL_PATHS, KERNEL_PATH_TESTS
 
     failed = []
     for name, env in KERNEL_PATHS.items():
@@ -134,14 +134,14 @@ def cmd_pretrain(args: argparse.Namespace) -> int:
 
 def cmd_refresh_outputs(args: argparse.Namespace) -> int:
     """Re-execute notebooks; keep only the outputs that nbval checks."""
-    from uanb import notebook_outputs
+    from uanb.repro import notebook_outputs
 
     return notebook_outputs.main(args.names)
 
 
 def cmd_compare_outputs(args: argparse.Namespace) -> int:
     """Diff the key numbers and tables of two output folders."""
-    from uanb import output_diff
+    from uanb.repro import output_diff
 
     return output_diff.main(args.argv)
 

@@ -73,7 +73,7 @@ def log_slider_explorer(
 def temperature_explorer(logits: Any, labels: Any, fitted: float, n_bins: int = 15) -> Any:
     """Reliability diagram of softmax(logits / T) under a live T slider starting at T = 1."""
     from .calibration import apply_temperature, top_label_pairs
-    from .plots import reliability_diagrams
+    from .plots.calibration import reliability_diagrams
 
     def draw(t: float) -> Any:
         c, y = top_label_pairs(apply_temperature(logits, t, logits.ndim - 1), labels)
@@ -81,3 +81,40 @@ def temperature_explorer(logits: Any, labels: Any, fitted: float, n_bins: int = 
         return reliability_diagrams({f"T = {t:.2f}{tag}": (c, y)}, n_bins)
 
     return log_slider_explorer(draw, value=1.0, low=0.1, high=100.0, description="T")
+
+
+def ua_explorer(logits: Any, tau: float = 3.0, temperature: float = 1.0, metric: str = "l2") -> Any:
+    """S(a) with greedy and UA marked, under live τ and T sliders.
+
+    Headless (see :func:`is_headless`), nothing is drawn: the notebook shows a
+    static grid of (τ, T) values instead, and this prints a note saying so. Returns the widget
+    (or None when headless).
+    """
+    from .plots.selection import tau_temperature_grid
+
+    if is_headless():
+        print(HEADLESS_NOTE.replace("this slider", "these sliders"))
+        return None
+    import ipywidgets as widgets
+    import matplotlib.pyplot as plt
+    from IPython.display import display
+
+    out = widgets.Output()
+    tau_slider = widgets.FloatSlider(value=tau, min=0.5, max=15.0, step=0.25, description="τ",
+                                     continuous_update=False)
+    t_slider = widgets.FloatLogSlider(value=temperature, base=10, min=-2, max=2, step=0.02, description="T",
+                                      continuous_update=False)
+
+    def redraw(change: Any = None) -> None:
+        with out:
+            out.clear_output(wait=True)
+            fig = tau_temperature_grid(logits, [tau_slider.value], [t_slider.value], metric)
+            display(fig)
+            plt.close(fig)
+
+    tau_slider.observe(redraw, names="value")
+    t_slider.observe(redraw, names="value")
+    redraw()
+    box = widgets.VBox([widgets.HBox([tau_slider, t_slider]), out])
+    display(box)
+    return box

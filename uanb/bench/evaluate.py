@@ -36,7 +36,7 @@ def engine_episodes(task: str, seeds: list[int], executor: str, workers: int) ->
     """Seconds for the engine to run the noisy expert (greedy) on ``seeds``."""
     from .. import sim
     from ..evaluate import evaluate, greedy
-    from ..evaluate.noisy_expert import make_noisy_expert
+    from ..heads.noisy_expert import make_noisy_expert
 
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()

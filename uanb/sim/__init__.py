@@ -9,8 +9,7 @@
   :mod:`~uanb.sim.suction` (the tool and the pick-place primitive), :mod:`~uanb.sim.camera`
   (workspace, pixel ↔ world, heightmap), :mod:`~uanb.sim.splits` (seed splits),
   :mod:`~uanb.sim.tasks` (one file per task family), :mod:`~uanb.sim.registry`,
-  :mod:`~uanb.sim.env`, :mod:`~uanb.sim.demos` (expert demonstrations),
-  :mod:`~uanb.sim.mechanism` (pick-offset curves).
+  :mod:`~uanb.sim.env`, :mod:`~uanb.sim.demos` (expert demonstrations).
 """
 
 from .camera import (BOUNDS, IMAGE_SHAPE, PICK_GRID, PIXEL_SIZE, PLACE_GRID, pixel_to_world,

@@ -4,10 +4,10 @@ The values below were chosen before any head was trained, from Ravens' own setti
 Ravens has one (240 Hz, a suction tip that freezes the contacted object, a 50 N position
 constraint, ~1 m/s travel and ~0.3 m/s descent) and from pybullet's defaults otherwise
 (friction 0.5, 50 solver iterations, no restitution). They were then frozen by measurement,
-not tuned to make any claim come out: the pick-offset curve of :mod:`uanb.sim.mechanism`
+not tuned to make any claim come out: the pick-offset curve of :mod:`uanb.teaching.mechanism`
 (notebook 03) was measured *with* these numbers and is reported as it came out.
 
-Measured with these numbers (``uanb.sim.mechanism.offset_sweep``, 15 offsets 0–35 mm; block
+Measured with these numbers (``uanb.teaching.mechanism.offset_sweep``, 15 offsets 0–35 mm; block
 16 directions, each of the 20 kit shapes 8 directions; 5280 real pick-and-places, 93 s on one
 core): a 4 cm block is placed on target from every pick up to 20 mm from its centre, by 56 % of
 picks at 22.5 mm, 19 % at 25 mm and none from 30 mm (50 % at 22.9 mm); the kit shapes, whose

@@ -35,7 +35,7 @@ class Settings:
 
 
 #: Settings field → the name of the same number among notebook 04's (and 07's) parameters in
-#: :data:`uanb.reproduce.MANIFEST`, where the quick and paper values are defined.
+#: :data:`uanb.repro.reproduce.MANIFEST`, where the quick and paper values are defined.
 MANIFEST_NAMES = {"n_cal": "n_calibration", "n_holdout": "n_holdout", "sizes": "calibration_sizes",
                   "n_val": "n_validation", "taus_px": "taus_px", "n_test": "n_test"}
 #: The numbers only this run uses (validation episodes of the size study, first test block).
@@ -45,7 +45,7 @@ RUN_ONLY = {"paper": {"n_val_gain": 10, "first_test": 100},
 
 def manifest_parameters(mode: str) -> dict:
     """Notebook 04's parameters for ``mode`` in the reproduction manifest."""
-    from ..reproduce import MANIFEST
+    from ..repro.reproduce import MANIFEST
 
     (spec,) = (s for s in MANIFEST if s.name == "04_cliport")
     return dict(spec.parameters[mode])

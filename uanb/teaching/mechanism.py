@@ -24,11 +24,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .expert import place_action
-from .objects import KIT_SHAPES, block, kit_shape
-from .suction import PickPlace, SuctionTool, pick_place
-from .tasks.base import pose_matches
-from .world import World
+from ..sim.expert import place_action
+from ..sim.objects import KIT_SHAPES, block, kit_shape
+from ..sim.suction import PickPlace, SuctionTool, pick_place
+from ..sim.tasks.base import pose_matches
+from ..sim.world import World
 
 START = (0.45, -0.2)
 TARGET = (0.55, 0.2, 0.6)  # x, y, yaw of the place target

@@ -28,16 +28,10 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .calibration import apply_temperature
-from .geometry import Metric
-from .selection import (
-    SparseSearch,
-    greedy,
-    neighbourhood_sum,
-    ua_select,
-    ua_sparse_select,
-)
-from .selection.reference import brute_force_sum, sparse_select_dense
+from ..calibration import apply_temperature
+from ..geometry import Metric
+from ..selection import SparseSearch, greedy, neighbourhood_sum, ua_select, ua_sparse_select
+from ..selection.reference import brute_force_sum, sparse_select_dense
 
 TOY_SHAPE = (40, 40)
 TOY_OBJECT = (24, 14)  # row, col of the object's centre

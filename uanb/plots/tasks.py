@@ -13,8 +13,8 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from .camera import BOUNDS
-from .mechanism import Trial, success_curve
+from ..sim.camera import BOUNDS
+from ..teaching.mechanism import Trial, success_curve
 
 EXTENT = (BOUNDS[0, 0], BOUNDS[0, 1], BOUNDS[1, 0], BOUNDS[1, 1])
 
@@ -177,7 +177,7 @@ def pick_cases_figure(cases, crop: float = 0.09):
     """Centred vs edge vs missed pick on one block: the scene before (pick ×) and after (target ○)."""
     import matplotlib.pyplot as plt
 
-    from .mechanism import START, TARGET
+    from ..teaching.mechanism import START, TARGET
 
     fig, axes = plt.subplots(2, len(cases), figsize=(2.5 * len(cases), 5.2), squeeze=False)
     for k, (label, trial, before, after, action) in enumerate(cases):

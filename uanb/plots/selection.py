@@ -13,9 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from .plots import GAP_COLOUR, OUTPUT_COLOUR, _pyplot, heatmap_panels
-from .selection import gaussian_blur, gaussian_select, greedy, neighbourhood_sum, ua_select
-from .selection_demos import softmax_grid
+from .calibration import GAP_COLOUR, OUTPUT_COLOUR, _pyplot, heatmap_panels
+from ..selection import gaussian_blur, gaussian_select, greedy, neighbourhood_sum, ua_select
+from ..teaching.selection_demos import softmax_grid
 
 GREEDY_STYLE = "wo"  # heatmap_panels format strings (the circle is made hollow afterwards)
 UA_STYLE = "r+"
@@ -222,7 +222,7 @@ def rvt_gaussian_figure(toy_probs: np.ndarray, rotation_probs: np.ndarray, sigma
                         bin_degrees: float = 5.0):
     """RVT's blur: its kernel beside a box, the blurred toy heatmap, and a rotation axis
     blurred with zero padding (RVT) and with wrap-around."""
-    from .selection import gaussian_weights
+    from ..selection import gaussian_weights
 
     plt = _pyplot()
     fig = plt.figure(figsize=(13, 3.9))
@@ -337,45 +337,8 @@ def speed_figure(rows: Sequence[Mapping[str, Any]]):
     return fig
 
 
-def ua_explorer(logits: np.ndarray, tau: float = 3.0, temperature: float = 1.0, metric: str = "l2") -> Any:
-    """S(a) with greedy and UA marked, under live τ and T sliders.
-
-    Headless (see :func:`uanb.widgets.is_headless`), nothing is drawn: the notebook shows a
-    static grid of (τ, T) values instead, and this prints a note saying so. Returns the widget
-    (or None when headless).
-    """
-    from .widgets import HEADLESS_NOTE, is_headless
-
-    if is_headless():
-        print(HEADLESS_NOTE.replace("this slider", "these sliders"))
-        return None
-    import ipywidgets as widgets
-    import matplotlib.pyplot as plt
-    from IPython.display import display
-
-    out = widgets.Output()
-    tau_slider = widgets.FloatSlider(value=tau, min=0.5, max=15.0, step=0.25, description="τ",
-                                     continuous_update=False)
-    t_slider = widgets.FloatLogSlider(value=temperature, base=10, min=-2, max=2, step=0.02, description="T",
-                                      continuous_update=False)
-
-    def redraw(change: Any = None) -> None:
-        with out:
-            out.clear_output(wait=True)
-            fig = tau_temperature_grid(logits, [tau_slider.value], [t_slider.value], metric)
-            display(fig)
-            plt.close(fig)
-
-    tau_slider.observe(redraw, names="value")
-    t_slider.observe(redraw, names="value")
-    redraw()
-    box = widgets.VBox([widgets.HBox([tau_slider, t_slider]), out])
-    display(box)
-    return box
-
-
 __all__ = [
     "authors_division_figure", "neighbourhood_stencils_figure", "rvt_gaussian_figure", "sparse_search_figure",
     "speed_figure", "tau_sweep_figure", "tau_temperature_grid", "temperature_choice_figure",
-    "toy_selection_figure", "ua_explorer",
+    "toy_selection_figure",
 ]

@@ -57,7 +57,7 @@ def refresh(path: Path) -> int:
 
 def main(names: Sequence[str]) -> int:
     """Refresh the named notebooks (all of notebooks/ when none are named)."""
-    from .artifacts import repo_root
+    from ..artifacts import repo_root
 
     folder = repo_root() / "notebooks"
     paths = [folder / f"{n}.ipynb" for n in names] if names else sorted(folder.glob("*.ipynb"))

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from .calibration.metrics import expected_calibration_error, reliability_bins
+from ..calibration.metrics import expected_calibration_error, reliability_bins
 
 OUTPUT_COLOUR = "#1f4e9c"
 GAP_COLOUR = "#e8776f"
@@ -125,7 +125,7 @@ def nll_convexity_figure(betas: np.ndarray, nll: np.ndarray, fitted_beta: float)
 def temperature_sweep_figure(logits: np.ndarray, labels: np.ndarray, temperatures: Sequence[float],
                              n_bins: int = 15, fitted: float | None = None):
     """Reliability diagrams of softmax(logits / T) for several T (the static slider)."""
-    from .calibration import apply_temperature, top_label_pairs
+    from ..calibration import apply_temperature, top_label_pairs
 
     panels = {}
     for t in temperatures:

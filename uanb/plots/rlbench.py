@@ -12,7 +12,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from .geometry import BOUNDS, CAMERA_NAMES, VIEW_NAMES
+from ..sim.rlbench.geometry import BOUNDS, CAMERA_NAMES, VIEW_NAMES
 
 
 def _wrap(text: str, width: int = 30) -> str:

@@ -10,7 +10,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .calibration.metrics import debiased_calibration_error, expected_calibration_error
+from ..calibration.metrics import debiased_calibration_error, expected_calibration_error
 
 
 def calibrated_pairs(n: int, rng: np.random.Generator, a: float = 4.0, b: float = 1.5):

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from .plots import _pyplot
+from .calibration import _pyplot
 
 METHOD_COLOURS = {"greedy": "#555555", "ua_pick_T1": "#9ecae1", "ua_pick_cal": "#1f4e9c",
                   "ua_both_T1": "#fdae6b", "ua_both_cal": "#d94801"}
@@ -100,7 +100,7 @@ def offsets_figure(offsets: Mapping[tuple[str, str], np.ndarray], tasks: Sequenc
 def failures_figure(counts: Sequence[Mapping[str, Any]], tasks: Sequence[str],
                     methods: Sequence[str] = ("greedy", "ua_pick_cal")):
     """Failure types per step (fraction of steps) for each task and method, stacked bars."""
-    from .studies.cliport import FAILURES
+    from ..studies.cliport import FAILURES
 
     plt = _pyplot()
     by = {(c["task"], c["method"]): c for c in counts}
