@@ -165,7 +165,7 @@ def _value(v):
 
 
 @pytest.mark.parametrize("mode", reproduce.MODES)
-def test_the_cliport_run_uses_the_manifests_settings_of_notebooks_04_and_07(mode) -> None:
+def test_the_cliport_run_uses_the_settings_notebooks_04_and_07_read(mode) -> None:
     """`python -m uanb.studies.cliport_run --mode M` produces what notebooks 04 and 07 read in mode M."""
     from uanb.studies import cliport, cliport_run
 
@@ -173,24 +173,41 @@ def test_the_cliport_run_uses_the_manifests_settings_of_notebooks_04_and_07(mode
     specs = {s.name: s for s in reproduce.MANIFEST}
     for notebook in ("04_cliport", "07_distractors"):
         params = specs[notebook].parameters[mode]
-        shared = {f: n for f, n in cliport_run.MANIFEST_NAMES.items() if n in params}
-        assert shared, notebook
+        shared = {f: n for f, n in cliport_run.STUDY_NAMES.items() if n in params}
+        assert {"run_dir", "n_cal", "n_val", "taus_px", "n_test"} <= set(shared), notebook
         for field_name, name in shared.items():
-            assert _value(getattr(settings, field_name)) == params[name], (notebook, mode, name)
-    assert set(cliport_run.MANIFEST_NAMES) | set(cliport_run.RUN_ONLY[mode]) == set(
-        cliport_run.Settings.__dataclass_fields__)
+            value = _value(getattr(settings, field_name))
+            if field_name == "run_dir":  # the notebooks run in notebooks/
+                value = "../" + value
+            assert value == params[name], (notebook, mode, name)
+    assert set(cliport_run.STUDY_NAMES) == set(cliport_run.Settings.__dataclass_fields__)
     if mode == "paper":
         assert list(cliport.TAUS_PX) == specs["04_cliport"].parameters["paper"]["taus_px"]
 
 
-def test_notebooks_04_and_07_default_to_the_quick_settings_of_the_cliport_run() -> None:
+def test_quick_and_paper_studies_never_share_a_run_directory() -> None:
     from uanb.studies import cliport_run
 
-    quick = {s.name: s.parameters["quick"] for s in reproduce.MANIFEST}
-    for notebook in ("04_cliport", "07_distractors"):
-        spec = next(s for s in reproduce.MANIFEST if s.name == notebook)
+    assert cliport_run.MODES["quick"].run_dir != cliport_run.MODES["paper"].run_dir
+
+
+def test_every_notebook_defaults_to_its_quick_settings() -> None:
+    """A notebook opened by hand runs what `make reproduce` runs: its parameters cell restates
+    the quick values of :mod:`uanb.modes` (only ``mode`` and ``output_dir`` differ)."""
+    for spec in reproduce.MANIFEST:
         declared = reproduce.notebook_parameters(spec.resolved_path())
-        for field_name, name in cliport_run.MANIFEST_NAMES.items():
-            if name in quick[notebook]:
-                assert declared[name] == quick[notebook][name] == _value(
-                    getattr(cliport_run.MODES["quick"], field_name)), (notebook, name)
+        quick = spec.parameters["quick"]
+        assert set(quick) <= set(declared), spec.name
+        assert {k: declared[k] for k in quick} == quick, spec.name
+
+
+def test_unknown_modes_and_notebooks_are_refused() -> None:
+    from uanb import modes
+    from uanb.studies import cliport_run
+
+    with pytest.raises(ValueError, match="valid modes: quick, paper"):
+        modes.notebook_parameters("01_calibration_and_ece", "interactive")
+    with pytest.raises(ValueError, match="no settings for notebook"):
+        modes.notebook_parameters("99_missing", "quick")
+    with pytest.raises(ValueError, match="valid modes"):
+        cliport_run.settings("fast")

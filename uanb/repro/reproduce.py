@@ -25,8 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from uanb.artifacts import INDEX_NAME, merge_index, repo_root
-
-MODES = ("quick", "paper")
+from uanb.modes import MODES, NOTEBOOK_PARAMETERS
 STAGING_NAME = ".staging"
 
 
@@ -57,13 +56,11 @@ class NotebookSpec:
         return f"{self.name}.json"
 
 
+#: the notebooks in order; their quick and paper parameters are :data:`uanb.modes.NOTEBOOK_PARAMETERS`
 MANIFEST: tuple[NotebookSpec, ...] = (
     NotebookSpec(
         name="01_calibration_and_ece",
-        parameters={
-            "quick": {"n_simulations": 200},
-            "paper": {"n_simulations": 2000},
-        },
+        parameters=NOTEBOOK_PARAMETERS["01_calibration_and_ece"],
         figures=(
             "01_reliability_classifier.png",
             "01_ece_bias.png",
@@ -82,12 +79,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
     ),
     NotebookSpec(
         name="02_uncertainty_aware_selection",
-        parameters={
-            "quick": {"speed_sides": [8, 12, 16, 24, 32, 48, 64, 100], "speed_repeats": 3,
-                      "brute_force_max_cells": 4096},
-            "paper": {"speed_sides": [8, 12, 16, 20, 24, 32, 48, 64, 80, 100], "speed_repeats": 9,
-                      "brute_force_max_cells": 13824},
-        },
+        parameters=NOTEBOOK_PARAMETERS["02_uncertainty_aware_selection"],
         figures=(
             "02_toy_greedy_vs_ua.png",
             "02_choice_vs_temperature.png",
@@ -120,10 +112,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
     ),
     NotebookSpec(
         name="03_tasks",
-        parameters={
-            "quick": {"n_directions": 4, "n_kit_shapes": 6, "n_expert_seeds": 3},
-            "paper": {"n_directions": 16, "n_kit_shapes": 20, "n_expert_seeds": 20},
-        },
+        parameters=NOTEBOOK_PARAMETERS["03_tasks"],
         figures=(
             "03_scenes.png",
             "03_rollout_strip.png",
@@ -142,8 +131,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
     ),
     NotebookSpec(
         name="03b_rlbench_tasks",
-        parameters={"quick": {"n_expert_seeds": 3, "max_frames": 7},
-                    "paper": {"n_expert_seeds": 50, "max_frames": 8}},
+        parameters=NOTEBOOK_PARAMETERS["03b_rlbench_tasks"],
         figures=("03b_scenes.png", "03b_cameras.png", "03b_cloud_voxels.png",
                  "03b_virtual_views.png", "03b_rollouts.png"),
         key_numbers=("n_tasks", "n_peract_tasks", "expert_min_success", "voxel_size_cm",
@@ -151,10 +139,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
     ),
     NotebookSpec(
         name="03c_evaluation_engine",
-        parameters={
-            "quick": {"n_calibration": 5, "n_episodes": 4},
-            "paper": {"n_calibration": 25, "n_episodes": 50},
-        },
+        parameters=NOTEBOOK_PARAMETERS["03c_evaluation_engine"],
         figures=("03c_pick_outcomes.png",),
         key_numbers=(
             "pick_temperature_first_task",
@@ -165,13 +150,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
     ),
     NotebookSpec(
         name="04_cliport",
-        parameters={
-            "quick": {"run_dir": "../runs/cliport-quick", "n_calibration": 5, "calibration_sizes": [2, 5],
-                      "n_holdout": 2, "n_validation": 2, "taus_px": [5], "n_test": 3, "n_cases": 2},
-            "paper": {"run_dir": "../runs/cliport", "n_calibration": 100,
-                      "calibration_sizes": [5, 10, 25, 50, 100], "n_holdout": 20, "n_validation": 10,
-                      "taus_px": [2, 5, 7, 10], "n_test": 1000, "n_cases": 3},
-        },
+        parameters=NOTEBOOK_PARAMETERS["04_cliport"],
         figures=("04_training_curve.png", "04_reliability_pick.png", "04_reliability_place.png",
                  "04_tau_sweep.png", "04_calibration_size.png", "04_results.png", "04_qualitative_0.png",
                  "04_pick_offsets.png", "04_failures.png"),
@@ -183,12 +162,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
     ),
     NotebookSpec(
         name="07_distractors",
-        parameters={
-            "quick": {"run_dir": "../runs/cliport-quick", "n_calibration": 5, "n_validation": 2,
-                      "taus_px": [5], "n_test": 3, "n_cases": 10},
-            "paper": {"run_dir": "../runs/cliport", "n_calibration": 100, "n_validation": 10,
-                      "taus_px": [2, 5, 7, 10], "n_test": 1000, "n_cases": 40},
-        },
+        parameters=NOTEBOOK_PARAMETERS["07_distractors"],
         figures=("07_distractor_case.png", "07_results.png"),
         key_numbers=("test_episodes_per_task", "greedy_distractor_grasps_replayed", "ua_avoids_distractor_cases",
                      "greedy_stack_diff_sizes", "greedy_assembling_diff_sizes",

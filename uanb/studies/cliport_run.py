@@ -16,14 +16,17 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..artifacts import repo_root
+from ..modes import CLIPORT_STUDY
 from ..sim.registry import PAPER_TASKS
 from . import cliport as st
 
 
 @dataclass(frozen=True)
 class Settings:
-    """A mode's sizes (demonstrations and episodes per task)."""
+    """A mode's sizes (demonstrations and episodes per task), from :data:`uanb.modes.CLIPORT_STUDY`."""
 
+    run_dir: str  # relative to the repository root
     n_cal: int
     n_holdout: int
     sizes: tuple[int, ...]
@@ -34,31 +37,21 @@ class Settings:
     first_test: int
 
 
-#: Settings field → the name of the same number among notebook 04's (and 07's) parameters in
-#: :data:`uanb.repro.reproduce.MANIFEST`, where the quick and paper values are defined.
-MANIFEST_NAMES = {"n_cal": "n_calibration", "n_holdout": "n_holdout", "sizes": "calibration_sizes",
-                  "n_val": "n_validation", "taus_px": "taus_px", "n_test": "n_test"}
-#: The numbers only this run uses (validation episodes of the size study, first test block).
-RUN_ONLY = {"paper": {"n_val_gain": 10, "first_test": 100},
-            "quick": {"n_val_gain": 2, "first_test": 3}}
-
-
-def manifest_parameters(mode: str) -> dict:
-    """Notebook 04's parameters for ``mode`` in the reproduction manifest."""
-    from ..repro.reproduce import MANIFEST
-
-    (spec,) = (s for s in MANIFEST if s.name == "04_cliport")
-    return dict(spec.parameters[mode])
+#: Settings field → its name in :data:`uanb.modes.CLIPORT_STUDY` (shared with notebooks 04 and 07).
+STUDY_NAMES = {"run_dir": "run_dir", "n_cal": "n_calibration", "n_holdout": "n_holdout",
+               "sizes": "calibration_sizes", "n_val": "n_validation", "n_val_gain": "n_validation_gain",
+               "taus_px": "taus_px", "n_test": "n_test", "first_test": "first_test"}
 
 
 def settings(mode: str) -> Settings:
-    """The run's sizes for ``mode``: the manifest's notebook-04 parameters plus :data:`RUN_ONLY`."""
-    p = manifest_parameters(mode)
-    shared = {f: tuple(p[n]) if isinstance(p[n], list) else p[n] for f, n in MANIFEST_NAMES.items()}
-    return Settings(**shared, **RUN_ONLY[mode])
+    """The run's sizes for ``mode`` (quick or paper)."""
+    if mode not in CLIPORT_STUDY:
+        raise ValueError(f"unknown mode {mode!r}; valid modes: {', '.join(CLIPORT_STUDY)}")
+    p = CLIPORT_STUDY[mode]
+    return Settings(**{f: tuple(p[n]) if isinstance(p[n], list) else p[n] for f, n in STUDY_NAMES.items()})
 
 
-MODES = {mode: settings(mode) for mode in RUN_ONLY}
+MODES = {mode: settings(mode) for mode in CLIPORT_STUDY}
 
 
 def _collect_task(args: tuple[str, str, int, str, str]) -> str:
@@ -85,7 +78,7 @@ def run(mode: str = "paper", run_dir: str | os.PathLike[str] | None = None, work
 
     s = MODES[mode]
     test_split = splits.reported_split(mode)
-    run_dir = Path(run_dir or st.default_run_dir())
+    run_dir = Path(run_dir) if run_dir else repo_root() / s.run_dir
     tasks = list(PAPER_TASKS)
     study = st.CLIPortStudy(run_dir, weights=weights, workers=workers)
     t0 = time.perf_counter()
@@ -118,7 +111,8 @@ def run(mode: str = "paper", run_dir: str | os.PathLike[str] | None = None, work
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--mode", choices=sorted(MODES), default="paper")
-    parser.add_argument("--run-dir", default=None)
+    parser.add_argument("--run-dir", default=None,
+                        help="default: the mode's directory (runs/cliport, runs/cliport-quick)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--weights", default=None)
     args = parser.parse_args(argv)

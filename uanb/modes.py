@@ -1,0 +1,78 @@
+"""Quick and paper settings, defined once for every notebook and study.
+
+*quick* is what ``make reproduce`` and the tests run (minutes on two cores); *paper* is the
+full-size run behind ``figures/paper/``. Three readers take their numbers from here and
+nowhere else:
+
+* the reproduction driver (:mod:`uanb.repro.reproduce`) injects :func:`notebook_parameters`
+  into each notebook with papermill;
+* the CLIPort-style study's command line (:mod:`uanb.studies.cliport_run`) runs
+  :data:`CLIPORT_STUDY` of a mode;
+* a notebook opened by hand uses its own ``parameters`` cell, whose defaults are the quick
+  values (a test checks that they agree).
+
+Plain data and the standard library only, so the lowest layer of the package can hold it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+MODES: tuple[str, ...] = ("quick", "paper")
+
+#: The CLIPort-style study's sizes per mode (demonstrations and episodes per task; τ in pixels).
+#: ``run_dir`` is relative to the repository root; quick and paper never share a directory.
+CLIPORT_STUDY: dict[str, dict[str, Any]] = {
+    "quick": {"run_dir": "runs/cliport-quick", "n_calibration": 5, "calibration_sizes": [2, 5],
+              "n_holdout": 2, "n_validation": 2, "taus_px": [5], "n_test": 3,
+              "n_validation_gain": 2, "first_test": 3},
+    "paper": {"run_dir": "runs/cliport", "n_calibration": 100, "calibration_sizes": [5, 10, 25, 50, 100],
+              "n_holdout": 20, "n_validation": 10, "taus_px": [2, 5, 7, 10], "n_test": 1000,
+              "n_validation_gain": 10, "first_test": 100},
+}
+
+#: Study settings that only the command-line run uses (the notebooks read what it stored).
+STUDY_RUN_ONLY: tuple[str, ...] = ("n_validation_gain", "first_test")
+
+
+def _study_for_notebook(mode: str, names: tuple[str, ...] | None = None) -> dict[str, Any]:
+    """The study's settings of ``mode`` as notebook parameters (``run_dir`` seen from notebooks/)."""
+    s = {k: v for k, v in CLIPORT_STUDY[mode].items() if k not in STUDY_RUN_ONLY}
+    s["run_dir"] = "../" + s["run_dir"]
+    return {k: s[k] for k in (names or tuple(s))}
+
+
+#: Notebook name → mode → the parameters papermill injects (besides ``mode`` and ``output_dir``).
+NOTEBOOK_PARAMETERS: dict[str, dict[str, dict[str, Any]]] = {
+    "01_calibration_and_ece": {"quick": {"n_simulations": 200}, "paper": {"n_simulations": 2000}},
+    "02_uncertainty_aware_selection": {
+        "quick": {"speed_sides": [8, 12, 16, 24, 32, 48, 64, 100], "speed_repeats": 3,
+                  "brute_force_max_cells": 4096},
+        "paper": {"speed_sides": [8, 12, 16, 20, 24, 32, 48, 64, 80, 100], "speed_repeats": 9,
+                  "brute_force_max_cells": 13824},
+    },
+    "03_tasks": {"quick": {"n_directions": 4, "n_kit_shapes": 6, "n_expert_seeds": 3},
+                 "paper": {"n_directions": 16, "n_kit_shapes": 20, "n_expert_seeds": 20}},
+    "03b_rlbench_tasks": {"quick": {"n_expert_seeds": 3, "max_frames": 7},
+                          "paper": {"n_expert_seeds": 50, "max_frames": 8}},
+    "03c_evaluation_engine": {"quick": {"n_calibration": 5, "n_episodes": 4},
+                              "paper": {"n_calibration": 25, "n_episodes": 50}},
+    "04_cliport": {"quick": {**_study_for_notebook("quick"), "n_cases": 2},
+                   "paper": {**_study_for_notebook("paper"), "n_cases": 3}},
+    "07_distractors": {
+        mode: {**_study_for_notebook(mode, ("run_dir", "n_calibration", "n_validation", "taus_px", "n_test")),
+               "n_cases": n_cases}
+        for mode, n_cases in (("quick", 10), ("paper", 40))
+    },
+}
+
+
+def notebook_parameters(name: str, mode: str) -> dict[str, Any]:
+    """A copy of the parameters notebook ``name`` runs with in ``mode`` (quick or paper)."""
+    if mode not in MODES:
+        raise ValueError(f"unknown mode {mode!r}; valid modes: {', '.join(MODES)}")
+    try:
+        by_mode = NOTEBOOK_PARAMETERS[name]
+    except KeyError:
+        raise ValueError(f"no settings for notebook {name!r}; known: {', '.join(NOTEBOOK_PARAMETERS)}") from None
+    return {k: list(v) if isinstance(v, list) else v for k, v in by_mode[mode].items()}
