@@ -256,17 +256,23 @@ def test_fitted_methods_need_stored_temperatures_and_names_must_be_unique(tmp_pa
 
 
 def test_calibration_step_fits_and_stores_a_temperature_per_task(tmp_path):
-    from uanb.evaluate.calibrate import TemperatureStore, calibrate
+    from uanb.calibration import CalibrationStore
+    from uanb.evaluate.calibrate import calibrate
 
-    store = TemperatureStore(tmp_path / "temps.json")
+    store = CalibrationStore(tmp_path / "calibration.json")
     temps = calibrate(engine_fakes.make_policy, TASKS, list(range(20)), store, engine_fakes.make_env)
     assert set(temps) == set(TASKS) and all(t["pick"] > 0 for t in temps.values())
-    assert store.temperatures("test-0", TASKS) == temps
-    entry = json.loads(store.path.read_text())["test-0"]["line-a"]["details"]
-    assert entry["kept"] <= entry["demos"] == 20
-    assert entry["fit_pick"]["nll_after"] <= entry["fit_pick"]["nll_before"]
-    with pytest.raises(KeyError, match="never|no temperatures"):
-        store.temperatures("test-0", ["other-task"])
+    assert store.temperatures("test-0", TASKS, 20) == temps
+    cal = store.get("test-0", "line-a", 20)
+    assert cal.seeds == list(range(20)) and cal.temperatures_ == temps["line-a"]
+    counts = cal.diagnostics_["demonstrations"]
+    assert counts["kept"] <= counts["demos"] == 20
+    assert cal.diagnostics_["pick"]["nll_after"] <= cal.diagnostics_["pick"]["nll_before"]
+    assert cal.diagnostics_["pick"]["rows"] == counts["steps"]
+    with pytest.raises(KeyError, match="no calibration stored"):
+        store.temperatures("test-0", ["other-task"], 20)
+    with pytest.raises(KeyError, match="no calibration stored"):
+        store.temperatures("test-0", TASKS, 10)  # another calibration-set size is another fit
 
 
 def test_table_i_averages_tasks_and_combines_their_standard_errors():

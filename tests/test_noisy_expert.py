@@ -9,7 +9,8 @@ import pytest
 sim = pytest.importorskip("uanb.sim", reason="the simulator extra (pybullet) is not installed")
 
 from uanb.evaluate import evaluate, greedy, summarize, ua  # noqa: E402
-from uanb.evaluate.calibrate import TemperatureStore, calibrate  # noqa: E402
+from uanb.calibration import CalibrationStore  # noqa: E402
+from uanb.evaluate.calibrate import calibrate  # noqa: E402
 from uanb.heads.noisy_expert import make_noisy_expert  # noqa: E402
 
 TASK = "stack-block-pyramid-seq-seen-colors"
@@ -17,7 +18,7 @@ TASK = "stack-block-pyramid-seq-seen-colors"
 
 def test_calibration_recovers_the_noisy_experts_overconfidence(tmp_path):
     temps = calibrate(make_noisy_expert, [TASK], sim.seeds("calibration", 3),
-                      TemperatureStore(tmp_path / "t.json"), sim.make)
+                      CalibrationStore(tmp_path / "calibration.json"), sim.make)
     assert 2.5 < temps[TASK]["pick"] < 6.0  # built with overconfidence 4
 
 

@@ -9,6 +9,7 @@ Public API (numpy arrays or torch tensors in; only numpy and scipy needed):
   :func:`debiased_calibration_error`, :func:`negative_log_likelihood`, :func:`brier_score`,
   :func:`bootstrap_interval`, :func:`reliability_bins`, :func:`calibration_summary`
 - :func:`top_label_pairs`, :func:`neighbourhood_pairs`
+- :class:`PolicyCalibration` (per-head temperatures of a policy on a task), :class:`CalibrationStore`
 """
 
 from .metrics import (
@@ -23,6 +24,7 @@ from .metrics import (
     reliability_bins,
 )
 from .neighbourhood import neighbourhood_pairs, top_label_pairs
+from .policy import CalibrationStore, PolicyCalibration
 from .temperature import (
     TemperatureBoundWarning,
     TemperatureFit,
@@ -34,6 +36,8 @@ from .temperature import (
 )
 
 __all__ = [
+    "CalibrationStore",
+    "PolicyCalibration",
     "ReliabilityBins",
     "TemperatureBoundWarning",
     "TemperatureFit",

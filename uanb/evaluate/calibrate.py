@@ -7,13 +7,12 @@ disk (one ``.npy`` per head and step, float32) so a head of millions of cells ne
 in memory, and each head's temperature is fitted by :func:`uanb.calibration.fit_temperature`
 streaming from those files — one T per head, or one shared T for all heads (PerAct/RVT style).
 Only successful demonstrations are used (the environment's ``info["success"]``, from
-:func:`uanb.sim.demos.expert_episodes`). Temperatures are stored per (policy, task).
+:func:`uanb.sim.demos.expert_episodes`). Each task's fit is a :class:`~uanb.calibration.PolicyCalibration`, kept in a
+:class:`~uanb.calibration.CalibrationStore` under (policy, task, calibration-set size).
 """
 
 from __future__ import annotations
 
-import json
-import os
 import tempfile
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
@@ -21,8 +20,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ..artifacts import to_jsonable, write_atomic
-from ..calibration import fit_temperature
+from ..calibration import CalibrationStore, PolicyCalibration
 
 
 class CalibratablePolicy(Protocol):
@@ -35,39 +33,6 @@ class CalibratablePolicy(Protocol):
     def calibration_logits(self, obs: Mapping[str, Any], expert_action: Any, env: Any
                            ) -> Mapping[str, tuple[Any, int]]:
         """{head: (logits shaped like the head's grid, expert's flat index on that grid)}."""
-
-
-class TemperatureStore:
-    """Fitted temperatures in one JSON file, keyed by policy checkpoint hash and task."""
-
-    def __init__(self, path: str | os.PathLike[str]) -> None:
-        self.path = Path(path)
-
-    def _read(self) -> dict[str, Any]:
-        if not self.path.is_file():
-            return {}
-        return json.loads(self.path.read_text(encoding="utf-8"))
-
-    def get(self, checkpoint_hash: str, task: str) -> dict[str, float] | None:
-        entry = self._read().get(checkpoint_hash, {}).get(task)
-        return None if entry is None else {k: float(v) for k, v in entry["temperatures"].items()}
-
-    def put(self, checkpoint_hash: str, task: str, temperatures: Mapping[str, float],
-            details: Mapping[str, Any]) -> None:
-        data = self._read()
-        data.setdefault(checkpoint_hash, {})[task] = {"temperatures": dict(temperatures),
-                                                      "details": to_jsonable(dict(details))}
-        write_atomic(self.path, json.dumps(data, indent=2, sort_keys=True) + "\n")
-
-    def temperatures(self, checkpoint_hash: str, tasks: Sequence[str]) -> dict[str, dict[str, float]]:
-        """{task: {head: T}} for ``tasks``; KeyError names a task that was never calibrated."""
-        out = {}
-        for task in tasks:
-            t = self.get(checkpoint_hash, task)
-            if t is None:
-                raise KeyError(f"no temperatures stored for task {task!r} and policy {checkpoint_hash!r}")
-            out[task] = t
-        return out
 
 
 def collect_demonstrations(policy: CalibratablePolicy, env: Any, task: str, seeds: Sequence[int],
@@ -104,9 +69,10 @@ def _chunks(paths: list[Path], targets: list[int]) -> Callable[[], Any]:
 
 
 def calibrate(policy_factory: Callable[[], CalibratablePolicy], tasks: Sequence[str], seeds: Sequence[int],
-              store: TemperatureStore, env_factory: Callable[[str], Any], shared: bool = False,
+              store: CalibrationStore, env_factory: Callable[[str], Any], shared: bool = False,
               heads: Sequence[str] | None = None) -> dict[str, dict[str, float]]:
-    """Fit and store temperatures for each task from expert demonstrations on ``seeds``.
+    """Fit and store a :class:`~uanb.calibration.PolicyCalibration` per task from the expert
+    demonstrations on ``seeds`` (its size is ``len(seeds)``, the demonstrations tried).
 
     ``shared=True`` fits one T for all heads (the sum of their NLLs); otherwise one T per head.
     Returns {task: {head: T}}.
@@ -115,29 +81,21 @@ def calibrate(policy_factory: Callable[[], CalibratablePolicy], tasks: Sequence[
     out = {}
     for task in tasks:
         env = env_factory(task)
+        calibration = PolicyCalibration(policy.checkpoint_hash, task, len(seeds), shared=shared,
+                                        heads=tuple(heads) if heads is not None else None,
+                                        seeds=[int(s) for s in seeds])
         try:
             with tempfile.TemporaryDirectory(prefix="uanb-calibration-") as tmp:
                 files, targets, counts = collect_demonstrations(policy, env, task, seeds, Path(tmp))
                 if not files:
                     raise RuntimeError(f"task {task!r}: no successful expert demonstration among "
                                        f"{len(seeds)} calibration seeds")
-                names = [h for h in files if heads is None or h in heads]
-                details: dict[str, Any] = {"seeds": [int(s) for s in seeds], **counts, "shared": shared}
-                if shared:
-                    fit = fit_temperature([_chunks(files[h], targets[h]) for h in names])
-                    temps = {h: fit.temperature for h in names}
-                    details["fit"] = {"nll_before": fit.nll_before, "nll_after": fit.nll_after}
-                else:
-                    temps = {}
-                    for h in names:
-                        fit = fit_temperature(_chunks(files[h], targets[h]))
-                        temps[h] = fit.temperature
-                        details[f"fit_{h}"] = {"nll_before": fit.nll_before, "nll_after": fit.nll_after,
-                                               "n": fit.n_samples}
+                calibration.fit({h: _chunks(files[h], targets[h]) for h in files})
+                calibration.diagnostics_["demonstrations"] = counts
         finally:
             close = getattr(env, "close", None)
             if close:
                 close()
-        store.put(policy.checkpoint_hash, task, temps, details)
-        out[task] = temps
+        store.put(calibration)
+        out[task] = dict(calibration.temperatures_)
     return out
