@@ -202,7 +202,7 @@ def test_no_caller_keeps_its_own_expert_loop_seed_budget_or_success_threshold():
 
     import uanb.evaluate.calibrate as calibrate
     import uanb.evaluate.policy as policy
-    import uanb.studies.cliport as study
+    import uanb.studies.pipeline as study
     import uanb.train.demos as train_demos
 
     for module in (calibrate, policy, study, train_demos):

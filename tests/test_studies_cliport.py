@@ -1,4 +1,5 @@
-"""The CLIPort study's pieces: methods and τ units, record summaries, calibration on real demos."""
+"""The CLIPort study's pieces: methods and τ units, the pipeline's stages on its configuration,
+record summaries and analyses, calibration on real demos."""
 
 from __future__ import annotations
 
@@ -6,8 +7,10 @@ import numpy as np
 import pytest
 
 from uanb.evaluate import Decoder, EpisodeStore
-from uanb.sim.camera import PICK_GRID, PIXEL_SIZE, pixel_to_world
+from uanb.sim.camera import PICK_GRID, PIXEL_SIZE, PLACE_GRID, pixel_to_world
 from uanb.studies import cliport as st
+from uanb.studies import cliport_analysis as analysis
+from uanb.studies import pipeline
 
 
 def test_tau_5_px_is_the_authors_11_by_11_window():
@@ -25,7 +28,7 @@ def test_tau_5_px_is_the_authors_11_by_11_window():
 
 
 def test_variants_and_final_methods():
-    methods = st.final_methods({v: 5 for v, _, _ in st.VARIANTS})
+    methods = st.final_methods({v.name: 5 for v in st.VARIANTS})
     assert [m.name for m in methods] == ["greedy", "ua_pick_T1", "ua_pick_cal", "ua_both_T1", "ua_both_cal"]
     assert [m.temperature for m in methods[1:]] == ["one", "fitted", "one", "fitted"]
     assert methods[3].heads == ("pick", "place")
@@ -45,11 +48,11 @@ def test_failure_counts_and_offsets():
     recs = [_record("t", 1, "greedy", ["missed", "grasped target", "grasped target", "grasped distractor"],
                     [0.0, 0.0, 0.2, 0.0], [0.03, 0.001, 0.002, 0.01]),
             _record("t", 1, "ua", ["tilted", "grasped other"], [0.0, 0.0], [0.02, 0.05])]
-    counts = {c["method"]: c for c in st.failure_counts(recs)}
+    counts = {c["method"]: c for c in analysis.failure_counts(recs)}
     assert counts["greedy"] | {} == {"task": "t", "method": "greedy", "steps": 4, "missed": 1,
                                      "wrong object": 0, "distractor": 1, "tilted": 0, "misplaced": 1}
     assert counts["ua"]["tilted"] == 1 and counts["ua"]["wrong object"] == 1
-    offsets = st.pick_offsets(recs)
+    offsets = analysis.pick_offsets(recs)
     np.testing.assert_allclose(offsets[("t", "greedy")], [0.03, 0.001, 0.002, 0.01])
 
 
@@ -59,20 +62,21 @@ def test_completed_seeds_is_the_complete_prefix(tmp_path):
     recs = [r for r in recs if not (r["seed"] == 6 and r["task"] == "b" and r["method"] == "u")]
     recs.append(_record("a", 7, "g", [], []))
     store.append(recs)
-    assert st.completed_seeds(store, ["a", "b"], ["g", "u"], [5, 6, 7]) == [5]
-    assert st.completed_seeds(store, ["a"], ["g", "u"], [5, 6, 7]) == [5, 6]
+    assert pipeline.completed_seeds(store, ["a", "b"], ["g", "u"], [5, 6, 7]) == [5]
+    assert pipeline.completed_seeds(store, ["a"], ["g", "u"], [5, 6, 7]) == [5, 6]
     # episodes of another head do not count
     other = EpisodeStore(tmp_path / "o.jsonl")
     other.append([{**r, "checkpoint_hash": "old" if r["seed"] == 6 else "new"} for r in recs])
-    assert st.completed_seeds(other, ["a"], ["g", "u"], [5, 6, 7]) == [5, 6]
-    assert st.completed_seeds(other, ["a"], ["g", "u"], [5, 6, 7], checkpoint_hash="new") == [5]
-    assert st.completed_seeds(other, ["a"], ["g", "u"], [5, 6, 7], checkpoint_hash="old") == []
+    assert pipeline.completed_seeds(other, ["a"], ["g", "u"], [5, 6, 7]) == [5, 6]
+    assert pipeline.completed_seeds(other, ["a"], ["g", "u"], [5, 6, 7], checkpoint_hash="new") == [5]
+    assert pipeline.completed_seeds(other, ["a"], ["g", "u"], [5, 6, 7], checkpoint_hash="old") == []
 
 
 @pytest.mark.parametrize("seed", [13000, 12000, 11000, 11100])
 def test_sweep_refuses_seeds_outside_the_validation_range_reserved_for_sweeps(tmp_path, seed):
     with pytest.raises(ValueError, match="reserved for sweeps"):
-        st.sweep(lambda: None, ["stack-block-pyramid-seq-seen-colors"], [seed], {}, tmp_path / "s.jsonl")
+        pipeline.sweep(st.CLIPORT, lambda: None, ["stack-block-pyramid-seq-seen-colors"], [seed], {},
+                       tmp_path / "s.jsonl")
 
 
 def test_the_test_stage_refuses_test_seeds_without_a_committed_pre_registration(tmp_path):
@@ -80,7 +84,7 @@ def test_the_test_stage_refuses_test_seeds_without_a_committed_pre_registration(
 
     study = st.CLIPortStudy(tmp_path, progress=False)
     with pytest.raises(PreregistrationError, match="no pre-registration"):
-        study.test(["stack-block-pyramid-seq-seen-colors"], 1, {v: 2.0 for v, _, _ in st.VARIANTS},
+        study.test(["stack-block-pyramid-seq-seen-colors"], 1, {v.name: 2.0 for v in st.VARIANTS},
                    {"stack-block-pyramid-seq-seen-colors": {"pick": 1.0, "place": 1.0}}, split="test",
                    preregistration=tmp_path / "missing.json")
     assert not (tmp_path / "test.jsonl").exists()  # nothing ran
@@ -106,50 +110,55 @@ def test_calibration_on_real_demonstrations_lowers_nll_and_reports_both_events(t
 
     experts = _counting(monkeypatch, demos, "expert_episodes")
     policy = cliport_policy()
-    data = st.collect(policy, "stack-block-pyramid-seq-seen-colors", 2, run_dir=tmp_path, progress=False)
+    data = pipeline.collect(policy, st.CLIPORT, "stack-block-pyramid-seq-seen-colors", 2, "calibration", tmp_path,
+                            progress=False)
     assert len(experts) == 1
     assert data["pick"].logits.shape[1:] == (320, 160) and data["place"].logits.shape[1:] == (36, 320, 160)
     assert len(data["pick"].targets) == len(data["place"].targets) >= 12
-    fits = st.fit(data)
+    calibration = pipeline.fit(data)
     for head in ("pick", "place"):
-        assert fits[head]["nll_after"] < fits[head]["nll_before"]
-        assert fits[head]["temperature"] != pytest.approx(1.0, abs=1e-3)
-    rows, pairs = st.calibration_rows("pyramid", data, fits)
+        assert calibration.diagnostics_[head]["nll_after"] < calibration.diagnostics_[head]["nll_before"]
+        assert calibration.diagnostics_[head]["rows"] == len(data[head].targets)
+        assert calibration.temperature(head) != pytest.approx(1.0, abs=1e-3)
+    rows, pairs = pipeline.calibration_rows("pyramid", data, calibration, st.CLIPORT)
     assert {(r["head"], r["temperature"], r["event"]) for r in rows} == {
         (h, t, e) for h in ("pick", "place") for t in ("T=1", "fitted") for e in ("exact", "neighbourhood")}
     assert all(r["n"] == len(data["pick"].targets) for r in rows)
     # cached: a second call reads the spool instead of rerunning the expert
-    again = st.collect(policy, "stack-block-pyramid-seq-seen-colors", 2, run_dir=tmp_path, progress=False)
+    again = pipeline.collect(policy, st.CLIPORT, "stack-block-pyramid-seq-seen-colors", 2, "calibration", tmp_path,
+                            progress=False)
     assert len(experts) == 1
     for head in ("pick", "place"):
         np.testing.assert_array_equal(again[head].targets, data[head].targets)
         np.testing.assert_array_equal(again[head].logits, data[head].logits)
     # another number of demonstrations is another spool: the expert runs again, on the same seeds
-    one = st.collect(policy, "stack-block-pyramid-seq-seen-colors", 1, run_dir=tmp_path, progress=False)
+    one = pipeline.collect(policy, st.CLIPORT, "stack-block-pyramid-seq-seen-colors", 1, "calibration", tmp_path,
+                           progress=False)
     assert len(experts) == 2
     np.testing.assert_array_equal(one["pick"].targets, data["pick"].first(1).targets)
 
 
 def _synthetic_collect(monkeypatch):
-    """Replace :func:`st.collect` by small synthetic spools (two rows per demonstration, the real
+    """Replace :func:`pipeline.collect` by small synthetic spools (two rows per demonstration, the real
     grid shapes); returns the list of (task, n_demos, split) it is asked for."""
     import zlib
 
     collected = []
 
-    def fake_collect(policy, task, n_demos, split="calibration", run_dir=None, progress=True):
+    def fake_collect(policy, family, task, n_demos, split, run_dir, progress=True):
         collected.append((task, n_demos, split))
         rng = np.random.default_rng(zlib.crc32(f"{task}|{split}".encode()))
         demo = np.repeat(np.arange(n_demos), 2)
         out = {}
-        for head, grid, dtype in (("pick", PICK_GRID, np.float32), ("place", st.PLACE_GRID, np.float16)):
+        for head, grid, dtype in (("pick", PICK_GRID, np.float32), ("place", PLACE_GRID, np.float16)):
             logits = (3.0 * rng.standard_normal((len(demo), *grid.shape))).astype(dtype)
             targets = rng.integers(0, int(np.prod(grid.shape)), len(demo))
             logits.reshape(len(demo), -1)[np.arange(0, len(demo), 2), targets[::2]] += 12  # half found
-            out[head] = st.HeadData(logits, targets, demo)
+            out[head] = pipeline.HeadData(logits, targets, demo)
         return out
 
-    monkeypatch.setattr(st, "collect", fake_collect)
+    monkeypatch.setattr(pipeline, "collect", fake_collect)
+    monkeypatch.setattr(pipeline, "spooled_seeds", lambda policy, task, split, n, run_dir: list(range(n)))
     return collected
 
 
@@ -163,7 +172,7 @@ def _stub_study(run_dir, checkpoint_hash="ab" * 32):
 
 
 def test_cached_temperatures_are_not_refitted_and_a_changed_argument_refits(tmp_path, monkeypatch):
-    fits = _counting(monkeypatch, st, "fit")
+    fits = _counting(monkeypatch, pipeline, "fit")
     collected = _synthetic_collect(monkeypatch)
     study = _stub_study(tmp_path)
     task, other = "stack-block-pyramid-seq-seen-colors", "put-block-in-bowl-seen-colors"
@@ -188,7 +197,7 @@ def test_cached_temperatures_are_not_refitted_and_a_changed_argument_refits(tmp_
 
 
 def test_cached_size_study_is_not_recomputed_and_changed_arguments_recompute(tmp_path, monkeypatch):
-    fits = _counting(monkeypatch, st, "fit")
+    fits = _counting(monkeypatch, pipeline, "fit")
     collected = _synthetic_collect(monkeypatch)
     study = _stub_study(tmp_path)
     task, other = "stack-block-pyramid-seq-seen-colors", "put-block-in-bowl-seen-colors"
@@ -198,11 +207,13 @@ def test_cached_size_study_is_not_recomputed_and_changed_arguments_recompute(tmp
         (n, h, e) for n in (1, 2) for h in ("pick", "place") for e in ("exact", "neighbourhood")}
     assert study.size_study([task], (1, 2), 1) == rows
     assert len(fits) == 2 and len(collected) == 2
-    # other sizes, or other tasks, are not read from that cache
-    assert {r["n_demos"] for r in study.size_study([task], (1,), 1)} == {1}
-    assert len(fits) == 3
+    # other sizes, or other tasks, are not read from that cache; the fits themselves are
+    # (calibration.json holds one per task and size)
+    single = study.size_study([task], (1,), 1)
+    assert {r["n_demos"] for r in single} == {1} and len(fits) == 2
+    assert single == [r for r in rows if r["n_demos"] == 1]
     both = study.size_study([task, other], (1, 2), 1)
-    assert len(fits) == 7 and {r["task"] for r in both} == {task, other}  # the whole study again
+    assert len(fits) == 4 and {r["task"] for r in both} == {task, other}  # the other task's two sizes
 
 
 def _step_record(action, info):
@@ -222,12 +233,12 @@ def test_replay_reproduces_recorded_steps_and_refuses_a_diverging_record():
             action = env.oracle_action()
             obs, _, _, _, info = env.step(action)
             steps.append(_step_record(action, info))
-        replayed = st.replay(env, seed, steps)
+        replayed = analysis.replay(env, seed, steps)
         assert np.array_equal(replayed["color"], obs["color"])
         assert np.array_equal(replayed["height"], obs["height"])
         bad = [steps[0], {**steps[1], "outcome": "grasped distractor"}]
         with pytest.raises(ValueError, match="diverged at step 1"):
-            st.replay(env, seed, bad)
+            analysis.replay(env, seed, bad)
 
 
 def test_distractor_step_cases_replays_a_greedy_distractor_grasp_and_lets_ua_choose():
@@ -245,7 +256,7 @@ def test_distractor_step_cases_replays_a_greedy_distractor_grasp_and_lets_ua_cho
     record = {"task": task, "seed": seed, "method": "greedy", "step_records": [_step_record(action, info)]}
     other = {**record, "method": "ua_pick_cal"}  # only greedy episodes are replayed
     policy = _counting_policy()
-    rows = st.distractor_step_cases(policy, [record, other], {task: {"pick": 1.0, "place": 1.0}}, 5)
+    rows = analysis.distractor_step_cases(policy, [record, other], {task: {"pick": 1.0, "place": 1.0}}, 5)
     assert len(rows) == 1 and policy.runs == {"pick": 1, "place": 1}  # each head once per case
     row = rows[0]
     assert (row["task"], row["seed"], row["step"]) == (task, seed, 0)
@@ -283,7 +294,7 @@ def test_qualitative_step_runs_each_head_once_and_shows_the_maps_the_choices_wer
     policy = _counting_policy()
     task, seed = "stack-block-pyramid-seq-seen-colors", sim.seeds("validation", 1)[0]
     temps = {"pick": 2.0, "place": 0.5}
-    case = st.qualitative_step(policy, task, seed, temps, 5, "ua_both_cal", execute)
+    case = analysis.qualitative_step(policy, task, seed, temps, 5, "ua_both_cal", execute)
     assert policy.runs == {"pick": 1, "place": 1}
     with sim.make(task) as env:
         obs, _ = env.reset(seed=seed)
@@ -321,7 +332,7 @@ def test_box_mass_is_the_closed_linf_box_clipped_at_the_map_edges():
         p = (p / p.sum()).astype(np.float32)
         for rc in [(0, 0), (319, 159), (0, 159), (3, 80), (316, 2), tuple(rng.integers(0, (320, 160)))]:
             for tau in (1, 5, 5.5, 10):
-                assert st._box_mass(p, rc, tau) == _box_mass_reference(p, rc, tau)
+                assert analysis._box_mass(p, rc, tau) == _box_mass_reference(p, rc, tau)
 
 
 def test_heldout_nll_matches_a_float64_logsumexp_on_float16_and_float32_spools():
@@ -329,6 +340,6 @@ def test_heldout_nll_matches_a_float64_logsumexp_on_float16_and_float32_spools()
     for dtype, shape in ((np.float32, (320, 160)), (np.float16, (36, 20, 10))):
         logits = rng.normal(scale=4, size=(7, *shape)).astype(dtype)
         targets = rng.integers(0, int(np.prod(shape)), size=7)
-        d = st.HeadData(logits, targets, np.arange(7) // 3)
+        d = pipeline.HeadData(logits, targets, np.arange(7) // 3)
         for t in (1.0, 0.37, 2.9):
-            assert st._nll(d, t) == pytest.approx(_nll_reference(d, t), rel=1e-12, abs=0)
+            assert pipeline.heldout_nll(d, t) == pytest.approx(_nll_reference(d, t), rel=1e-12, abs=0)

@@ -100,7 +100,7 @@ def offsets_figure(offsets: Mapping[tuple[str, str], np.ndarray], tasks: Sequenc
 def failures_figure(counts: Sequence[Mapping[str, Any]], tasks: Sequence[str],
                     methods: Sequence[str] = ("greedy", "ua_pick_cal")):
     """Failure types per step (fraction of steps) for each task and method, stacked bars."""
-    from ..studies.cliport import FAILURES
+    from ..studies.cliport_analysis import FAILURES
 
     plt = _pyplot()
     by = {(c["task"], c["method"]): c for c in counts}

@@ -3,7 +3,7 @@
 :func:`expert_episodes` is the kit's demonstration loop (reset → oracle action → step, keep
 the episode when the environment reports ``info["success"]``); training sets
 (:mod:`uanb.train.demos`), calibration (:mod:`uanb.evaluate.calibrate`) and the CLIPort study
-(:func:`uanb.studies.cliport.collect`), and through them the notebooks, draw their
+(:func:`uanb.studies.pipeline.collect`), and through them the notebooks, draw their
 demonstrations from it. Success is the task's own rule,
 ``is_success`` (Ravens-style: every sub-goal banked, which is exactly a total reward above
 0.99; RLBench-style: the task's success condition), never a reward threshold here. Failed

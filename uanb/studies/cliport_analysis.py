@@ -1,0 +1,170 @@
+"""The CLIPort-style study's own analyses: failure types, pick offsets, qualitative steps, distractor cases.
+
+They read the records the pipeline stored (:mod:`uanb.studies.pipeline`) or replay a stored
+episode in the deterministic simulator; the decoder keeps each head's calibrated map
+(``Decoder(keep=True)``), so no analysis runs a head twice.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from ..calibration.neighbourhood import mass_within
+from ..evaluate import Method, greedy
+from ..evaluate.decoding import Decoder, HeadChoice
+from ..sim.camera import PICK_GRID, PLACE_GRID
+from .cliport import DISTRACTOR_BASE, tau_metres, ua_method
+
+# -- failures and offsets ------------------------------------------------------------------------------
+
+FAILURES = ("missed", "wrong object", "distractor", "tilted", "misplaced")
+
+
+def failure_counts(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per (task, method): counts of each failure type over all steps, and of steps.
+
+    missed: nothing held; wrong object: a task object outside the current goal; distractor: a
+    distractor held; tilted: the goal object held tilted; misplaced: the goal object held
+    upright but the step earned no reward.
+    """
+    out: dict[tuple[str, str], dict[str, Any]] = {}
+    kind = {"missed": "missed", "grasped other": "wrong object", "grasped distractor": "distractor",
+            "tilted": "tilted"}
+    for r in records:
+        row = out.setdefault((r["task"], r["method"]), {"task": r["task"], "method": r["method"], "steps": 0,
+                                                          **{f: 0 for f in FAILURES}})
+        for s in r["step_records"]:
+            row["steps"] += 1
+            o = s.get("outcome")
+            if o in kind:
+                row[kind[o]] += 1
+            elif o == "grasped target" and s.get("reward", 0.0) <= 1e-9:
+                row["misplaced"] += 1
+    return list(out.values())
+
+
+def pick_offsets(records: Sequence[dict[str, Any]]) -> dict[tuple[str, str], np.ndarray]:
+    """{(task, method): pick offsets (m) from the nearest current-goal object centre, every step}."""
+    out: dict[tuple[str, str], list[float]] = {}
+    for r in records:
+        for s in r["step_records"]:
+            d = (s.get("diagnostics") or {}).get("pick_offset_m")
+            if d is not None:
+                out.setdefault((r["task"], r["method"]), []).append(float(d))
+    return {k: np.array(v) for k, v in out.items()}
+
+
+# -- qualitative cases --------------------------------------------------------------------------
+
+def replay(env: Any, seed: int, steps: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Reset ``env`` to ``seed`` and execute the recorded ``steps`` (step records of a stored
+    episode, in order); returns the observation after them. The simulator is deterministic, so
+    each replayed step must reproduce its recorded outcome; a ValueError says where it did not."""
+    obs, _ = env.reset(seed=seed)
+    for k, rec in enumerate(steps):
+        obs, _, _, _, info = env.step(rec["action"])
+        if str(info["outcome"].value) != rec["outcome"]:
+            raise ValueError(f"replay of seed {seed} diverged at step {k}: {info['outcome'].value!r}, "
+                             f"recorded {rec['outcome']!r}")
+    return obs
+
+
+def qualitative_step(policy: Any, task: str, seed: int, temperatures: dict[str, float], tau_px: float,
+                     variant: str = "ua_pick_cal", execute: str = "ua",
+                     prefix: Sequence[dict[str, Any]] = ()) -> dict[str, Any]:
+    """One step of episode ``seed`` (the first, or the one after replaying the recorded steps
+    ``prefix``): calibrated pick map with the greedy and UA picks, the place map (best rotation)
+    around the executed pick, and the scene after executing it.
+
+    ``execute``: "ua" or "greedy", which of the two actions is stepped.
+    """
+    from ..sim import make
+
+    method = ua_method(variant, tau_px)
+    with make(task) as env:
+        policy.begin_episode(task, seed)
+        obs = replay(env, seed, prefix)
+        decoder = Decoder(method if execute == "ua" else greedy(), temperatures, keep=True)
+        action = policy.act(obs, decoder, env)
+        pick_choice, place_choice = decoder.choices
+        ua_choice, place_probs = _method_view(method, temperatures, pick_choice, place_choice,
+                                              decoded_by_method=execute == "ua")
+        pick_probs, ua_pick = ua_choice.probs, ua_choice.index
+        k = place_choice.index[0]
+        diag = policy.diagnose(obs, action, env)
+        after, reward, _, _, info = env.step(action)
+    return {"task": task, "seed": int(seed), "step": len(prefix), "instruction": obs["instruction"],
+            "color": obs["color"],
+            "pick_probs": pick_probs, "greedy_pick": pick_choice.greedy_index, "ua_pick": tuple(ua_pick),
+            "place_probs": place_probs[k], "place": place_choice.index[1:], "rotation_deg": 10.0 * k,
+            "color_after": after["color"], "reward": float(reward), "outcome": str(info["outcome"].value),
+            "grasped": info.get("grasped"), "pick_offset_m": diag["pick_offset_m"],
+            "pick_mass_greedy": float(_box_mass(pick_probs, pick_choice.greedy_index, tau_px)),
+            "pick_mass_ua": float(_box_mass(pick_probs, ua_pick, tau_px))}
+
+
+def _method_view(method: Method, temperatures: dict[str, float], pick: HeadChoice, place: HeadChoice,
+                 decoded_by_method: bool) -> tuple[HeadChoice, np.ndarray]:
+    """``method``'s pick choice and calibrated place map (every rotation) for a step whose
+    choices were kept: those choices themselves when ``method`` decoded the step, else the
+    method applied to the logits they kept (the head is not run again)."""
+    if decoded_by_method:
+        return pick, place.probs
+    decoder = Decoder(method, temperatures, keep=True)
+    return (decoder.choose("pick", pick.logits, PICK_GRID),
+            decoder.probabilities("place", place.logits, PLACE_GRID))
+
+
+def _box_mass(p: np.ndarray, rc: Sequence[int], tau_px: float) -> float:
+    """Pick-map mass within the closed L∞ τ-box around pixel ``rc`` (the UA selector's event)."""
+    return mass_within(p, PICK_GRID, rc, tau_metres(tau_px), metric="linf", closed=True)
+
+
+def distractor_step_cases(policy: Any, records: Sequence[dict[str, Any]],
+                          temperatures: dict[str, dict[str, float]], tau_px: float,
+                          variant: str = "ua_pick_cal", limit: int | None = None) -> list[dict[str, Any]]:
+    """Steps where the greedy selector grasped a distractor, and what UA does in the same state.
+
+    For every stored greedy episode of a distractor task and every step whose outcome was
+    "grasped distractor", the episode is replayed to that step (:func:`replay`), UA selects
+    from the same observation, and its action is executed. Rows: task, seed, step, the UA
+    outcome, the greedy pixel's calibrated peak probability and each pick's τ-box mass, each
+    pick's distance from the nearest distractor's centre (m, privileged state, analysis only).
+    ``limit`` stops after that many cases.
+    """
+    from ..sim import make
+    from ..sim.camera import pixel_to_world
+
+    method = ua_method(variant, tau_px)
+    out: list[dict[str, Any]] = []
+    for rec in records:
+        if rec["method"] != "greedy" or rec["task"] not in DISTRACTOR_BASE:
+            continue
+        hits = [k for k, s in enumerate(rec["step_records"]) if s["outcome"] == "grasped distractor"]
+        for k in hits:
+            if limit is not None and len(out) >= limit:
+                return out
+            task, seed, temps = rec["task"], int(rec["seed"]), temperatures[rec["task"]]
+            with make(task) as env:
+                policy.begin_episode(task, seed)
+                obs = replay(env, seed, rec["step_records"][:k])
+                decoder = Decoder(method, temps, keep=True)
+                action = policy.act(obs, decoder, env)
+                pick = decoder.choices[0]
+                p = pick.probs  # the calibrated map the choice was made on, for its masses
+                centres = np.array([env.world.xy_yaw(b)[:2] for b in env.world.bodies.values()
+                                    if b.role == "distractor"])
+                _, _, _, _, info = env.step(action)
+            row = {"task": task, "seed": seed, "step": k, "greedy": tuple(pick.greedy_index),
+                   "ua": tuple(pick.index), "ua_outcome": str(info["outcome"].value),
+                   "greedy_peak": float(p[tuple(pick.greedy_index)]),
+                   "greedy_box_mass": _box_mass(p, pick.greedy_index, tau_px),
+                   "ua_box_mass": _box_mass(p, pick.index, tau_px)}
+            for name, rc in (("greedy", pick.greedy_index), ("ua", pick.index)):
+                xy = np.array(pixel_to_world(*rc))
+                row[f"{name}_distractor_m"] = float(np.min(np.hypot(*(centres - xy).T)))
+            out.append(row)
+    return out

@@ -1,0 +1,468 @@
+"""The study pipeline of every head family: calibrate → τ sweep → calibration-set size → test.
+
+A :class:`StudyFamily` says what differs between head families (which heads and grids, how
+their logits are spooled, the UA variants and τ grid, the policy, the committed
+pre-registration); :class:`Study` runs the stages for one family in one run directory, each
+stage cached or resumable there:
+
+1. calibration data: :func:`collect` spools each head's logits at the expert's state and the
+   expert's flat index, over the first ``n`` successful demonstrations of a split
+   (:func:`uanb.sim.demos.expert_episodes`);
+2. temperatures: one :class:`~uanb.calibration.PolicyCalibration` per (task, size), kept in the
+   run directory's ``calibration.json`` (:class:`~uanb.calibration.CalibrationStore`);
+3. the τ sweep on the validation seeds reserved for sweeps: each UA variant gets the τ with
+   the best mean validation reward over the tasks it is given (ties → the smaller τ);
+4. the calibration-set-size study: held-out ECE and NLL with T fitted on the first n demos;
+5. the test stage, seed-major and paired, on development seeds, or on test seeds only after
+   a committed pre-registration matches what is about to run.
+
+The family-specific analyses (for CLIPort: pick offsets, failure types, distractor cases) live
+beside their family's configuration, not here.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..artifacts import repo_root, to_jsonable, write_atomic
+from ..calibration import (
+    CalibrationStore,
+    PolicyCalibration,
+    apply_temperature,
+    expected_calibration_error,
+    neighbourhood_pairs,
+    nll_profile,
+    top_label_pairs,
+)
+from ..evaluate import EpisodeStore, Method, evaluate, greedy, summarize
+from ..geometry import Grid
+
+ECE_BINS = 15
+
+
+@dataclass(frozen=True)
+class Variant:
+    """A UA variant of a study: its name, whether it applies the fitted temperatures, its heads."""
+
+    name: str
+    calibrated: bool
+    heads: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class StudyFamily:
+    """What the pipeline needs to know about one head family.
+
+    ``ua_method(variant, tau)`` builds the UA method of a variant at τ given in ``tau_unit``
+    (the study's unit, e.g. pixels; the method itself holds τ in the head grid's units);
+    ``policy_factory(weights, bf16)`` returns a picklable zero-argument factory of the policy;
+    ``reliability_radius`` is the neighbourhood event's radius in ``tau_unit``.
+    """
+
+    name: str
+    heads: tuple[str, ...]
+    grids: Mapping[str, Grid]
+    spool_dtypes: Mapping[str, str]
+    variants: tuple[Variant, ...]
+    taus: tuple[float, ...]
+    tau_unit: str
+    ua_method: Callable[[str, float], Method]
+    policy_factory: Callable[[str | None, bool], Callable[[], Any]]
+    default_weights: str
+    preregistration: Path
+    reliability_radius: float
+    tau_to_grid: Callable[[float], float]
+    primary_variant: str  # the variant of the primary comparison (against greedy)
+
+    def variant(self, name: str) -> Variant:
+        for v in self.variants:
+            if v.name == name:
+                return v
+        raise ValueError(f"unknown variant {name!r}; variants: {sorted(v.name for v in self.variants)}")
+
+    def final_methods(self, taus: Mapping[str, float]) -> list[Method]:
+        """Greedy and each variant at its chosen τ."""
+        return [greedy()] + [self.ua_method(v.name, taus[v.name]) for v in self.variants]
+
+
+def default_run_dir(family: str) -> Path:
+    """``$UANB_RUNS/<family>`` (default ``<repo>/runs/<family>``)."""
+    return Path(os.environ.get("UANB_RUNS", repo_root() / "runs")) / family
+
+
+def save_json(path: Path, payload: Any) -> Path:
+    return write_atomic(path, json.dumps(to_jsonable(payload), indent=1, sort_keys=True) + "\n")
+
+
+# -- 1. calibration data ----------------------------------------------------------------------
+
+@dataclass
+class HeadData:
+    """One head's spooled logits (memmap) and the expert's flat indices, with the demo of each row."""
+
+    logits: np.ndarray
+    targets: np.ndarray
+    demo: np.ndarray  # index of the demonstration (0 = first seed) of each row
+
+    def first(self, n_demos: int | None) -> "HeadData":
+        if n_demos is None:
+            return self
+        m = self.demo < n_demos
+        k = int(m.sum())  # rows are in demonstration order
+        return HeadData(self.logits[:k], self.targets[:k], self.demo[:k])
+
+
+def _collect_dir(run_dir: Path, checkpoint_hash: str, task: str, split: str, n: int) -> Path:
+    return run_dir / "calibration" / checkpoint_hash[:16] / f"{task}--{split}-{n}"
+
+
+def collect(policy: Any, family: StudyFamily, task: str, n_demos: int, split: str, run_dir: Path,
+            progress: bool = True) -> dict[str, HeadData]:
+    """Spool every head's logits over the first ``n_demos`` successful expert demonstrations
+    (consecutive seeds of ``split``; ``"holdout"``: the validation seeds reserved for held-out
+    calibration metrics), each head in its family's spool dtype."""
+    from ..sim import splits
+    from ..sim.demos import expert_episodes, seed_budget, tries_for
+
+    out = _collect_dir(run_dir, policy.checkpoint_hash, task, split, n_demos)
+    heads = family.heads
+    if not (out / "meta.json").is_file():
+        out.mkdir(parents=True, exist_ok=True)
+        rows: dict[str, list[np.ndarray]] = {h: [] for h in heads}
+        targets: dict[str, list[int]] = {h: [] for h in heads}
+        demo: list[int] = []
+        tries = (splits.validation_seeds("holdout", tries_for(n_demos)) if split == "holdout"
+                 else seed_budget(split, n_demos))
+        run = expert_episodes(task, seeds=tries, n=n_demos, record=policy.calibration_logits,
+                              begin=lambda seed: policy.begin_episode(task, seed))
+        for episode in run:
+            for s in (step.record for step in episode.steps):
+                for h in heads:
+                    rows[h].append(np.asarray(s[h][0], dtype=family.spool_dtypes[h]))
+                    targets[h].append(int(s[h][1]))
+                demo.append(len(run.kept) - 1)
+            del episode  # its full-precision maps, before the expert plays the next seed
+            if progress:
+                print(f"\r{task}: {len(run.kept)}/{n_demos} calibration demonstrations", end="", flush=True)
+        if progress:
+            print(flush=True)
+        # every file is written under a private name and renamed into place, so a killed run or
+        # a second run spooling the same cache never leaves a truncated file behind
+        private = f".{os.getpid()}.tmp"
+        for h in heads:
+            spool = np.lib.format.open_memmap(out / f"{h}{private}.npy", mode="w+", dtype=family.spool_dtypes[h],
+                                              shape=(len(rows[h]), *family.grids[h].shape))
+            for i, r in enumerate(rows[h]):
+                spool[i] = r
+            spool.flush()
+            del spool
+            os.replace(out / f"{h}{private}.npy", out / f"{h}.npy")
+        np.savez(out / f"targets{private}.npz", **{h: np.array(targets[h]) for h in heads}, demo=np.array(demo))
+        os.replace(out / f"targets{private}.npz", out / "targets.npz")
+        write_atomic(out / "meta.json", json.dumps({"task": task, "split": split, "seeds": run.kept,
+                                                   "discarded": run.discarded, "rows": len(demo)}) + "\n")
+    t = np.load(out / "targets.npz")
+    return {h: HeadData(np.load(out / f"{h}.npy", mmap_mode="r"), t[h], t["demo"]) for h in heads}
+
+
+def spooled_seeds(policy: Any, task: str, split: str, n_demos: int, run_dir: Path) -> list[int]:
+    """The seeds of the demonstrations :func:`collect` spooled (in order)."""
+    meta = _collect_dir(run_dir, policy.checkpoint_hash, task, split, n_demos) / "meta.json"
+    return [int(s) for s in json.loads(meta.read_text())["seeds"]]
+
+
+# -- 2. temperatures and reliability ----------------------------------------------------------
+
+def fit(data: Mapping[str, HeadData], first: int | None = None, **identity: Any) -> PolicyCalibration:
+    """A :class:`~uanb.calibration.PolicyCalibration` (one T per head) on the ``first``
+    demonstrations of ``data`` (all when None); ``identity``: its checkpoint_hash, task, n_demos
+    and seeds (blank when not given)."""
+    sliced = {}
+    for h, d in data.items():
+        d = d.first(first)
+        if len(d.targets) == 0:
+            raise ValueError(f"head {h!r}: no calibration rows among the first {first} demonstrations")
+        sliced[h] = (d.logits, d.targets)
+    defaults = {"checkpoint_hash": "", "task": "", "n_demos": -1 if first is None else int(first)}
+    return PolicyCalibration(**{**defaults, **identity}).fit(sliced)
+
+
+def reliability(d: HeadData, grid: Grid, temperature: float, radius: float
+                ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """(confidence, correct) pairs at ``temperature``: the exact cell, and the neighbourhood event
+    (the expert within the closed L∞ box of half-width ``radius``, grid units, of the argmax; its
+    confidence is the calibrated mass in that box)."""
+    exact_c, exact_k, nb_c, nb_k = [], [], [], []
+    for i in range(len(d.targets)):
+        p = apply_temperature(np.asarray(d.logits[i], dtype=np.float32), temperature, event_ndim=grid.ndim)
+        expert = np.array(np.unravel_index(int(d.targets[i]), grid.shape))[None]
+        c, k = top_label_pairs(p[None], expert)
+        exact_c.append(c[0]), exact_k.append(k[0])
+        c, k = neighbourhood_pairs(p[None], expert, radius, spacing=grid.spacing,
+                                   metric="linf", periodic=grid.periodic, closed=True)
+        nb_c.append(c[0]), nb_k.append(k[0])
+    return {"exact": (np.array(exact_c), np.array(exact_k)),
+            "neighbourhood": (np.array(nb_c), np.array(nb_k))}
+
+
+def heldout_nll(d: HeadData, temperature: float) -> float:
+    """Mean NLL (nats) of the expert's index under softmax(logits / T), over every row of ``d``
+    (:func:`~uanb.calibration.nll_profile`, fed one row at a time in float64: the spool is float16 /
+    float32 and the core sums in its chunks' precision, so widening keeps the held-out NLL exact)."""
+    def rows():
+        for i in range(len(d.targets)):
+            yield np.asarray(d.logits[i:i + 1], dtype=np.float64), d.targets[i:i + 1]
+
+    return float(nll_profile(rows, None, [temperature])[0])
+
+
+def calibration_rows(task: str, data: Mapping[str, HeadData], calibration: PolicyCalibration,
+                     family: StudyFamily) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """Rows (task, head, event, T, ECE, accuracy, mean confidence, NLL) before and after, and the pairs."""
+    rows, pairs = [], {}
+    radius = family.tau_to_grid(family.reliability_radius)
+    for h, d in data.items():
+        diag = calibration.diagnostics_[h]
+        for label, t in (("T=1", 1.0), ("fitted", calibration.temperature(h))):
+            rel = reliability(d, family.grids[h], t, radius)
+            for event, (c, k) in rel.items():
+                pairs[(h, label, event)] = (c, k)
+                rows.append({"task": task, "head": h, "temperature": label, "T": float(t), "event": event,
+                             "n": int(len(c)), "ece": expected_calibration_error(c, k, n_bins=ECE_BINS),
+                             "accuracy": float(np.mean(k)), "confidence": float(np.mean(c)),
+                             "nll": diag["nll_before" if label == "T=1" else "nll_after"]})
+    return rows, pairs
+
+
+def fits_view(calibration: PolicyCalibration) -> dict[str, dict[str, Any]]:
+    """{head: {temperature, nll_before, nll_after, rows}} of one calibration (for tables)."""
+    return {h: {"temperature": calibration.temperature(h),
+                **{k: calibration.diagnostics_[h][k] for k in ("nll_before", "nll_after", "rows")}}
+            for h in calibration.temperatures_}
+
+
+# -- 3.-5. evaluation -------------------------------------------------------------------------
+
+def sweep(family: StudyFamily, factory: Callable[[], Any], tasks: Sequence[str], seeds: Sequence[int],
+          temperatures: dict[str, dict[str, float]], store: EpisodeStore | str | os.PathLike[str],
+          taus: Sequence[float] | None = None, workers: int | None = None, progress: bool = True,
+          ) -> tuple[dict[str, float], list[dict[str, Any]]]:
+    """Validation τ sweep: {variant: chosen τ} and rows (variant, τ, task, reward, SE)."""
+    from ..sim import splits
+
+    taus = family.taus if taus is None else tuple(taus)
+    reserved = splits.VALIDATION_RANGES["sweep"]
+    bad = [s for s in seeds if int(s) not in reserved]
+    if bad:
+        raise ValueError(f"the τ sweep runs on the validation seeds reserved for sweeps ({reserved.start}–"
+                         f"{reserved.stop - 1}) only; got {bad[:5]}")
+    methods = [greedy()] + [replace(family.ua_method(v.name, t), name=f"{v.name}@{t:g}")
+                            for v in family.variants for t in taus]
+    records = evaluate(factory, list(tasks), methods, list(seeds), store, temperatures=temperatures,
+                       workers=workers, progress=progress)
+    rows = summarize(records, bootstrap=False)
+    chosen = {}
+    for v in family.variants:
+        means = {t: np.mean([r["reward"] for r in rows if r["method"] == f"{v.name}@{t:g}"]) for t in taus}
+        chosen[v.name] = float(max(taus, key=lambda t: (means[t], -t)))  # ties → smaller τ
+    return chosen, rows
+
+
+def completed_seeds(store: EpisodeStore, tasks: Sequence[str], method_names: Sequence[str],
+                    seeds: Sequence[int], checkpoint_hash: str | None = None) -> list[int]:
+    """The longest prefix of ``seeds`` for which every (task, method) episode is stored (of the
+    head with ``checkpoint_hash`` when given: a store may hold episodes of several heads)."""
+    have = {(r["task"], int(r["seed"]), r["method"]) for r in store.records()
+            if checkpoint_hash is None or r.get("checkpoint_hash") == checkpoint_hash}
+    out = []
+    for s in seeds:
+        if not all((t, int(s), m) in have for t in tasks for m in method_names):
+            break
+        out.append(int(s))
+    return out
+
+
+class Study:
+    """One head family's study in one run directory; every stage is cached or resumable.
+
+    ``run_dir`` holds the spooled calibration logits, ``calibration.json``, the validation store
+    (τ sweeps, calibration-set-size study) and the test store; quick and paper modes use
+    different run directories.
+    """
+
+    def __init__(self, family: StudyFamily, run_dir: str | os.PathLike[str] | None = None,
+                 weights: str | None = None, workers: int | None = None, bf16: bool = True,
+                 progress: bool = True) -> None:
+        self.family = family
+        self.run_dir = Path(run_dir or default_run_dir(family.name))
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        self.weights = weights or family.default_weights
+        self.workers, self.bf16, self.progress = workers, bf16, progress
+        self._policy = None
+
+    @property
+    def policy(self):
+        if self._policy is None:
+            self._policy = self.factory()
+        return self._policy
+
+    @property
+    def factory(self) -> Callable[[], Any]:
+        return self.family.policy_factory(self.weights, self.bf16)
+
+    @property
+    def calibration_store(self) -> CalibrationStore:
+        return CalibrationStore(self.run_dir / "calibration.json")
+
+    def calibration_data(self, task: str, n_demos: int, split: str = "calibration") -> dict[str, HeadData]:
+        return collect(self.policy, self.family, task, n_demos, split, self.run_dir, self.progress)
+
+    def calibrations(self, tasks: Sequence[str], pool: int, n_demos: int) -> dict[str, PolicyCalibration]:
+        """{task: calibration} fitted on the first ``n_demos`` of the ``pool`` spooled calibration
+        demonstrations (see :meth:`calibrations_of`)."""
+        return {task: self.calibrations_of(task, pool, (n_demos,))[n_demos] for task in tasks}
+
+    def calibrations_of(self, task: str, pool: int, sizes: Sequence[int]) -> dict[int, PolicyCalibration]:
+        """{n: calibration of ``task`` on the first n of ``pool`` demonstrations} for each n of
+        ``sizes``, read from ``calibration.json`` or fitted and stored there (the first n of a
+        larger pool are the same demonstrations, so a fit is keyed by its size alone)."""
+        store, checkpoint = self.calibration_store, self.policy.checkpoint_hash
+        out: dict[int, PolicyCalibration] = {}
+        data, seeds = None, []
+        for n in sizes:
+            if n > pool:
+                raise ValueError(f"cannot fit on {n} demonstrations of a pool of {pool}")
+            cal = store.get(checkpoint, task, n)
+            if cal is None:
+                if data is None:
+                    data = self.calibration_data(task, pool)
+                    seeds = spooled_seeds(self.policy, task, "calibration", pool, self.run_dir)
+                cal = fit(data, None if n >= pool else n, checkpoint_hash=checkpoint, task=task, n_demos=n,
+                          seeds=seeds[:n])
+                store.put(cal)
+            out[n] = cal
+        return out
+
+    def temperatures(self, tasks: Sequence[str], n_demos: int) -> tuple[dict[str, dict[str, float]],
+                                                                         dict[str, dict[str, Any]]]:
+        """{task: {head: T}} fitted on the first ``n_demos`` calibration demonstrations, and the fits."""
+        return self.temperatures_from(tasks, n_demos, n_demos)
+
+    def temperatures_from(self, tasks: Sequence[str], pool: int, n_demos: int
+                          ) -> tuple[dict[str, dict[str, float]], dict[str, dict[str, Any]]]:
+        """{task: {head: T}} and {task: fits_view} on the first ``n_demos`` of ``pool`` demonstrations."""
+        cals = self.calibrations(tasks, pool, n_demos)
+        return ({t: dict(c.temperatures_) for t, c in cals.items()},
+                {t: fits_view(c) for t, c in cals.items()})
+
+    def calibration_table(self, tasks: Sequence[str], n_demos: int
+                          ) -> tuple[list[dict[str, Any]], dict[tuple[str, str, str, str], Any]]:
+        """Per task, head, event and T: ECE (15 equal-width bins), accuracy, confidence, NLL."""
+        cals = self.calibrations(tasks, n_demos, n_demos)
+        rows, pairs = [], {}
+        for task in tasks:
+            r, p = calibration_rows(task, self.calibration_data(task, n_demos), cals[task], self.family)
+            rows += r
+            pairs.update({(task, *k): v for k, v in p.items()})
+        return rows, pairs
+
+    def size_study(self, tasks: Sequence[str], sizes: Sequence[int], n_holdout: int) -> list[dict[str, Any]]:
+        """ECE and NLL on held-out validation demonstrations with T fitted on the first n calibration
+        demos (cached in the run directory under its arguments)."""
+        radius = self.family.reliability_radius
+        cache = self.run_dir / (f"size_study-{self.policy.checkpoint_hash[:16]}-{'-'.join(map(str, sizes))}"
+                                f"-holdout{n_holdout}-{radius:g}.json")
+        if cache.is_file():
+            cached = json.loads(cache.read_text())
+            if cached["tasks"] == list(tasks):
+                return cached["rows"]
+        rows = []
+        n_max = max(sizes)
+        for task in tasks:
+            cals = self.calibrations_of(task, n_max, sizes)
+            held = self.calibration_data(task, n_holdout, split="holdout")
+            for n in sizes:
+                for h in self.family.heads:
+                    t = cals[n].temperature(h)
+                    nll = heldout_nll(held[h], t)
+                    rel = reliability(held[h], self.family.grids[h], t, self.family.tau_to_grid(radius))
+                    for event, (c, k) in rel.items():
+                        rows.append({"task": task, "head": h, "n_demos": int(n), "T": t, "event": event,
+                                     "ece": expected_calibration_error(c, k, n_bins=ECE_BINS),
+                                     "heldout_nll": nll, "heldout_rows": int(len(held[h].targets))})
+        save_json(cache, {"tasks": list(tasks), "rows": rows})
+        return rows
+
+    def validation_store(self) -> EpisodeStore:
+        return EpisodeStore(self.run_dir / "validation.jsonl")
+
+    def test_store(self) -> EpisodeStore:
+        return EpisodeStore(self.run_dir / "test.jsonl")
+
+    def sweep(self, tasks: Sequence[str], n_seeds: int, temperatures: dict[str, dict[str, float]],
+              taus: Sequence[float] | None = None) -> tuple[dict[str, float], list[dict[str, Any]]]:
+        """The τ sweep on the first ``n_seeds`` sweep seeds (chosen τ saved in ``taus.json``)."""
+        from ..sim import splits
+
+        chosen, rows = sweep(self.family, self.factory, tasks, splits.validation_seeds("sweep", n_seeds),
+                             temperatures, self.validation_store(), taus, self.workers, self.progress)
+        save_json(self.run_dir / "taus.json", {"chosen": chosen, "rows": rows, "tasks": list(tasks),
+                                               "validation_seeds": n_seeds})
+        return chosen, rows
+
+    def size_gain(self, tasks: Sequence[str], sizes: Sequence[int], n_seeds: int, tau: float,
+                  variant: str | None = None) -> list[dict[str, Any]]:
+        """Validation reward of ``variant`` (default: the family's primary one) with T fitted on n
+        demos, for each n, and greedy's."""
+        from ..sim import splits
+
+        variant = variant or self.family.primary_variant
+        seeds = splits.validation_seeds("sweep", n_seeds)
+        rows = []
+        for n in sizes:
+            temps, _ = self.temperatures_from(tasks, max(sizes), n)
+            records = evaluate(self.factory, list(tasks), [greedy(), self.family.ua_method(variant, tau)], seeds,
+                               self.validation_store(), temperatures=temps, workers=self.workers,
+                               progress=self.progress)
+            for r in summarize(records, bootstrap=False):
+                rows.append({"n_demos": int(n), **{k: r[k] for k in ("task", "method", "n", "reward", "reward_se")},
+                             "gain": r.get("vs_greedy_diff"), "gain_se": r.get("vs_greedy_diff_se")})
+        return rows
+
+    def test(self, tasks: Sequence[str], n_episodes: int, taus: dict[str, float],
+             temperatures: dict[str, dict[str, float]], run_missing: bool = True,
+             split: str = "development", preregistration: str | os.PathLike[str] | None = None,
+             ) -> list[dict[str, Any]]:
+        """Records of the final methods on the first ``n_episodes`` seeds of ``split``
+        (``splits.reported_split(mode)``: development for quick runs, test for paper mode);
+        ``run_missing=False`` only reads the store (the longest complete seed-major prefix).
+
+        Before a test-split episode runs, the committed ``preregistration`` file (default: the
+        family's) must match the checkpoint, simulator, temperatures, methods with τ and seeds
+        (:func:`uanb.studies.preregistration.require_preregistered`)."""
+        from ..sim import SIM_VERSION, splits
+        from .preregistration import make_plan, require_preregistered
+
+        if split not in ("development", "test"):
+            raise ValueError(f"the test stage runs on development or test seeds, not {split!r}")
+        seeds = splits.seeds(split, n_episodes)
+        methods = self.family.final_methods(taus)
+        if split == "test" and run_missing:
+            plan = make_plan(self.policy.checkpoint_hash, SIM_VERSION,
+                             {t: temperatures.get(t, {}) for t in tasks}, [m.to_dict() for m in methods],
+                             {t: seeds for t in tasks})
+            require_preregistered(preregistration or self.family.preregistration, plan)
+        if not run_missing:
+            seeds = completed_seeds(self.test_store(), tasks, [m.name for m in methods], seeds,
+                                    self.policy.checkpoint_hash)
+            if not seeds:
+                raise RuntimeError(f"no complete test seed in {self.test_store().path}; run the test step first")
+        return evaluate(self.factory, list(tasks), methods, seeds, self.test_store(),
+                        temperatures=temperatures, workers=self.workers, progress=self.progress)
