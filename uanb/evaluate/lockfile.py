@@ -81,7 +81,7 @@ class LockFile:
             try:
                 if not self._flock(fd, deadline):
                     holder = _read_holder(fd)
-                    raise LockBusyError(f"{self.what} {self.path} is held by {_describe(holder)}", holder)
+                    raise LockBusyError(f"{self.what} {self.path} is held by {describe_holder(holder)}", holder)
                 if _same_file(fd, self.path):
                     _write_holder(fd)
                     return fd
@@ -129,7 +129,8 @@ def _read_holder(fd: int) -> dict:
         return {}
 
 
-def _describe(holder: dict) -> str:
+def describe_holder(holder: dict) -> str:
+    """Who holds a lock, from the holder record a :class:`LockBusyError` carries."""
     if not holder.get("pid"):
         return "another process (it has not written its pid yet)"
     return f"pid {holder['pid']} on {holder.get('host', '?')} since {holder.get('since', '?')}"

@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-from .lockfile import LockBusyError, LockFile
+from .lockfile import LockBusyError, LockFile, describe_holder
 
 KEY_FIELDS = ("config_id", "task", "seed", "method")
 
@@ -292,7 +292,7 @@ class EpisodeStore:
             self._lock.acquire(timeout)
         except LockBusyError as exc:
             raise StoreBusyError(
-                f"episode store {self.path} is in use by {_holder_text(exc.holder)} (lock file "
+                f"episode store {self.path} is in use by {describe_holder(exc.holder)} (lock file "
                 f"{self.lock_path}); wait for that run to finish or write to another store",
                 exc.holder) from None
         try:
@@ -438,12 +438,6 @@ class EpisodeStore:
 
 def _rebuild(path: str, lock_timeout: float) -> EpisodeStore:
     return EpisodeStore(path, lock_timeout=lock_timeout)
-
-
-def _holder_text(holder: dict) -> str:
-    if not holder.get("pid"):
-        return "another process"
-    return f"pid {holder['pid']} on {holder.get('host', '?')} (since {holder.get('since', '?')})"
 
 
 def _fsync_dir(path: Path) -> None:
