@@ -193,8 +193,8 @@ def test_figures_of_the_notebook_are_drawn(toy):
 
 
 def test_ua_explorer_prints_the_note_and_returns_none_when_headless(toy, capsys, monkeypatch):
-    from uanb.plots import selection as ps
+    from uanb import widgets
 
     monkeypatch.setenv("UANB_HEADLESS", "1")
-    assert ps.ua_explorer(toy.logits) is None
+    assert widgets.ua_explorer(toy.logits) is None
     assert "headless" in capsys.readouterr().out

@@ -39,7 +39,8 @@ import numpy as np
 from ..geometry import Grid, Metric
 from .gather import exact_sums, gather_sums
 from .kernel import Kernel
-from .neighbourhood import _fft_shape, add_shifted, fft_error_bound, fft_sum, prepare, sums_with
+from .neighbourhood import (_fft_shape, add_shifted, covered_marginal, fft_error_bound, fft_sum, prepare,
+                            sums_with)
 from .validation import check_probs, index_tuple
 
 SEARCH_MIN_SIZE = 1 << 17  # below this many cells, S is computed everywhere (measured crossover)
@@ -270,8 +271,7 @@ def _covered_winner(p: np.ndarray, layout, axes: tuple[int, ...], total: float) 
     then the tie rule of :func:`_finish` applies: highest p̃ among the best groups' cells,
     then lowest flat index.
     """
-    full = tuple(layout.offset + k for k in axes)
-    groups = np.sum(p, axis=full, keepdims=True, dtype=np.float64)
+    groups, full = covered_marginal(p, layout, axes)
     best = groups >= float(groups.max()) - TIE_RTOL * total
     if int(best.sum()) > 1:
         exact = np.full(groups.shape, -np.inf)

@@ -284,14 +284,20 @@ def prepare(
     return p, layout, total, kernel, settings, covered
 
 
-def covered_sum(p: np.ndarray, layout: Layout, axes: tuple[int, ...]) -> np.ndarray:
-    """S when τ spans the whole grid along the summed ``axes``: their marginal Σ p̃, broadcast.
+def covered_marginal(p: np.ndarray, layout: Layout, axes: tuple[int, ...]) -> tuple[np.ndarray, tuple[int, ...]]:
+    """(Σ p̃ over the grid ``axes`` with dimensions kept, float64; those axes in the array).
 
-    Every neighbourhood is then {a' : a'_k = a_k off ``axes``}, so S(a) = Σ over ``axes`` of
-    p̃ at a's other coordinates (float64, one pass instead of one per neighbour offset).
+    When τ spans the whole grid along ``axes``, every neighbourhood is {a' : a'_k = a_k off
+    ``axes``}, so S(a) is this marginal at a's other coordinates (one pass instead of one per
+    neighbour offset).
     """
     full = tuple(layout.offset + k for k in axes)
-    marginal = np.sum(p, axis=full, keepdims=True, dtype=np.float64)
+    return np.sum(p, axis=full, keepdims=True, dtype=np.float64), full
+
+
+def covered_sum(p: np.ndarray, layout: Layout, axes: tuple[int, ...]) -> np.ndarray:
+    """S when τ spans the whole grid along the summed ``axes``: :func:`covered_marginal`, broadcast."""
+    marginal, _ = covered_marginal(p, layout, axes)
     return np.ascontiguousarray(np.broadcast_to(marginal, p.shape))
 
 
