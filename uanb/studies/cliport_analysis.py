@@ -103,7 +103,7 @@ def qualitative_step(policy: Any, task: str, seed: int, temperatures: dict[str, 
             "color_after": after["color"], "reward": float(reward), "outcome": str(info["outcome"].value),
             "grasped": info.get("grasped"), "pick_offset_m": diag["pick_offset_m"],
             "pick_mass_greedy": float(_box_mass(pick_probs, pick_choice.greedy_index, tau_px)),
-            "pick_mass_ua": float(_box_mass(pick_probs, ua_pick, tau_px))}
+            "pick_mass_ua": float(ua_choice.neighbourhood_mass)}  # the selector's own S(a)
 
 
 def _method_view(method: Method, temperatures: dict[str, float], pick: HeadChoice, place: HeadChoice,
@@ -162,7 +162,7 @@ def distractor_step_cases(policy: Any, records: Sequence[dict[str, Any]],
                    "ua": tuple(pick.index), "ua_outcome": str(info["outcome"].value),
                    "greedy_peak": float(p[tuple(pick.greedy_index)]),
                    "greedy_box_mass": _box_mass(p, pick.greedy_index, tau_px),
-                   "ua_box_mass": _box_mass(p, pick.index, tau_px)}
+                   "ua_box_mass": pick.neighbourhood_mass}  # the selector's own S(a)
             for name, rc in (("greedy", pick.greedy_index), ("ua", pick.index)):
                 xy = np.array(pixel_to_world(*rc))
                 row[f"{name}_distractor_m"] = float(np.min(np.hypot(*(centres - xy).T)))
