@@ -1,0 +1,3 @@
+"""Procedural objects of the Ravens-style scenes (lengths in metres): see :mod:`.primitives`."""
+
+from .primitives import *  # noqa: F403
