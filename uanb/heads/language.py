@@ -45,8 +45,9 @@ TEMPLATES: tuple[tuple[str, tuple[str, ...]], ...] = (
 
 def slot_values() -> dict[str, tuple[str, ...]]:
     """The names each template slot takes, imported from the task and object modules."""
-    from ..sim.objects import COLORS, HANOI_ROD_NAMES, HOUSEHOLD_NAMES, KIT_SHAPES
+    from ..sim.objects import COLORS, HOUSEHOLD_NAMES, KIT_SHAPES
     from ..sim.tasks.stack_block_pyramid import PAD_NAMES
+    from ..sim.tasks.towers_of_hanoi import HANOI_ROD_NAMES
 
     colors = tuple(COLORS)
     return {"color": colors, "color2": colors, "color3": colors, "shape": KIT_SHAPES,

@@ -10,12 +10,30 @@ counts as placed when its pose matches the hole's (xy 1 cm, yaw 15° modulo its 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
-from ..objects import KIT_HOLES, KIT_SIZE, TEST_SHAPES, TRAIN_SHAPES, kit_board, kit_hole, kit_shape
+from ..objects import HOLE_COLOR, KIT_COLOR, TEST_SHAPES, TRAIN_SHAPES, Design, box, kit_shape
 from .base import Goal, Task
 
 N_OBJECTS = 5
 MAX_STEPS = 5
+KIT_SIZE = (0.28, 0.2, 0.005)  # the board's extents (m)
+#: hole centres in the board's frame (m)
+KIT_HOLES = ((-0.09, 0.045), (0.0, 0.045), (0.09, 0.045), (-0.045, -0.045), (0.045, -0.045))
+
+
+def kit_board() -> Design:
+    """The fixed kit board (28 × 20 × 0.5 cm)."""
+    hx, hy, hz = (v / 2 for v in KIT_SIZE)
+    return Design("kit", (box((hx, hy, hz), (0, 0, hz)),), KIT_COLOR, fixed=True)
+
+
+def kit_hole(shape: str, scale: float = 1.0) -> Design:
+    """The dark, visual-only outline of ``shape`` drawn on the kit (no collision, as in Ravens)."""
+    solid = kit_shape(shape, "gray", scale)
+    parts = tuple(replace(pt, size=pt.size[:-1] + (0.0005,), collide=False,
+                          position=(pt.position[0], pt.position[1], 0.0)) for pt in solid.parts)
+    return Design(f"{shape} hole", parts, HOLE_COLOR, fixed=True, symmetry=solid.symmetry, tags=(shape,))
 
 
 class AssemblingKitsSeq(Task):

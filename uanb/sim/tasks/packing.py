@@ -15,12 +15,25 @@ from __future__ import annotations
 
 import math
 
-from ..objects import HOUSEHOLD_NAMES, container, household
+from ..objects import CONTAINER_COLOR, HOUSEHOLD_NAMES, Design, box, household
 from .base import Goal, Task
 
 N_SEQ_OBJECTS = (3, 6)  # objects on the table: 3..5
 CELL = (0.115, 0.085)  # one object's slot in the box (m), fits every named object
 WALL = 0.01
+
+
+def container(inner_x: float, inner_y: float, height: float = 0.05, wall: float = 0.01) -> Design:
+    """The brown box (inner size and height in m): a floor and four walls, open at the top."""
+    hx, hy = inner_x / 2 + wall, inner_y / 2 + wall
+    parts = (
+        box((hx, hy, 0.0025), (0, 0, 0.0025)),
+        box((wall / 2, hy, height / 2), (hx - wall / 2, 0, height / 2)),
+        box((wall / 2, hy, height / 2), (-hx + wall / 2, 0, height / 2)),
+        box((hx, wall / 2, height / 2), (0, hy - wall / 2, height / 2)),
+        box((hx, wall / 2, height / 2), (0, -hy + wall / 2, height / 2)),
+    )
+    return Design("brown box", parts, CONTAINER_COLOR, fixed=True)
 
 
 def _grid(n: int) -> tuple[int, int]:

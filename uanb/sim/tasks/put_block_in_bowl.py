@@ -5,11 +5,19 @@ of a distinct bowl's centre."""
 
 from __future__ import annotations
 
-from ..objects import COLORS, block, bowl
+from ..objects import COLORS, Design, block, cylinder, ring_parts
 from .base import Goal, Task
 
 BOWL_EPS = 0.05
 MAX_DISTRACTORS = 6
+
+
+def bowl(color_name: str, radius: float = 0.06, height: float = 0.04) -> Design:
+    """A fixed bowl of 12 cm diameter (radius and height in m): a floor disc and a wall of 15 segments."""
+    floor = cylinder(radius, 0.0025, (0, 0, 0.0025))
+    wall = ring_parts(radius - 0.006, radius, height / 2, segments=15, z=height / 2)
+    return Design(f"{color_name} bowl", (floor, *wall), COLORS[color_name], fixed=True,
+                  symmetry=0.0, color_name=color_name)
 
 
 class PutBlockInBowl(Task):

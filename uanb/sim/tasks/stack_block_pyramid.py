@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from ..objects import block, pyramid_stand
+from ..objects import BROWNS, Design, block, box
 from .base import Goal, Task
 
 N_BLOCKS = 6
@@ -13,6 +13,13 @@ MAX_STEPS = 12
 #: block centres in the stand's frame: bottom row on the pads, then two, then one
 PLACES = ((0.0, -0.05), (0.0, 0.0), (0.0, 0.05), (0.0, -0.025), (0.0, 0.025), (0.0, 0.0))
 PAD_NAMES = ("the lightest brown block", "the middle brown block", "the darkest brown block")
+
+
+def pyramid_stand() -> Design:
+    """Ravens' 3-pad stand (5 × 15 cm): lightest, middle and darkest brown pads along y."""
+    pads = tuple(box((0.025, 0.025, 0.005), (0.0, y, 0.005), color=BROWNS[shade])
+                 for y, shade in zip((-0.05, 0.0, 0.05), ("lightest", "middle", "darkest")))
+    return Design("stand", pads, BROWNS["middle"], fixed=True)
 
 
 class StackBlockPyramidSeq(Task):

@@ -6,11 +6,38 @@ from __future__ import annotations
 
 import math
 
-from ..objects import HANOI_ROD_NAMES, HANOI_ROD_Y, HANOI_RING_THICKNESS, HANOI_BASE_TOP, hanoi_ring, hanoi_stand
+from ..objects import BROWNS, COLORS, Design, box, cylinder, rgb, ring_parts
 from .base import Goal, Task
 
 N_RINGS = 3
 MAX_STEPS = 14
+
+HANOI_ROD_Y = (-0.12, 0.0, 0.12)  # rod positions along the stand (m)
+HANOI_ROD_NAMES = ("lighter brown side", "middle of the stand", "darker brown side")
+HANOI_BASE_TOP = 0.01  # height of the base's top (m)
+
+
+def hanoi_stand(rod_radius: float = 0.006, rod_height: float = 0.06) -> Design:
+    """A 12 × 36 cm base with three rods; its ends are lighter and darker brown."""
+    t = HANOI_BASE_TOP / 2
+    parts = [box((0.06, 0.06, t), (0, y, t), color=BROWNS[s])
+             for y, s in zip(HANOI_ROD_Y, ("lightest", "middle", "darkest"))]
+    parts += [cylinder(rod_radius, rod_height / 2, (0, y, HANOI_BASE_TOP + rod_height / 2),
+                       color=rgb(120, 90, 60)) for y in HANOI_ROD_Y]
+    return Design("hanoi stand", tuple(parts), BROWNS["middle"], fixed=True)
+
+
+HANOI_RING_OUTER = (0.028, 0.035, 0.042)  # outer radii (m), smallest (ring 0) to largest
+HANOI_RING_INNER = 0.0125
+HANOI_RING_THICKNESS = 0.015
+
+
+def hanoi_ring(index: int, color_name: str) -> Design:
+    """Ring ``index`` (0 = smallest) of the towers: an annulus 1.5 cm thick around a 12.5 mm hole."""
+    parts = ring_parts(HANOI_RING_INNER, HANOI_RING_OUTER[index], HANOI_RING_THICKNESS / 2,
+                       segments=10)
+    return Design(f"{color_name} ring", tuple(parts), COLORS[color_name], symmetry=0.0,
+                  color_name=color_name)
 
 
 def hanoi_moves(n: int, source: int = 0, target: int = 2, spare: int = 1) -> list[tuple[int, int, int]]:
