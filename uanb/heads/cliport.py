@@ -78,6 +78,12 @@ WIDTHS = (16, 32, 64, 128)  # U-Net channels per level: 1/2, 1/4, 1/8, 1/16 reso
 FEATURES = 3  # key/query feature channels (Transporter's output dimension)
 LANG_DIM = 64
 PLACE_SCALE = 2  # correlate at half resolution (2) and upsample the logits, or at full (1)
+#: the family's six Ravens-style training tasks: the paper's four (packing stand-ins) and two
+#: more; the default tokenizer's vocabulary is built from their instruction templates
+TRAIN_TASKS: tuple[str, ...] = (
+    "stack-block-pyramid-seq-seen-colors", "packing-seen-objects-seq", "packing-seen-objects-group",
+    "assembling-kits-seq-seen-colors", "put-block-in-bowl-seen-colors", "towers-of-hanoi-seq-seen-colors",
+)
 
 
 def obs_to_tensor(obs: Mapping[str, Any]) -> torch.Tensor:
@@ -208,7 +214,7 @@ class CLIPortHead(nn.Module):
             raise ValueError(f"place_scale must be 1 (full resolution) or 2 (half), got {place_scale}")
         self.crop, self.rotations, self.features = crop, rotations, features
         self.place_scale = place_scale
-        self.tokenizer = tokenizer or Tokenizer()
+        self.tokenizer = tokenizer or Tokenizer(tasks=TRAIN_TASKS)
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(seed)
             self.text = TextEncoder(len(self.tokenizer), dim=lang_dim, kind=text_encoder)

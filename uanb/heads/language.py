@@ -3,15 +3,12 @@
 CLIPort encodes the instruction with CLIP's frozen text transformer. CLIP's weights cannot be
 loaded offline here, so the kit's text encoder is trained from scratch with the head: a
 word embedding and a one-layer GRU whose final hidden state is the sentence vector (d = 64 by
-default). Its vocabulary is closed and small, built from the instruction templates of the
-Ravens-style tasks (:mod:`uanb.sim.tasks`) filled with every colour, kit shape, household
-object, pad and rod name those modules define, plus each task's "done" text. A word outside
-it maps to an explicit ``<unk>`` token (an unseen colour name would, if the task modules did
-not list it); ``<pad>`` (id 0) pads a batch to its longest instruction.
-
-The templates below restate the f-strings of the task modules; the tests build real task
-instructions and check that none of their words is unknown, so a template edited on one side
-only is caught.
+default). Its vocabulary is closed and small, built from the instruction templates of a
+head family's training tasks: each Ravens-style task class (:mod:`uanb.sim.tasks`) declares
+its ``templates`` (template, slot names), the ``slot_values`` each slot takes (colours, kit
+shapes, household objects, pad and rod names) and its ``done_text``, and builds its own
+instructions from them, so the two cannot drift apart. A word outside the vocabulary maps to
+an explicit ``<unk>`` token; ``<pad>`` (id 0) pads a batch to its longest instruction.
 
 Tokenization lower-cases and splits on words and single punctuation marks
 (``"done stacking block pyramid."`` → ``done stacking block pyramid .``); :meth:`Tokenizer.decode`
@@ -31,50 +28,53 @@ from torch import nn
 PAD, UNK = "<pad>", "<unk>"
 _TOKEN = re.compile(r"[a-z0-9]+|[^\sa-z0-9]")
 
-#: (template, slot names) of every task instruction; slots are filled by :func:`template_instructions`.
-TEMPLATES: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("put the {color} block on {pad}", ("color", "pad")),
-    ("put the {color} block on the {color2} and {color3} blocks", ("color", "color2", "color3")),
-    ("put the {color} {shape} in the {shape} hole", ("color", "shape")),
-    ("pack the {object} in the brown box", ("object",)),
-    ("pack all the {object} objects in the brown box", ("object",)),
-    ("put the {color} blocks in a {color2} bowl", ("color", "color2")),
-    ("move the {color} ring to the {rod}", ("color", "rod")),
-)
+
+def task_classes(tasks: Iterable[str] | None = None) -> tuple[type, ...]:
+    """The task classes behind registered Ravens-style task names (default: all of them), deduplicated.
+
+    An RLBench-style name (or any task without instruction templates) is refused: its
+    instructions come from another vocabulary.
+    """
+    from ..sim.registry import make_task, task_names
+
+    if isinstance(tasks, str):
+        raise TypeError(f"tasks must be a collection of task names, got the string {tasks!r}")
+    ravens = task_names("ravens")
+    classes: list[type] = []
+    for name in (ravens if tasks is None else tasks):
+        if name not in ravens:
+            raise ValueError(f"{name!r} is not a registered Ravens-style task; those are: {', '.join(ravens)}")
+        cls = type(make_task(name))
+        if not cls.templates:
+            raise ValueError(f"task {name!r} declares no instruction templates")
+        if cls not in classes:
+            classes.append(cls)
+    return tuple(classes)
 
 
-def slot_values() -> dict[str, tuple[str, ...]]:
-    """The names each template slot takes, imported from the task and object modules."""
-    from ..sim.objects import COLORS, HOUSEHOLD_NAMES, KIT_SHAPES
-    from ..sim.tasks.stack_block_pyramid import PAD_NAMES
-    from ..sim.tasks.towers_of_hanoi import HANOI_ROD_NAMES
-
-    colors = tuple(COLORS)
-    return {"color": colors, "color2": colors, "color3": colors, "shape": KIT_SHAPES,
-            "object": HOUSEHOLD_NAMES, "pad": PAD_NAMES, "rod": HANOI_ROD_NAMES}
+def templates(tasks: Iterable[str] | None = None) -> tuple[tuple[str, tuple[str, ...]], ...]:
+    """(template, slot names) of every instruction of ``tasks``, as their task classes declare them."""
+    return tuple(dict.fromkeys(t for cls in task_classes(tasks) for t in cls.templates))
 
 
-def done_texts() -> tuple[str, ...]:
-    """What each task says once every goal is done."""
-    from ..sim.tasks.assembling_kits import AssemblingKitsSeq
-    from ..sim.tasks.packing import PackingSeenObjectsGroup, PackingSeenObjectsSeq
-    from ..sim.tasks.put_block_in_bowl import PutBlockInBowl
-    from ..sim.tasks.stack_block_pyramid import StackBlockPyramidSeq
-    from ..sim.tasks.towers_of_hanoi import TowersOfHanoiSeq
-
-    classes = (AssemblingKitsSeq, PackingSeenObjectsGroup, PackingSeenObjectsSeq, PutBlockInBowl,
-               StackBlockPyramidSeq, TowersOfHanoiSeq)
-    return tuple(sorted({c.done_text for c in classes}))
+def done_texts(tasks: Iterable[str] | None = None) -> tuple[str, ...]:
+    """What each of ``tasks`` says once every goal is done."""
+    return tuple(sorted({cls.done_text for cls in task_classes(tasks)}))
 
 
-def template_instructions() -> list[str]:
-    """Every instruction the templates can produce (all slot fillings), plus the done texts."""
-    values = slot_values()
+def template_instructions(tasks: Iterable[str] | None = None) -> list[str]:
+    """Every instruction the templates of ``tasks`` can produce (all slot fillings), plus the done texts.
+
+    ``tasks``: registered Ravens-style task names (default: every one); each template is
+    filled with the slot values of the task class that declares it.
+    """
+    classes = task_classes(tasks)
     out: list[str] = []
-    for template, slots in TEMPLATES:
-        for combo in itertools.product(*(values[s] for s in slots)):
-            out.append(template.format(**dict(zip(slots, combo))))
-    out.extend(done_texts())
+    for cls in classes:
+        for template, slots in cls.templates:
+            for combo in itertools.product(*(cls.slot_values[s] for s in slots)):
+                out.append(template.format(**dict(zip(slots, combo))))
+    out.extend(sorted({cls.done_text for cls in classes}))
     return out
 
 
@@ -86,9 +86,13 @@ def tokenize(text: str) -> list[str]:
 class Tokenizer:
     """Word-level tokenizer over a closed vocabulary; id 0 = ``<pad>``, id 1 = ``<unk>``."""
 
-    def __init__(self, sentences: Iterable[str] | None = None) -> None:
+    def __init__(self, sentences: Iterable[str] | None = None, tasks: Iterable[str] | None = None) -> None:
+        """The vocabulary of ``sentences``, or else of the templates of ``tasks`` (task names;
+        default every Ravens-style task); a head family passes its own training tasks."""
+        if sentences is not None and tasks is not None:
+            raise ValueError("give sentences or tasks, not both")
         words = set()
-        for s in (template_instructions() if sentences is None else sentences):
+        for s in (template_instructions(tasks) if sentences is None else sentences):
             words.update(tokenize(s))
         self.vocab: tuple[str, ...] = (PAD, UNK, *sorted(words))
         self.index = {w: i for i, w in enumerate(self.vocab)}

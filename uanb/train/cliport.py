@@ -33,15 +33,10 @@ import torch
 import torch.nn.functional as F
 
 from ..artifacts import code_commit, repo_root, write_atomic
-from ..heads.cliport import COLOR_MEAN, COLOR_STD, HEIGHT_MEAN, HEIGHT_STD, CLIPortHead, state_dict_sha256
+from ..heads.cliport import (COLOR_MEAN, COLOR_STD, HEIGHT_MEAN, HEIGHT_STD, TRAIN_TASKS, CLIPortHead,
+                             state_dict_sha256)
 from . import augment
 from . import demos as demo_io
-
-#: the six Ravens-style training tasks: the paper's four (packing stand-ins) and two more
-TRAIN_TASKS: tuple[str, ...] = (
-    "stack-block-pyramid-seq-seen-colors", "packing-seen-objects-seq", "packing-seen-objects-group",
-    "assembling-kits-seq-seen-colors", "put-block-in-bowl-seen-colors", "towers-of-hanoi-seq-seen-colors",
-)
 
 
 @dataclass(frozen=True)

@@ -11,9 +11,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from types import MappingProxyType
 
-from ..objects import HOLE_COLOR, KIT_COLOR, TEST_SHAPES, TRAIN_SHAPES, Design, box, kit_shape
-from .base import Goal, Task
+from ..objects import HOLE_COLOR, KIT_COLOR, KIT_SHAPES, TEST_SHAPES, TRAIN_SHAPES, Design, box, kit_shape
+from .base import INSTRUCTION_COLORS, Goal, Task
 
 N_OBJECTS = 5
 MAX_STEPS = 5
@@ -41,6 +42,8 @@ class AssemblingKitsSeq(Task):
 
     max_steps = MAX_STEPS
     done_text = "done assembling kit."
+    templates = (("put the {color} {shape} in the {shape} hole", ("color", "shape")),)
+    slot_values = MappingProxyType({"color": INSTRUCTION_COLORS, "shape": KIT_SHAPES})
 
     def __init__(self, name: str, colors: str = "seen", **kw) -> None:
         super().__init__(name, **kw)
@@ -63,4 +66,4 @@ class AssemblingKitsSeq(Task):
         for k in range(N_OBJECTS):
             body = self.add_object(world, kit_shape(shapes[k], colors[k]), rng)
             self.goals.append(Goal([body], [targets[k]], 1 / N_OBJECTS,
-                                   f"put the {colors[k]} {shapes[k]} in the {shapes[k]} hole"))
+                                   self.say(color=colors[k], shape=shapes[k])))

@@ -14,7 +14,10 @@ one starts) once it is within 0.01 of its maximum (Ravens' ``Task.reward``).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
+from types import MappingProxyType
+from typing import ClassVar
 
 import numpy as np
 
@@ -69,12 +72,24 @@ def zone_fraction(world: World, bodies: list[Body], zone) -> float:
     return inside / total if total else 0.0
 
 
+#: every colour an instruction can name: the training and the evaluation colours
+INSTRUCTION_COLORS: tuple[str, ...] = tuple(c for c in COLORS if c in SEEN_COLORS or c in UNSEEN_COLORS)
+
+
 class Task:
-    """Base class: subclasses set ``max_steps`` and implement :meth:`build`."""
+    """Base class: subclasses set ``max_steps`` and implement :meth:`build`.
+
+    A Ravens-style task also declares its language: ``templates`` holds (template, slot
+    names) of every instruction it gives, ``slot_values`` the names each slot can take, and
+    ``done_text`` what it says once every goal is done. :meth:`say` fills a template, so the
+    instructions and the tokenizer's vocabulary (:mod:`uanb.heads.language`) share one source.
+    """
 
     max_steps: int = 10
     colors: str = "seen"  # "seen": training colours always; "unseen": evaluation colours off train
     done_text: str = "done."
+    templates: ClassVar[tuple[tuple[str, tuple[str, ...]], ...]] = ()
+    slot_values: ClassVar[Mapping[str, tuple[str, ...]]] = MappingProxyType({})
 
     def __init__(self, name: str, n_distractors: int = 0, distractor: str = "cube") -> None:
         self.name = name
@@ -119,6 +134,14 @@ class Task:
 
     def instruction(self) -> str:
         return self.goals[0].instruction if self.goals else self.done_text
+
+    @classmethod
+    def say(cls, index: int = 0, **slots: str) -> str:
+        """Template ``index`` of :attr:`templates` filled with ``slots`` (exactly its slot names)."""
+        template, names = cls.templates[index]
+        if set(slots) != set(names):
+            raise ValueError(f"{cls.__name__} template {index} takes slots {names}, got {tuple(slots)}")
+        return template.format(**slots)
 
     def done(self) -> bool:
         return not self.goals

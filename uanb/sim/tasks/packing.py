@@ -14,6 +14,7 @@ fraction of an object's box points inside the box's footprint.
 from __future__ import annotations
 
 import math
+from types import MappingProxyType
 
 from ..objects import CONTAINER_COLOR, HOUSEHOLD_NAMES, Design, box, household
 from .base import Goal, Task
@@ -41,6 +42,9 @@ def _grid(n: int) -> tuple[int, int]:
 
 
 class _Packing(Task):
+    done_text = "done packing objects."
+    slot_values = MappingProxyType({"object": HOUSEHOLD_NAMES})
+
     def _box(self, world, rng, n_slots: int):
         """The box with ``n_slots`` slots; returns the zone and the slot poses (x, y, yaw)."""
         nx, ny = _grid(n_slots)
@@ -62,7 +66,7 @@ class _Packing(Task):
 class PackingSeenObjectsSeq(_Packing):
     """Pack 1..n−1 of n named objects, named one at a time; goals of 1/k; k + 1 steps."""
 
-    done_text = "done packing objects."
+    templates = (("pack the {object} in the brown box", ("object",)),)
 
     def build(self, world, rng, mode) -> None:
         n = int(rng.integers(*N_SEQ_OBJECTS))
@@ -71,7 +75,7 @@ class PackingSeenObjectsSeq(_Packing):
         zone, slots = self._box(world, rng, k)
         bodies = [self.add_object(world, household(name), rng) for name in names]
         for body, name, slot in zip(bodies[:k], names, slots):
-            self.goals.append(Goal([body], [slot], 1 / k, f"pack the {name} in the brown box",
+            self.goals.append(Goal([body], [slot], 1 / k, self.say(object=name),
                                    metric="zone", zone=zone))
         self.max_steps = k + 1
 
@@ -79,7 +83,7 @@ class PackingSeenObjectsSeq(_Packing):
 class PackingSeenObjectsGroup(_Packing):
     """Pack the 2–3 objects of one kind, not the 2–3 of another kind; one goal; k + 1 steps."""
 
-    done_text = "done packing objects."
+    templates = (("pack all the {object} objects in the brown box", ("object",)),)
 
     def build(self, world, rng, mode) -> None:
         kind, other = (HOUSEHOLD_NAMES[i] for i in rng.choice(len(HOUSEHOLD_NAMES), 2, replace=False))
@@ -88,6 +92,6 @@ class PackingSeenObjectsGroup(_Packing):
         chosen = [self.add_object(world, household(kind), rng) for _ in range(k)]
         for _ in range(m):
             self.add_object(world, household(other), rng)
-        self.goals.append(Goal(chosen, slots[:k], 1.0, f"pack all the {kind} objects in the brown box",
+        self.goals.append(Goal(chosen, slots[:k], 1.0, self.say(object=kind),
                                metric="zone", zone=zone))
         self.max_steps = k + 1

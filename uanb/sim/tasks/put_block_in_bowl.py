@@ -5,8 +5,10 @@ of a distinct bowl's centre."""
 
 from __future__ import annotations
 
+from types import MappingProxyType
+
 from ..objects import COLORS, Design, block, cylinder, ring_parts
-from .base import Goal, Task
+from .base import INSTRUCTION_COLORS, Goal, Task
 
 BOWL_EPS = 0.05
 MAX_DISTRACTORS = 6
@@ -24,6 +26,8 @@ class PutBlockInBowl(Task):
     """1–3 bowls, 1–n_bowls blocks; one goal worth 1; at most n_blocks + 1 steps."""
 
     done_text = "done placing blocks in bowls."
+    templates = (("put the {color} blocks in a {color2} bowl", ("color", "color2")),)
+    slot_values = MappingProxyType({"color": INSTRUCTION_COLORS, "color2": INSTRUCTION_COLORS})
 
     def __init__(self, name: str, colors: str = "seen", **kw) -> None:
         super().__init__(name, **kw)
@@ -37,7 +41,7 @@ class PutBlockInBowl(Task):
         bowls = [self.place_fixture(world, bowl(place), rng)[1] for _ in range(n_bowls)]
         blocks = [self.add_object(world, block(pick), rng) for _ in range(n_blocks)]
         self.goals.append(Goal(blocks, [(x, y, 0.0) for x, y, _ in bowls], 1.0,
-                               f"put the {pick} blocks in a {place} bowl", pos_eps=BOWL_EPS))
+                               self.say(color=pick, color2=place), pos_eps=BOWL_EPS))
         self.max_steps = n_blocks + 1  # one mistake allowed, as in CLIPort
         others = [c for c in COLORS if c not in (pick, place)]
         for _ in range(MAX_DISTRACTORS):

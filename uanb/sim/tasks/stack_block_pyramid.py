@@ -4,9 +4,10 @@
 from __future__ import annotations
 
 import math
+from types import MappingProxyType
 
 from ..objects import BROWNS, Design, block, box
-from .base import Goal, Task
+from .base import INSTRUCTION_COLORS, Goal, Task
 
 N_BLOCKS = 6
 MAX_STEPS = 12
@@ -27,6 +28,12 @@ class StackBlockPyramidSeq(Task):
 
     max_steps = MAX_STEPS
     done_text = "done stacking block pyramid."
+    templates = (
+        ("put the {color} block on {pad}", ("color", "pad")),  # the bottom row, onto the pads
+        ("put the {color} block on the {color2} and {color3} blocks", ("color", "color2", "color3")),
+    )
+    slot_values = MappingProxyType({"color": INSTRUCTION_COLORS, "color2": INSTRUCTION_COLORS,
+                                    "color3": INSTRUCTION_COLORS, "pad": PAD_NAMES})
 
     def __init__(self, name: str, colors: str = "seen", **kw) -> None:
         super().__init__(name, **kw)
@@ -39,8 +46,8 @@ class StackBlockPyramidSeq(Task):
         blocks = [self.add_object(world, block(c), rng) for c in names[:N_BLOCKS]]
         c, s = math.cos(syaw), math.sin(syaw)
         targets = [(sx + c * u - s * v, sy + s * u + c * v, syaw) for u, v in PLACES]
-        places = [*PAD_NAMES, f"the {names[0]} and {names[1]} blocks",
-                  f"the {names[1]} and {names[2]} blocks", f"the {names[3]} and {names[4]} blocks"]
+        below = [(names[0], names[1]), (names[1], names[2]), (names[3], names[4])]
+        texts = [self.say(0, color=names[k], pad=PAD_NAMES[k]) for k in range(3)]
+        texts += [self.say(1, color=names[k], color2=a, color3=b) for k, (a, b) in zip(range(3, 6), below)]
         for k in range(N_BLOCKS):
-            self.goals.append(Goal([blocks[k]], [targets[k]], 1 / N_BLOCKS,
-                                   f"put the {names[k]} block on {places[k]}"))
+            self.goals.append(Goal([blocks[k]], [targets[k]], 1 / N_BLOCKS, texts[k]))

@@ -5,9 +5,10 @@ optimal solution are the seven goals; a ring counts when it is within 1 cm of it
 from __future__ import annotations
 
 import math
+from types import MappingProxyType
 
 from ..objects import BROWNS, COLORS, Design, box, cylinder, rgb, ring_parts
-from .base import Goal, Task
+from .base import INSTRUCTION_COLORS, Goal, Task
 
 N_RINGS = 3
 MAX_STEPS = 14
@@ -53,6 +54,8 @@ class TowersOfHanoiSeq(Task):
 
     max_steps = MAX_STEPS
     done_text = "solved towers of hanoi."
+    templates = (("move the {color} ring to the {rod}", ("color", "rod")),)
+    slot_values = MappingProxyType({"color": INSTRUCTION_COLORS, "rod": HANOI_ROD_NAMES})
 
     def __init__(self, name: str, colors: str = "seen", **kw) -> None:
         super().__init__(name, **kw)
@@ -74,4 +77,4 @@ class TowersOfHanoiSeq(Task):
         moves = hanoi_moves(N_RINGS)
         for ring, _, to in moves:
             self.goals.append(Goal([rings[ring]], [(*rods[to], 0.0)], 1 / len(moves),
-                                   f"move the {colors[ring]} ring to the {HANOI_ROD_NAMES[to]}"))
+                                   self.say(color=colors[ring], rod=HANOI_ROD_NAMES[to])))
