@@ -139,16 +139,36 @@ def ensure_all(demo_sets: Sequence[DemoSet], cache: Path | None = None, workers:
 
 
 def load(paths: Iterable[Path]) -> dict[str, np.ndarray]:
-    """Concatenate cached sets into one dict of arrays (plus ``task`` per row)."""
-    parts = []
-    for p in paths:
-        with np.load(p) as z:
-            part = {k: z[k] for k in z.files}
-        part["task"] = np.full(len(part["seed"]), Path(p).name.split("--")[0])
-        parts.append(part)
-    if not parts:
+    """Concatenate cached sets into one dict of arrays (plus ``task`` per row).
+
+    The result is allocated once and filled set by set, so loading never holds two copies of
+    the images (6000 demonstrations are about 8 GB of colour and height)."""
+    paths = [Path(p) for p in paths]
+    if not paths:
         raise ValueError("no demonstration sets given")
-    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    rows, texts = [], []
+    for p in paths:  # first pass: row counts and instruction widths, from the small members only
+        with np.load(p) as z:
+            rows.append(len(z["seed"]))
+            texts.append(z["instruction"].dtype)
+    total = int(sum(rows))
+    with np.load(paths[0]) as z:
+        keys = list(z.files)
+        first = {k: z[k] for k in keys}
+    out = {}
+    for k in keys:
+        dtype = max(texts, key=lambda d: d.itemsize) if k == "instruction" else first[k].dtype
+        out[k] = np.empty((total, *first[k].shape[1:]), dtype=dtype)
+    task_width = max(len(p.name.split("--")[0]) for p in paths)
+    out["task"] = np.empty(total, dtype=f"<U{task_width}")
+    start = 0
+    for p, n in zip(paths, rows):
+        with np.load(p) as z:
+            for k in keys:
+                out[k][start:start + n] = z[k]
+        out["task"][start:start + n] = p.name.split("--")[0]
+        start += n
+    return out
 
 
 def chunked(demo_set: DemoSet, size: int) -> list[DemoSet]:
