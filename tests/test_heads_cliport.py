@@ -10,8 +10,15 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from uanb.heads.cliport import (  # noqa: E402
-    CLIPortHead, CLIPortPolicy, correlate_conv, correlate_fft, obs_to_tensor, rotate, rotation_thetas,
-    state_dict_sha256)
+    CLIPortHead,
+    CLIPortPolicy,
+    correlate_conv,
+    correlate_fft,
+    obs_to_tensor,
+    rotate,
+    rotation_thetas,
+    state_dict_sha256,
+)
 from uanb.heads.language import UNK, Tokenizer, template_instructions  # noqa: E402
 
 H, W, BINS = 320, 160, 36

@@ -230,7 +230,9 @@ def test_environment_reset_refuses_a_float_seed_instead_of_truncating_it():
 
 def test_evaluate_refuses_seeds_that_are_not_integers(tmp_path):
     import engine_fakes
-    from uanb.evaluate import evaluate, greedy as greedy_method
+
+    from uanb.evaluate import evaluate
+    from uanb.evaluate import greedy as greedy_method
 
     for seeds in ([11000.9], [True], ["11000"]):
         with pytest.raises(TypeError, match=r"seeds\[0\]"):
@@ -433,7 +435,6 @@ def test_a_world_used_after_close_says_it_was_closed():
 def test_load_cliport_and_provenance_accept_a_directory_given_as_a_string():
     pytest.importorskip("torch")
     from uanb.heads import pretrained
-
     from uanb.heads.cliport import CLIPortHead, state_dict_sha256
 
     directory = str(pretrained.weights_dir())

@@ -49,7 +49,8 @@ def test_neighbourhood_mass_equals_the_sum_over_actions_within_radius(
         )
         e = np.unravel_index(expert[i], shape)
         assert conf[i] == pytest.approx(mass, abs=1e-12)
-        assert correct[i] == inside(brute_distance(e, chosen, shape, (spacing,) * len(shape), (periodic,) * len(shape), metric))
+        distance = brute_distance(e, chosen, shape, (spacing,) * len(shape), (periodic,) * len(shape), metric)
+        assert correct[i] == inside(distance)
 
 
 def test_top_label_pairs_are_max_probability_and_argmax_hit():

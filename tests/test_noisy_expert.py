@@ -8,8 +8,8 @@ import pytest
 
 sim = pytest.importorskip("uanb.sim", reason="the simulator extra (pybullet) is not installed")
 
-from uanb.evaluate import evaluate, greedy, summarize, ua  # noqa: E402
 from uanb.calibration import CalibrationStore  # noqa: E402
+from uanb.evaluate import evaluate, greedy, summarize, ua  # noqa: E402
 from uanb.evaluate.calibrate import calibrate  # noqa: E402
 from uanb.heads.noisy_expert import make_noisy_expert  # noqa: E402
 

@@ -6,8 +6,7 @@ import subprocess
 
 import pytest
 
-from uanb.studies.preregistration import (
-    PreregistrationError, make_plan, require_preregistered, write_preregistration)
+from uanb.studies.preregistration import PreregistrationError, make_plan, require_preregistered, write_preregistration
 
 METHODS = [{"name": "greedy", "kind": "greedy"}, {"name": "ua_pick_cal", "kind": "ua", "tau": 0.00625}]
 

@@ -250,7 +250,8 @@ def test_exact_sums_on_100_cubed_grid_match_shifted_add_reference(temperature):
     assert ua_select(p, 5.0) == want
     box = shifted_add_reference(p, 5.0, "linf", closed=True)
     np.testing.assert_allclose(neighbourhood_sum(p, 5.0, "linf", closed=True), box, rtol=1e-9, atol=1e-12)
-    assert ua_select(p, 5.0, "linf", closed=True) == tuple(int(v) for v in np.unravel_index(int(np.argmax(box)), box.shape))
+    expected = tuple(int(v) for v in np.unravel_index(int(np.argmax(box)), box.shape))
+    assert ua_select(p, 5.0, "linf", closed=True) == expected
 
 
 def test_uniform_plateau_picks_the_first_cell_with_a_full_neighbourhood():

@@ -48,7 +48,7 @@ def test_yaw_bins_round_trip_and_wrap():
 
 
 def test_heightmap_shows_a_block_at_its_height_colour_and_place(world):
-    block = world.add(objects.block("red"), (0.40, -0.20), 0.0)
+    world.add(objects.block("red"), (0.40, -0.20), 0.0)
     world.settle()
     color, height = world.render()
     assert color.shape == (320, 160, 3) and color.dtype == np.uint8

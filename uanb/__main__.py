@@ -63,14 +63,37 @@ def cmd_test(args: argparse.Namespace) -> int:
         return _kernel_path_tier()
     if args.packaging:
         return _pytest(["-m", "packaging", "tests/test_packaging.py"])
-    return _pytest(["-m", "not slow and not packaging", "--durations=15", "tests"])
+    if args.lint:
+        return _lint()
+    lint = _lint()
+    code = _pytest(["-m", "not slow and not packaging", "--durations=15", "tests"])
+    if lint:
+        print("uanb test: FAILED: lint (ruff) or the layers contract (import-linter) failed; see above.",
+              file=sys.stderr)
+    return code or lint
+
+
+def _lint() -> int:
+    """``ruff check`` on the package and the tests, then import-linter's layers contract
+    (``[tool.importlinter]`` in pyproject.toml); 0 when both pass."""
+    tools = [[sys.executable, "-m", "ruff", "check", "uanb", "tests"],
+             [str(Path(sys.executable).with_name("lint-imports")), "--no-cache"]]
+    failed = 0
+    for command in tools:
+        print("$ " + " ".join(command), flush=True)
+        try:
+            failed |= subprocess.run(command, cwd=_repo_root(), check=False).returncode != 0
+        except FileNotFoundError:
+            print(f"uanb test: {command[0]} is missing: run `make bootstrap`", file=sys.stderr)
+            failed = 1
+    return int(failed)
 
 
 def _kernel_path_tier() -> int:
     """The notebooks and the key-number tests again under each alternative CPU kernel path."""
     import time
 
-    from uanb.repro.kernel_paths import KERNEL_PATHS, KERNEL_PATH_TESTS
+    from uanb.repro.kernel_paths import KERNEL_PATH_TESTS, KERNEL_PATHS
 
     failed = []
     for name, env in KERNEL_PATHS.items():
@@ -170,6 +193,8 @@ def build_parser() -> argparse.ArgumentParser:
                       help="rerun the notebooks and key-number tests under other CPU kernel paths")
     tier.add_argument("--packaging", action="store_true",
                       help="build the wheel and test it in fresh virtual environments")
+    tier.add_argument("--lint", action="store_true",
+                      help="only ruff and the import-linter layers contract (the fast tier runs them too)")
     p.set_defaults(func=cmd_test)
 
     p = sub.add_parser("lab", help="install the 'uanb' kernel and start JupyterLab")

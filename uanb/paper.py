@@ -36,7 +36,8 @@ TABLE_II: dict[str, dict[str, Reported]] = {
     "packing-seen-google-objects-seq": {"greedy": Reported(0.8090, 0.0104), "ua": Reported(0.8275, 0.0100)},
     "packing-seen-google-objects-group": {"greedy": Reported(0.8846, 0.0080), "ua": Reported(0.9108, 0.0072)},
     "assembling-kits-seq-seen-colors": {"greedy": Reported(0.5706, 0.0116), "ua": Reported(0.6134, 0.0115)},
-    "stack-block-pyramid-seq-seen-colors-diff-sizes": {"greedy": Reported(0.7963, 0.0073), "ua": Reported(0.9711, 0.0031)},
+    "stack-block-pyramid-seq-seen-colors-diff-sizes": {"greedy": Reported(0.7963, 0.0073),
+                                                       "ua": Reported(0.9711, 0.0031)},
     "assembling-kits-seq-seen-colors-diff-sizes": {"greedy": Reported(0.4832, 0.0028), "ua": Reported(0.5544, 0.0030)},
 }
 """Table II: CLIPort mean reward per task (the last two rows add small distractors)."""

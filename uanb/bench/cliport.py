@@ -57,8 +57,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name:<34} {ms:>9.1f}")
     print(f"bf16 / fp32 forward: pick ×{rows[0][1] / rows[2][1]:.2f} faster, place ×{rows[1][1] / rows[3][1]:.2f}")
 
-    from ..heads.pretrained import DEFAULT_CLIPORT, cliport_policy
     from functools import partial
+
+    from ..heads.pretrained import DEFAULT_CLIPORT, cliport_policy
 
     seeds = sim.seeds("validation", args.episodes)
     factory = partial(cliport_policy, DEFAULT_CLIPORT, True)

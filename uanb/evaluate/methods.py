@@ -13,8 +13,8 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import asdict, dataclass, field
 from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 SELECTORS = ("greedy", "ua", "sparse", "gaussian")
@@ -47,7 +47,8 @@ class Method:
         if self.temperature not in TEMPERATURE_MODES:
             raise ValueError(
                 f"method {self.name!r}: temperature must be one of {TEMPERATURE_MODES}, got {self.temperature!r}")
-        if self.selector in ("ua", "sparse") and not (self.tau is not None and math.isfinite(self.tau) and self.tau > 0):
+        tau_ok = self.tau is not None and math.isfinite(self.tau) and self.tau > 0
+        if self.selector in ("ua", "sparse") and not tau_ok:
             raise ValueError(f"method {self.name!r}: selector {self.selector!r} needs a positive tau, got {self.tau}")
         if self.selector == "gaussian" and not (self.sigma is not None and self.sigma > 0):
             raise ValueError(f"method {self.name!r}: the gaussian selector needs a positive sigma, got {self.sigma}")

@@ -13,9 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from .calibration import GAP_COLOUR, OUTPUT_COLOUR, _pyplot, heatmap_panels
 from ..selection import gaussian_blur, gaussian_select, greedy, neighbourhood_sum, ua_select
 from ..teaching.selection_demos import softmax_grid
+from .calibration import GAP_COLOUR, OUTPUT_COLOUR, _pyplot, heatmap_panels
 
 GREEDY_STYLE = "wo"  # heatmap_panels format strings (the circle is made hollow afterwards)
 UA_STYLE = "r+"

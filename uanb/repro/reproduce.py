@@ -26,6 +26,7 @@ from typing import Any
 
 from uanb.artifacts import INDEX_NAME, merge_index, repo_root
 from uanb.modes import MODES, NOTEBOOK_PARAMETERS
+
 STAGING_NAME = ".staging"
 
 

@@ -39,8 +39,7 @@ import numpy as np
 from ..geometry import Grid, Metric
 from .gather import exact_sums, gather_sums
 from .kernel import Kernel
-from .neighbourhood import (_fft_shape, add_shifted, covered_marginal, fft_error_bound, fft_sum, prepare,
-                            sums_with)
+from .neighbourhood import _fft_shape, add_shifted, covered_marginal, fft_error_bound, fft_sum, prepare, sums_with
 from .validation import check_probs, index_tuple
 
 SEARCH_MIN_SIZE = 1 << 17  # below this many cells, S is computed everywhere (measured crossover)
@@ -163,8 +162,8 @@ class _Search:
             size = a.size
         key = np.ascontiguousarray(offsets, np.int64).tobytes()
         self.block_offsets = [offsets] + [_block_offsets(key, p.ndim, f) for f in self.factors[1:]]
-        self.split = [tuple(fine > coarse for fine, coarse in zip(self.levels[l - 1].shape, self.levels[l].shape))
-                      if l else () for l in range(len(self.levels))]
+        self.split = [tuple(fine > coarse for fine, coarse in zip(self.levels[k - 1].shape, self.levels[k].shape))
+                      if k else () for k in range(len(self.levels))]
         self.gathered = 0
 
     def bounds(self, level: int, blocks: np.ndarray) -> np.ndarray:

@@ -73,9 +73,9 @@ def neighbourhood_kernel(
     start = [int(a[0]) for a in axes]
     used = np.argwhere(mask)  # never empty: offset 0 has d = 0 < τ
     first, last = used.min(axis=0), used.max(axis=0)
-    mask = np.ascontiguousarray(mask[tuple(slice(f, l + 1) for f, l in zip(first, last))])
+    mask = np.ascontiguousarray(mask[tuple(slice(f, e + 1) for f, e in zip(first, last))])
     lo = tuple(int(s0 + f) for s0, f in zip(start, first))
-    hi = tuple(int(s0 + l) for s0, l in zip(start, last))
+    hi = tuple(int(s0 + e) for s0, e in zip(start, last))
     offsets = np.argwhere(mask) + np.asarray(lo)
     mask.setflags(write=False)
     offsets.setflags(write=False)
@@ -93,7 +93,7 @@ def _rows(mask: np.ndarray, lo: tuple[int, ...]):
             continue
         if idx[-1] - idx[0] + 1 != len(idx):
             return None
-        lead = tuple(int(i + l) for i, l in zip(np.unravel_index(r, lead_shape), lo[:-1])) if lead_shape else ()
+        lead = tuple(int(i + j) for i, j in zip(np.unravel_index(r, lead_shape), lo[:-1])) if lead_shape else ()
         out.append((lead, int(idx[0] + lo[-1]), int(idx[-1] + lo[-1])))
     return tuple(out)
 

@@ -196,8 +196,9 @@ def sparse_miss_example(rng: np.random.Generator, shape: tuple[int, ...] = (100,
 
     One Gaussian blob (σ ≈ 2 cells, 60–70 % of the mass) near a corner, log-normal background
     noise (35 %), and one single-cell spike twice as probable as the blob's peak (well under
-    1 % of the mass in 3-D) in the middle third of the grid. The top-k set holds the blob and a few thousand background cells
-    spread over the whole grid, so the mean index c is pulled toward the middle and the
+    1 % of the mass in 3-D) in the middle third of the grid. The top-k set holds the blob and a few
+    thousand background cells spread over the whole grid, so the mean index c is pulled toward
+    the middle and the
     search cube lies far from the blob, where the exact UA action is. Algorithm 2 then picks a
     cube cell, or, when cube scores tie, the spike (the greedy action). Deterministic given
     ``rng``; needs 2 or 3 axes of at least 80 cells.

@@ -12,8 +12,7 @@
   :mod:`~uanb.sim.env`, :mod:`~uanb.sim.demos` (expert demonstrations).
 """
 
-from .camera import (BOUNDS, IMAGE_SHAPE, PICK_GRID, PIXEL_SIZE, PLACE_GRID, pixel_to_world,
-                     world_to_pixel)
+from .camera import BOUNDS, IMAGE_SHAPE, PICK_GRID, PIXEL_SIZE, PLACE_GRID, pixel_to_world, world_to_pixel
 from .env import TabletopEnv
 from .physics import PHYSICS, SIM_VERSION
 from .registry import PAPER_NAMES, PAPER_TASKS, make, make_task, task_names

@@ -23,7 +23,7 @@ import json
 import math
 import os
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -33,8 +33,7 @@ import torch
 import torch.nn.functional as F
 
 from ..artifacts import code_commit, repo_root, write_atomic
-from ..heads.cliport import (COLOR_MEAN, COLOR_STD, HEIGHT_MEAN, HEIGHT_STD, TRAIN_TASKS, CLIPortHead,
-                             state_dict_sha256)
+from ..heads.cliport import COLOR_MEAN, COLOR_STD, HEIGHT_MEAN, HEIGHT_STD, TRAIN_TASKS, CLIPortHead, state_dict_sha256
 from . import augment
 from . import demos as demo_io
 
@@ -292,7 +291,8 @@ def train(config: TrainConfig, run_dir: str | os.PathLike[str], cache: Path | No
     if best is not None:
         head.load_state_dict(best["model"])
     head.eval()
-    return TrainResult(head, best["step"] if best else 0, best["val"] if best else {}, curve, elapsed, config, train_records + val_records)
+    return TrainResult(head, best["step"] if best else 0, best["val"] if best else {}, curve, elapsed, config,
+                       train_records + val_records)
 
 
 def file_sha256(path: str | os.PathLike[str]) -> str:

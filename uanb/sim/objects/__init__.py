@@ -11,13 +11,34 @@ Fixtures used by one task only (the kit board and holes, the pyramid and Hanoi s
 Hanoi rings, the bowl, the packing box) live in that task's module in :mod:`uanb.sim.tasks`.
 """
 
-from .catalogue import (DISTRACTOR_SIZE, HOUSEHOLD, HOUSEHOLD_NAMES, KIT_SHAPES, SHAPE_SYMMETRY,
-                        SHAPE_THICKNESS, STROKE, TEST_SHAPES, TRAIN_SHAPES, distractor_cube, household,
-                        kit_shape)
-from .palette import (BROWNS, COLORS, CONTAINER_COLOR, HOLE_COLOR, KIT_COLOR, NEW_COLORS, SEEN_COLORS,
-                      TABLE_COLOR, UNSEEN_COLORS, Rgba, rgb)
-from .primitives import (BLOCK_SIZE, MAX_PARTS, Design, Part, block, box, centred, cylinder, ring_parts,
-                         sphere)
+from .catalogue import (
+                        DISTRACTOR_SIZE,
+                        HOUSEHOLD,
+                        HOUSEHOLD_NAMES,
+                        KIT_SHAPES,
+                        SHAPE_SYMMETRY,
+                        SHAPE_THICKNESS,
+                        STROKE,
+                        TEST_SHAPES,
+                        TRAIN_SHAPES,
+                        distractor_cube,
+                        household,
+                        kit_shape,
+)
+from .palette import (
+                        BROWNS,
+                        COLORS,
+                        CONTAINER_COLOR,
+                        HOLE_COLOR,
+                        KIT_COLOR,
+                        NEW_COLORS,
+                        SEEN_COLORS,
+                        TABLE_COLOR,
+                        UNSEEN_COLORS,
+                        Rgba,
+                        rgb,
+)
+from .primitives import BLOCK_SIZE, MAX_PARTS, Design, Part, block, box, centred, cylinder, ring_parts, sphere
 
 __all__ = [
     "BLOCK_SIZE", "BROWNS", "COLORS", "CONTAINER_COLOR", "DISTRACTOR_SIZE", "Design", "HOLE_COLOR",

@@ -62,8 +62,21 @@ place_cups                     no     hanging cups on a holder
 
 from ..splits import SPLITS, seeds, split_of
 from .env import RLBenchEnv
-from .geometry import (BOUNDS, CAMERA_NAMES, COLLISION_GRID, EPISODE_LENGTH, GRIPPER_GRID, ROTATION_BINS,
-                       ROTATION_GRID, TRANSLATION_GRID, VIEW_GRID, VIEW_NAMES, VIEW_SIZE, VOXEL_SIZE, VOXELS)
+from .geometry import (
+                       BOUNDS,
+                       CAMERA_NAMES,
+                       COLLISION_GRID,
+                       EPISODE_LENGTH,
+                       GRIPPER_GRID,
+                       ROTATION_BINS,
+                       ROTATION_GRID,
+                       TRANSLATION_GRID,
+                       VIEW_GRID,
+                       VIEW_NAMES,
+                       VIEW_SIZE,
+                       VOXEL_SIZE,
+                       VOXELS,
+)
 from .keyframe import Keyframe
 from .physics import GRIPPER, RLBENCH_SIM_VERSION
 from .registry import PERACT_TASKS, make, make_task, task_names
