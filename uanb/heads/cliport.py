@@ -358,14 +358,9 @@ class CLIPortPolicy:
                          [tuple(int(v) for v in pick_rc)])
 
     def act(self, obs: Mapping[str, Any], decoder, env) -> Any:
-        from ..sim.camera import PICK_GRID, PLACE_GRID, bin_to_yaw, pixel_to_world
-        from ..sim.suction import PickPlace
+        from .pick_place import decode_pick_place
 
-        pick = decoder.choose("pick", self.pick_logits(obs), PICK_GRID)
-        px, py = pixel_to_world(*pick.index)
-        place = decoder.choose("place", self.place_logits(obs, pick.index), PLACE_GRID)
-        qx, qy = pixel_to_world(place.index[1], place.index[2])
-        return PickPlace(pick=(px, py, 0.0), place=(qx, qy, bin_to_yaw(place.index[0])))
+        return decode_pick_place(decoder, self.pick_logits(obs), lambda rc, xy: self.place_logits(obs, rc))
 
     def diagnose(self, obs: Mapping[str, Any], action, env) -> dict[str, Any]:
         """Analysis only (privileged state): the pick's xy distance (m) to the nearest object of
@@ -381,12 +376,11 @@ class CLIPortPolicy:
     def calibration_logits(self, obs: Mapping[str, Any], expert_action, env
                            ) -> dict[str, tuple[np.ndarray, int]]:
         """Both heads at the expert's state; the place map is computed around the expert's pick."""
-        from ..sim.camera import PICK_GRID, PLACE_GRID, action_cells
+        from .pick_place import expert_targets
 
-        (r, c), (qr, qc), k = action_cells(expert_action)
-        return {"pick": (self.pick_logits(obs), int(np.ravel_multi_index((r, c), PICK_GRID.shape))),
-                "place": (self.place_logits(obs, (r, c)),
-                          int(np.ravel_multi_index((k, qr, qc), PLACE_GRID.shape)))}
+        pick_rc, pick_index, place_index = expert_targets(expert_action)
+        return {"pick": (self.pick_logits(obs), pick_index),
+                "place": (self.place_logits(obs, pick_rc), place_index)}
 
 
 def make_cliport_policy(**kwargs: Any) -> CLIPortPolicy:

@@ -13,6 +13,9 @@ edges included), plus, with probability ``spike_prob`` per step, one isolated sp
 ``spike`` at a random off-face pixel (a confident single-pixel mistake). The logits are those
 log-probabilities times ``overconfidence``: temperature scaling should find T ≈ overconfidence.
 
+Both heads are decoded by :func:`uanb.heads.pick_place.decode_pick_place`, as the CLIPort-style
+head's are.
+
 Place head (36 yaw bins × H × W): a Gaussian of ``place_sigma_px`` pixels around the place
 pixel, compensated for the chosen pick's offset from the expert's pick (the object turns by
 the place rotation), on the expert's rotation bin, minus ``bin_penalty`` per bin away from it,
@@ -104,25 +107,20 @@ class NoisyExpertPolicy:
 
     # ------------------------------------------------------------------ the policy interface
     def act(self, obs: dict[str, Any], decoder, env) -> Any:
-        from ..sim.camera import PICK_GRID, PLACE_GRID, bin_to_yaw, pixel_to_world
-        from ..sim.suction import PickPlace
+        from .pick_place import decode_pick_place
 
         expert = env.oracle_action()
-        pick = decoder.choose("pick", self.pick_logits(obs, expert), PICK_GRID)
-        px, py = pixel_to_world(*pick.index)
-        place = decoder.choose("place", self.place_logits(obs, expert, (px, py)), PLACE_GRID)
-        qx, qy = pixel_to_world(place.index[1], place.index[2])
-        return PickPlace(pick=(px, py, 0.0), place=(qx, qy, bin_to_yaw(place.index[0])))
+        return decode_pick_place(decoder, self.pick_logits(obs, expert),
+                                 lambda rc, xy: self.place_logits(obs, expert, xy))
 
     def calibration_logits(self, obs: dict[str, Any], expert_action, env) -> dict[str, tuple[np.ndarray, int]]:
         """Both heads at the expert's state; the place map is built around the expert's pick."""
-        from ..sim.camera import PICK_GRID, PLACE_GRID, action_cells
+        from .pick_place import expert_targets
 
         pick = self.pick_logits(obs, expert_action)
         place = self.place_logits(obs, expert_action, expert_action.pick[:2])
-        (r, c), (qr, qc), k = action_cells(expert_action)
-        return {"pick": (pick, int(np.ravel_multi_index((r, c), PICK_GRID.shape))),
-                "place": (place, int(np.ravel_multi_index((k, qr, qc), PLACE_GRID.shape)))}
+        _, pick_index, place_index = expert_targets(expert_action)
+        return {"pick": (pick, pick_index), "place": (place, place_index)}
 
 
 def make_noisy_expert(**settings: Any) -> NoisyExpertPolicy:
