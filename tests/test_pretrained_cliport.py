@@ -17,12 +17,12 @@ from uanb.heads import pretrained  # noqa: E402
 from uanb.heads.cliport import CLIPortHead, state_dict_sha256  # noqa: E402
 from uanb.sim import SIM_VERSION, splits  # noqa: E402
 from uanb.train import cliport  # noqa: E402
-from uanb.train.cliport import TrainConfig  # noqa: E402
+from uanb.train.cliport import TrainConfig, config_for  # noqa: E402
 
 NAME = pretrained.DEFAULT_CLIPORT
 DIRECTORY = pretrained.weights_dir()
-#: what ``make pretrain`` trains: the committed weights must come from this configuration
-EXPECTED_CONFIG = TrainConfig()
+#: what ``make pretrain ARGS="--name NAME"`` trains: the committed weights must come from it
+EXPECTED_CONFIG = config_for(NAME)
 MAX_BYTES = 25 * 1024 * 1024
 
 
@@ -106,7 +106,7 @@ def test_provenance_records_how_the_weights_were_made(info):
     assert info["wall_seconds"] > 0
     config = TrainConfig.from_dict(info["config"])
     assert {k: v for k, v in config.to_dict().items() if k in info["config"]} == info["config"]
-    assert config == EXPECTED_CONFIG, "the committed weights were not trained with TrainConfig() (make pretrain)"
+    assert config == EXPECTED_CONFIG, f"the committed weights were not trained with CONFIGS[{NAME!r}] (make pretrain)"
 
 
 def test_curve_and_final_validation_loss_are_consistent(info):

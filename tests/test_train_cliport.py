@@ -194,6 +194,44 @@ def test_learning_rate_warms_up_linearly_then_decays_to_the_final_value():
     assert cfg.lr_final < cliport.learning_rate(cfg, cfg.steps - 1) < cfg.lr_final * 1.001
 
 
+def test_plateau_schedule_decays_by_lr_decay_per_plateau():
+    cfg = TrainConfig(warmup=100, lr=3e-4, lr_schedule="plateau", patience=3, lr_decay=0.3)
+    assert cliport.learning_rate(cfg, 50) == pytest.approx(cfg.lr * 51 / cfg.warmup)
+    assert cliport.learning_rate(cfg, 5000) == cfg.lr
+    assert cliport.learning_rate(cfg, 5000, decays=2) == pytest.approx(cfg.lr * 0.09)
+
+
+@pytest.mark.parametrize("bad", [{"lr_schedule": "step"}, {"lr_schedule": "plateau", "patience": 0},
+                                 {"lr_schedule": "plateau", "patience": 2, "lr_decay": 1.0},
+                                 {"val_demos_per_task": 46}])
+def test_training_configurations_that_cannot_run_as_stated_are_refused(bad):
+    with pytest.raises(ValueError):
+        TrainConfig(**bad)
+
+
+def test_the_named_configurations_are_the_committed_heads_and_the_next_one():
+    assert cliport.config_for("cliport-ravens6-bigru") == TrainConfig()
+    assert cliport.config_for(cliport.DEFAULT_NAME).demos_per_task >= 500
+    with pytest.raises(ValueError, match="no training configuration named"):
+        cliport.config_for("cliport-nonexistent")
+
+
+def test_training_stops_when_validation_loss_stops_improving_and_a_rerun_stays_stopped(tmp_path):
+    """lr = 0: the weights never change, so no evaluation after the first is a new best; with
+    patience 2 the run stops at the third evaluation (step 6 of 40) and keeps the first."""
+    from dataclasses import replace
+
+    cfg = replace(MINI, steps=40, eval_every=2, lr=0.0, lr_final=1e-6, lr_schedule="plateau", patience=2)
+    lines: list[str] = []
+    result = cliport.train(cfg, tmp_path, progress=False, log=lines.append)
+    assert result.stop_reason == "plateau" and result.finished
+    assert [p["step"] for p in result.curve] == [2, 4, 6] and result.best_step == 2
+    assert any("stopped improving" in line for line in lines)
+    assert result.cpu_seconds > 0 and result.curve[-1]["cpu_minutes"] > 0
+    again = cliport.train(cfg, tmp_path, progress=False, log=lines.append)
+    assert again.stop_reason == "plateau" and [p["step"] for p in again.curve] == [2, 4, 6]
+
+
 # ---------------------------------------------------------------- training
 
 
@@ -227,8 +265,9 @@ def test_resumed_training_ends_with_the_same_weights_as_an_uninterrupted_run(ful
     assert a["step"] == b["step"] == MINI.steps
     assert _hash(a["model"]) == _hash(b["model"])
     assert resumed.best_step == result.best_step
-    # the whole curve (train losses since the last evaluation included), bar the wall time
-    untimed = [[{k: v for k, v in p.items() if k != "minutes"} for p in c] for c in (resumed.curve, result.curve)]
+    # the whole curve (train losses since the last evaluation included), bar the wall and CPU times
+    untimed = [[{k: v for k, v in p.items() if k not in ("minutes", "cpu_minutes")} for p in c]
+               for c in (resumed.curve, result.curve)]
     assert untimed[0] == untimed[1]
     for x, y in zip(a["optimizer"]["state"].values(), b["optimizer"]["state"].values()):
         assert torch.equal(x["exp_avg"], y["exp_avg"]) and torch.equal(x["exp_avg_sq"], y["exp_avg_sq"])
@@ -376,4 +415,4 @@ def test_pretrain_subcommand_forwards_its_options(monkeypatch, tmp_path):
     calls.clear()
     monkeypatch.setattr(cliport, "pretrain", lambda **kw: calls.append(kw))
     assert cli.main(["pretrain"]) == 0
-    assert calls == [{"name": "cliport-ravens6-bigru", "run_dir": None, "workers": 2, "stop_after_seconds": None}]
+    assert calls == [{"name": cliport.DEFAULT_NAME, "run_dir": None, "workers": 2, "stop_after_seconds": None}]

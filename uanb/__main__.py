@@ -206,8 +206,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("pretrain", help="retrain the committed CLIPort-style head (hours on CPU)")
-    p.add_argument("--name", default="cliport-ravens6-bigru",
-                   help="weights name: uanb/heads/weights/NAME.pt and NAME.json")
+    p.add_argument("--name", default="cliport-ravens6-1000",
+                   help="weights name: uanb/heads/weights/NAME.pt and NAME.json, trained with the "
+                        "configuration of that name (uanb.train.cliport.CONFIGS)")
     p.add_argument("--run-dir", type=Path, default=None, metavar="DIR",
                    help="checkpoint directory, resumed when present (default runs/train/NAME)")
     p.add_argument("--workers", type=int, default=2,

@@ -3,14 +3,18 @@
 Loss per sample (Transporter / CLIPort): cross-entropy of the pick logits (one softmax over
 320 × 160 pixels) at the expert's pick pixel, plus cross-entropy of the place logits (one
 softmax over 36 × 320 × 160) at the expert's (rotation bin, place pixel), the place map being
-computed around the expert's pick pixel. Adam, a linear warm-up then cosine decay to
-``lr_final``; batches are drawn from a generator seeded by (``seed``, step), so a resumed run
-draws the same batches as an uninterrupted one.
+computed around the expert's pick pixel. Adam after a linear warm-up, with one of two learning
+rate schedules: ``cosine`` decays to ``lr_final`` over ``steps``; ``plateau`` keeps ``lr`` until
+``patience`` evaluations in a row bring no new best validation loss, then multiplies it by
+``lr_decay``, and stops once it would fall below ``lr_final`` (validation loss has stopped
+improving) or at ``steps``. Batches are drawn from a generator seeded by (``seed``, step), so a
+resumed run draws the same batches as an uninterrupted one.
 
-Budget and stopping rule are fields of :class:`TrainConfig`, fixed before training: ``steps``
-optimiser steps, the validation loss (validation-split demonstrations, no augmentation)
-measured every ``eval_every`` steps, and the weights of the evaluation with the lowest
-validation loss are the result. A checkpoint (weights, optimiser, curve, best weights) is
+Budget and stopping rule are fields of :class:`TrainConfig`, fixed before training and named
+with the weights they make (:data:`CONFIGS`): at most ``steps`` optimiser steps, the validation
+loss (demonstrations from the validation seeds reserved for checkpoint selection, no
+augmentation) measured every ``eval_every`` steps, and the weights of the evaluation with the
+lowest validation loss are the result. A checkpoint (weights, optimiser, curve, best weights) is
 written atomically every ``checkpoint_seconds`` and at every evaluation; ``train`` resumes from
 it. :func:`export` writes the chosen weights (a plain state dict, loadable with
 ``weights_only=True``) and their provenance.
@@ -61,6 +65,23 @@ class TrainConfig:
     text_encoder: str = "bigru"  # sentence encoder (uanb.heads.language.TextEncoder); "gru" forgets the pick word
     checkpoint_seconds: float = 180.0
     chunk: int = 50  # demonstrations per cached piece
+    lr_schedule: str = "cosine"  # or "plateau" (see the module docstring)
+    patience: int = 0  # evaluations without a new best before the plateau decay (0: never stop early)
+    lr_decay: float = 0.3  # plateau: lr multiplier after each plateau
+
+    def __post_init__(self) -> None:
+        from ..sim.demos import tries_for
+        from ..sim.splits import VALIDATION_RANGES
+
+        if self.lr_schedule not in ("cosine", "plateau"):
+            raise ValueError(f"lr_schedule must be 'cosine' or 'plateau', got {self.lr_schedule!r}")
+        if self.lr_schedule == "plateau" and not (self.patience >= 1 and 0 < self.lr_decay < 1):
+            raise ValueError("the plateau schedule needs patience >= 1 and 0 < lr_decay < 1")
+        reserved = VALIDATION_RANGES["checkpoint"]
+        if tries_for(self.val_demos_per_task) > len(reserved):
+            raise ValueError(f"{self.val_demos_per_task} validation demonstrations per task may need more seeds "
+                             f"than the {len(reserved)} reserved for checkpoint selection ({reserved.start}–"
+                             f"{reserved.stop - 1})")
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -162,10 +183,13 @@ def _per_sample(head: CLIPortHead, batch: dict[str, Any]) -> tuple[np.ndarray, n
     return pl.numpy(), ql.numpy()
 
 
-def learning_rate(config: TrainConfig, step: int) -> float:
-    """Linear warm-up to ``lr`` over ``warmup`` steps, then cosine decay to ``lr_final``."""
+def learning_rate(config: TrainConfig, step: int, decays: int = 0) -> float:
+    """Linear warm-up to ``lr`` over ``warmup`` steps, then cosine decay to ``lr_final`` over
+    ``steps``, or (plateau schedule) ``lr · lr_decay^decays``."""
     if step < config.warmup:
         return config.lr * (step + 1) / config.warmup
+    if config.lr_schedule == "plateau":
+        return config.lr * config.lr_decay ** decays
     frac = (step - config.warmup) / max(1, config.steps - config.warmup)
     return config.lr_final + 0.5 * (config.lr - config.lr_final) * (1 + math.cos(math.pi * min(1.0, frac)))
 
@@ -179,6 +203,14 @@ class TrainResult:
     wall_seconds: float
     config: TrainConfig
     demo_records: list[dict[str, Any]] = field(default_factory=list)
+    #: "budget" (ran ``steps``), "plateau" (validation loss stopped improving) or "interrupted"
+    #: (``stop_after_seconds``: resume to go on)
+    stop_reason: str = "budget"
+    cpu_seconds: float = 0.0
+
+    @property
+    def finished(self) -> bool:
+        return self.stop_reason != "interrupted"
 
 
 def load_demos(config: TrainConfig, split: str, cache: Path | None = None, workers: int = 1,
@@ -219,6 +251,7 @@ def train(config: TrainConfig, run_dir: str | os.PathLike[str], cache: Path | No
     head.train()
     opt = torch.optim.Adam(head.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     step, curve, best, elapsed = 0, [], None, 0.0
+    plateau = {"decays": 0, "bad": 0, "stopped": False, "cpu": 0.0}
     window: list[tuple[float, float]] = []
     if ckpt_path.is_file():
         state = torch.load(ckpt_path, map_location="cpu", weights_only=False)
@@ -233,6 +266,7 @@ def train(config: TrainConfig, run_dir: str | os.PathLike[str], cache: Path | No
         opt.load_state_dict(state["optimizer"])
         step, curve, best, elapsed = state["step"], state["curve"], state["best"], state["elapsed"]
         window = [tuple(w) for w in state.get("window", [])]  # train losses since the last evaluation
+        plateau = dict(state.get("plateau", plateau))
         log(f"resumed at step {step} ({elapsed / 60:.1f} min trained so far)")
     n = len(train_data["seed"])
     log(f"{n} training samples from {sum(r['kept'] for r in train_records)} demonstrations; "
@@ -241,17 +275,20 @@ def train(config: TrainConfig, run_dir: str | os.PathLike[str], cache: Path | No
     def save() -> None:
         tmp = ckpt_path.with_suffix(".tmp")
         torch.save({"config": config.to_dict(), "model": head.state_dict(), "optimizer": opt.state_dict(),
-                    "step": step, "curve": curve, "best": best, "elapsed": elapsed, "window": window}, tmp)
+                    "step": step, "curve": curve, "best": best, "elapsed": elapsed, "window": window,
+                    "plateau": plateau}, tmp)
         os.replace(tmp, ckpt_path)
 
     start = time.perf_counter()
     session_start, last_save = start, start
-    while step < config.steps:
+    cpu_start = time.process_time()
+    interrupted = False
+    while step < config.steps and not plateau["stopped"]:
         rng = np.random.default_rng([config.seed, step])
         idx = rng.choice(n, size=config.batch, replace=False)
         batch = make_batch(train_data, idx, rng if config.augment else None, config.max_shift)
         for g in opt.param_groups:
-            g["lr"] = learning_rate(config, step)
+            g["lr"] = learning_rate(config, step, plateau["decays"])
         with torch.autocast("cpu", dtype=torch.bfloat16, enabled=config.bf16):
             pick_loss, place_loss = losses(head, batch)
         loss = pick_loss + place_loss
@@ -267,12 +304,28 @@ def train(config: TrainConfig, run_dir: str | os.PathLike[str], cache: Path | No
             val = evaluate_loss(head, val_data, config.bf16)
             w = np.mean(window, axis=0)
             window = []
+            plateau["cpu"] += time.process_time() - cpu_start
+            cpu_start = time.process_time()
             point = {"step": step, "train_pick": float(w[0]), "train_place": float(w[1]),
                      "val_pick": val["pick"], "val_place": val["place"], "val_total": val["total"],
-                     "lr": learning_rate(config, step - 1), "minutes": elapsed / 60}
+                     "lr": learning_rate(config, step - 1, plateau["decays"]), "minutes": elapsed / 60,
+                     "cpu_minutes": plateau["cpu"] / 60}
             curve.append(point)
             if best is None or val["total"] < best["val"]["total"]:
                 best = {"step": step, "val": val, "model": {k: v.clone() for k, v in head.state_dict().items()}}
+                plateau["bad"] = 0
+            else:
+                plateau["bad"] += 1
+            if config.patience and plateau["bad"] >= config.patience:
+                if config.lr_schedule == "plateau" and (
+                        learning_rate(config, step, plateau["decays"] + 1) >= config.lr_final * (1 - 1e-9)):
+                    plateau["decays"] += 1
+                    plateau["bad"] = 0
+                    log(f"validation loss has not improved for {config.patience} evaluations: lr → "
+                        f"{learning_rate(config, step, plateau['decays']):.2e}")
+                else:
+                    plateau["stopped"] = True
+                    log(f"validation loss has stopped improving: stop at step {step}, best@{best['step']}")
             log(f"step {step}/{config.steps}  train {w.sum():.3f} (pick {w[0]:.3f}, place {w[1]:.3f})  "
                 f"val {val['total']:.3f}  best@{best['step']}  {elapsed / 60:.1f} min")
             start = time.perf_counter()
@@ -285,14 +338,17 @@ def train(config: TrainConfig, run_dir: str | os.PathLike[str], cache: Path | No
             last_save = now
         if stop_after_seconds is not None and time.perf_counter() - session_start > stop_after_seconds:
             elapsed += time.perf_counter() - start
+            plateau["cpu"] += time.process_time() - cpu_start
             save()
             log(f"stopped after {stop_after_seconds:.0f} s at step {step}; run again to resume")
+            interrupted = True
             break
     if best is not None:
         head.load_state_dict(best["model"])
     head.eval()
+    reason = "interrupted" if interrupted else ("plateau" if plateau["stopped"] else "budget")
     return TrainResult(head, best["step"] if best else 0, best["val"] if best else {}, curve, elapsed, config,
-                       train_records + val_records)
+                       train_records + val_records, reason, plateau["cpu"])
 
 
 def file_sha256(path: str | os.PathLike[str]) -> str:
@@ -331,6 +387,8 @@ def export(result: TrainResult, name: str = "cliport-ravens6-bigru", out_dir: Pa
         "final_validation_loss": result.best_val,
         "curve": result.curve,
         "wall_seconds": result.wall_seconds,
+        "cpu_seconds": result.cpu_seconds,
+        "stop_reason": result.stop_reason,
         "probe": probe or {},
         "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
@@ -357,13 +415,36 @@ def probe_loss(head: CLIPortHead, data: dict[str, np.ndarray] | None = None) -> 
     return out
 
 
-def pretrain(name: str = "cliport-ravens6-bigru", config: TrainConfig | None = None,
+#: the configuration of each trained head, by the name of its weights: ``make pretrain`` trains
+#: ``ARGS="--name NAME"`` with exactly this configuration
+CONFIGS: dict[str, TrainConfig] = {
+    # the first two heads: 200 demonstrations per task, a fixed cosine budget (best step = last)
+    "cliport-ravens6": TrainConfig(text_encoder="gru"),
+    "cliport-ravens6-bigru": TrainConfig(),
+    # 1000 demonstrations per task; stops when the validation loss on 20 checkpoint-selection
+    # demonstrations per task has stopped improving, at most 24 000 steps (about 3 CPU-hours)
+    "cliport-ravens6-1000": TrainConfig(demos_per_task=1000, val_demos_per_task=20, steps=24_000,
+                                        eval_every=1000, lr_schedule="plateau", patience=3, lr_decay=0.3,
+                                        lr_final=1e-5),
+}
+DEFAULT_NAME = "cliport-ravens6-1000"
+
+
+def config_for(name: str) -> TrainConfig:
+    """The training configuration of the weights ``name`` (see :data:`CONFIGS`)."""
+    try:
+        return CONFIGS[name]
+    except KeyError:
+        raise ValueError(f"no training configuration named {name!r}; known: {', '.join(CONFIGS)}") from None
+
+
+def pretrain(name: str = DEFAULT_NAME, config: TrainConfig | None = None,
              run_dir: str | os.PathLike[str] | None = None, workers: int = 2,
              stop_after_seconds: float | None = None, out_dir: Path | None = None) -> Path | None:
-    """Train (resuming from ``run_dir``) and export the weights; ``None`` if stopped early."""
-    config = config or TrainConfig()
+    """Train (resuming from ``run_dir``) and export the weights; ``None`` if interrupted."""
+    config = config or config_for(name)
     run_dir = Path(run_dir) if run_dir else repo_root() / "runs" / "train" / name
     result = train(config, run_dir, workers=workers, stop_after_seconds=stop_after_seconds)
-    if not result.curve or result.curve[-1]["step"] < config.steps:
+    if not result.curve or not result.finished:
         return None
     return export(result, name, out_dir, probe=probe_loss(result.head))
