@@ -57,6 +57,11 @@ class NotebookSpec:
         return f"{self.name}.json"
 
 
+#: why notebooks 04 and 07 cannot run paper mode inside the test budget
+CLIPORT_STUDY_COST = ("paper mode runs the CLIPort study at full size (100 calibration demonstrations and "
+                      "1000 test episodes per task and method: many CPU hours); run it with "
+                      "`python -m uanb.studies.cliport_run`, then `make reproduce MODE=paper`")
+
 #: the notebooks in order; their quick and paper parameters are :data:`uanb.modes.NOTEBOOK_PARAMETERS`
 MANIFEST: tuple[NotebookSpec, ...] = (
     NotebookSpec(
@@ -157,9 +162,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
                  "04_pick_offsets.png", "04_failures.png"),
         key_numbers=("parameters", "probe_loss", "test_episodes_per_task", "mean_T_pick", "mean_T_place",
                      "greedy_mean_reward", "ua_pick_cal_mean_reward", "tau_ua_pick_cal_px"),
-        paper_cost=("paper mode runs the CLIPort study at full size (100 calibration demonstrations and "
-                    "1000 test episodes per task and method: many CPU hours); run it with "
-                    "`python -m uanb.studies.cliport_run`, then `make reproduce MODE=paper`"),
+        paper_cost=CLIPORT_STUDY_COST,
     ),
     NotebookSpec(
         name="07_distractors",
@@ -168,9 +171,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
         key_numbers=("test_episodes_per_task", "greedy_distractor_grasps_replayed", "ua_avoids_distractor_cases",
                      "greedy_stack_diff_sizes", "greedy_assembling_diff_sizes",
                      "ua_pick_cal_stack_diff_sizes", "ua_pick_cal_assembling_diff_sizes"),
-        paper_cost=("paper mode runs the CLIPort study at full size (100 calibration demonstrations and "
-                    "1000 test episodes per task and method: many CPU hours); run it with "
-                    "`python -m uanb.studies.cliport_run`, then `make reproduce MODE=paper`"),
+        paper_cost=CLIPORT_STUDY_COST,
     ),
 )
 
