@@ -44,18 +44,50 @@ class HeadChoice:
                 "neighbourhood_mass": self.neighbourhood_mass}
 
 
+class DecodeCache:
+    """What decoding computed from one logits array, for the next method that sees the same array.
+
+    The methods of one (task, seed) often reach the same state; a policy that hands them the very
+    same logits object there (the CLIPort-style policy's per-seed memo) lets them share p̃, the
+    entropy, the greedy cell and each selector's choice. Entries are keyed by the array's
+    identity (the entry holds the array, so the identity cannot be reused while cached) and
+    the temperature; ``size`` entries are kept, least recently used dropped first.
+    """
+
+    def __init__(self, size: int = 16) -> None:
+        from collections import OrderedDict
+
+        self.size = int(size)
+        self._entries: OrderedDict[tuple[int, float], dict[str, Any]] = OrderedDict()
+
+    def entry(self, logits: np.ndarray, temperature: float) -> dict[str, Any]:
+        """The entry of (``logits``, T): ``{"z": logits, ...}``, created empty when missing."""
+        key = (id(logits), float(temperature))
+        found = self._entries.get(key)
+        if found is not None and found["z"] is logits:
+            self._entries.move_to_end(key)
+            return found
+        found = self._entries[key] = {"z": logits}
+        while len(self._entries) > self.size:
+            self._entries.popitem(last=False)
+        return found
+
+
 class Decoder:
     """Decodes the heads of one step for one method, with per-head temperatures.
 
     ``keep``: attach each head's logits and calibrated probabilities to its :class:`HeadChoice`
-    (off by default: records and speed are the same either way).
+    (off by default: records and speed are the same either way). ``cache``: a
+    :class:`DecodeCache` shared with other decoders of the same (task, seed); the choices are
+    the same with or without it, only faster when several methods see the same logits.
     """
 
     def __init__(self, method: Method, temperatures: Mapping[str, float] | None = None,
-                 keep: bool = False) -> None:
+                 keep: bool = False, cache: DecodeCache | None = None) -> None:
         self.method = method
         self.temperatures = dict(temperatures or {})
         self.keep = bool(keep)
+        self.cache = cache
         self.choices: list[HeadChoice] = []
 
     def temperature(self, head: str) -> float:
@@ -70,16 +102,25 @@ class Decoder:
         """Select an index of ``grid`` for ``head`` from its logits (shape = grid.shape)."""
         z = _checked(head, logits, grid)
         t = self.temperature(head)
-        p = apply_temperature(z, t, event_ndim=grid.ndim)
-        greedy_index = tuple(int(i) for i in np.unravel_index(int(np.argmax(p)), grid.shape))
+        e = self.cache.entry(z, t) if self.cache is not None else {"z": z}
+        if "p" not in e:
+            e["p"] = p = apply_temperature(z, t, event_ndim=grid.ndim)
+            e["greedy"] = tuple(int(i) for i in np.unravel_index(int(np.argmax(p)), grid.shape))
+            e["entropy"] = entropy(z, t)
+            e["selected"] = {}
+        p, greedy_index = e["p"], e["greedy"]
         index, mass = greedy_index, None
         if self.method.applies_to(head):
-            index = select(self.method, p, grid)
-            if self.method.tau is not None:
-                mass = min(1.0, mass_within(p, grid, index, self.method.tau, self.method.metric,
-                                            self.method.closed))
+            m = self.method
+            key = (grid, m.selector, m.tau, m.metric, m.closed, m.sigma, m.radius, tuple(sorted(m.sparse.items())))
+            if key not in e["selected"]:
+                index = select(m, p, grid)
+                if m.tau is not None:
+                    mass = min(1.0, mass_within(p, grid, index, m.tau, m.metric, m.closed))
+                e["selected"][key] = (index, mass)
+            index, mass = e["selected"][key]
         kept = {"logits": z, "probs": p} if self.keep else {}
-        choice = HeadChoice(head, index, greedy_index, t, float(p[index]), entropy(z, t), mass, **kept)
+        choice = HeadChoice(head, index, greedy_index, t, float(p[index]), e["entropy"], mass, **kept)
         self.choices.append(choice)
         return choice
 

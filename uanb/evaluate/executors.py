@@ -21,6 +21,7 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any
 
+from .decoding import DecodeCache
 from .methods import Method
 from .policy import run_episode
 
@@ -50,7 +51,8 @@ class Worker:
         env = self.envs.get(job.task)
         if env is None:
             env = self.envs[job.task] = self.env_factory(job.task)
-        return [run_episode(env, self.policy, Method.from_dict(m), job.temperatures, job.task, job.seed)
+        cache = DecodeCache()  # shared by the methods of this (task, seed) only
+        return [run_episode(env, self.policy, Method.from_dict(m), job.temperatures, job.task, job.seed, cache)
                 for m in job.methods]
 
     def close(self) -> None:

@@ -12,7 +12,7 @@ from collections.abc import Mapping
 from typing import Any, Protocol, runtime_checkable
 
 from ..artifacts import to_jsonable
-from .decoding import Decoder
+from .decoding import DecodeCache, Decoder
 from .methods import Method
 
 
@@ -37,15 +37,16 @@ class Policy(Protocol):
 
 
 def run_episode(env: Any, policy: Policy, method: Method, temperatures: Mapping[str, float],
-                task: str, seed: int) -> dict[str, Any]:
+                task: str, seed: int, cache: DecodeCache | None = None) -> dict[str, Any]:
     """One episode with ``method``: the record of what happened, step by step; ``success`` is
-    the environment's ``info["success"]`` after the last step."""
+    the environment's ``info["success"]`` after the last step. ``cache`` is shared by the
+    methods of one (task, seed) (:class:`~uanb.evaluate.decoding.DecodeCache`)."""
     start = time.perf_counter()
     policy.begin_episode(task, seed)
     obs, info = env.reset(seed=seed)
     total, steps, terminated, truncated = 0.0, [], False, False
     while not (terminated or truncated):
-        decoder = Decoder(method, temperatures)
+        decoder = Decoder(method, temperatures, cache=cache)
         action = policy.act(obs, decoder, env)
         diagnose = getattr(policy, "diagnose", None)  # optional: measured before the step
         diagnostics = to_jsonable(diagnose(obs, action, env)) if diagnose is not None else None

@@ -321,12 +321,21 @@ class CLIPortPolicy:
     Pick is decoded first (``decoder.choose("pick", ...)``); the place map is then computed
     around the chosen pick pixel. For calibration the place map is computed around the
     expert's pick pixel (the reference notes CLIPort's own code centred it on the place pixel).
+
+    ``memo`` (default on): within one (task, seed), a state seen before (the same colour,
+    height and instruction bytes) gets the logits computed for it then, the same read-only
+    array, instead of a second forward pass. The methods of a seed start from the same
+    observation and often take the same actions, so they share most forward passes; the head is
+    deterministic, so the logits are those a fresh pass would give. ``memo_places`` place maps
+    (7 MB each) and four times as many pick maps are kept, the least recently used dropped first.
     """
 
     synthetic = False
 
     def __init__(self, head: CLIPortHead | None = None, seed: int = 0, bf16: bool = False,
-                 name: str = "CLIPort-style head") -> None:
+                 name: str = "CLIPort-style head", memo: bool = True, memo_places: int = 12) -> None:
+        from collections import OrderedDict
+
         self.head = (head or CLIPortHead(seed=seed)).eval()
         for param in self.head.parameters():
             param.requires_grad_(False)
@@ -334,6 +343,9 @@ class CLIPortPolicy:
         if self.bf16:
             _warn_if_slow_bf16()
         self.name = name
+        self.memo, self.memo_places = bool(memo), int(memo_places)
+        self._memo: OrderedDict[tuple, np.ndarray] = OrderedDict()
+        self._memo_episode: tuple[str, int] | None = None
 
     @property
     def checkpoint_hash(self) -> str:
@@ -341,21 +353,56 @@ class CLIPortPolicy:
         return state_dict_sha256(self.head)
 
     def begin_episode(self, task: str, seed: int) -> None:
-        """The head is deterministic and keeps no per-episode state."""
+        """A new (task, seed) empties the memo; another method on the same seed keeps it."""
+        if self._memo_episode != (task, int(seed)):
+            self._memo.clear()
+            self._memo_episode = (task, int(seed))
 
     def _run(self, fn, *args) -> np.ndarray:
         with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.bf16):
             out = fn(*args)
         return out[0].float().numpy()
 
+    def _memoised(self, key: tuple | None, compute) -> np.ndarray:
+        if key is None:
+            return compute()
+        found = self._memo.get(key)
+        if found is None:
+            found = compute()
+            found.setflags(write=False)
+            self._memo[key] = found
+            for kind, keep in (("place", self.memo_places), ("pick", 4 * self.memo_places)):
+                keys = [k for k in self._memo if k[0] == kind]
+                for k in keys[:max(0, len(keys) - keep)]:
+                    del self._memo[k]
+        else:
+            self._memo.move_to_end(key)
+        return found
+
+    def _state(self, obs: Mapping[str, Any]) -> bytes | None:
+        """A digest of what the head sees (colour, height, instruction), or None without a memo."""
+        if not self.memo:
+            return None
+        digest = hashlib.blake2b(digest_size=16)
+        for name in ("color", "height"):
+            a = np.ascontiguousarray(obs[name])
+            digest.update(f"{a.dtype}{a.shape}".encode())
+            digest.update(a.data)
+        digest.update(str(obs["instruction"]).encode())
+        return digest.digest()
+
     def pick_logits(self, obs: Mapping[str, Any]) -> np.ndarray:
-        """(320, 160) float32 pick logits for one observation."""
-        return self._run(self.head.pick_logits, obs_to_tensor(obs), str(obs["instruction"]))
+        """(320, 160) float32 pick logits for one observation (read-only when memoised)."""
+        state = self._state(obs)
+        return self._memoised(None if state is None else ("pick", state), lambda: self._run(
+            self.head.pick_logits, obs_to_tensor(obs), str(obs["instruction"])))
 
     def place_logits(self, obs: Mapping[str, Any], pick_rc: tuple[int, int]) -> np.ndarray:
         """(36, 320, 160) float32 place logits around pick pixel ``pick_rc`` = (row, col)."""
-        return self._run(self.head.place_logits, obs_to_tensor(obs), str(obs["instruction"]),
-                         [tuple(int(v) for v in pick_rc)])
+        rc = tuple(int(v) for v in pick_rc)
+        state = self._state(obs)
+        return self._memoised(None if state is None else ("place", state, rc), lambda: self._run(
+            self.head.place_logits, obs_to_tensor(obs), str(obs["instruction"]), [rc]))
 
     def act(self, obs: Mapping[str, Any], decoder, env) -> Any:
         from .pick_place import decode_pick_place
