@@ -343,3 +343,35 @@ def test_heldout_nll_matches_a_float64_logsumexp_on_float16_and_float32_spools()
         d = pipeline.HeadData(logits, targets, np.arange(7) // 3)
         for t in (1.0, 0.37, 2.9):
             assert pipeline.heldout_nll(d, t) == pytest.approx(_nll_reference(d, t), rel=1e-12, abs=0)
+
+
+def _noisy_family(**changes):
+    """The synthetic noisy expert as a second head family of the same pipeline."""
+    from dataclasses import replace
+
+    from uanb.heads.noisy_expert import make_noisy_expert
+
+    family = replace(st.CLIPORT, name="noisy", spool_dtypes={"pick": "float32", "place": "float32"},
+                     policy_factory=lambda weights, bf16: make_noisy_expert, default_weights="synthetic",
+                     metric="success")
+    return replace(family, **changes)
+
+
+def test_the_pipeline_runs_another_head_family_through_the_same_stages(tmp_path):
+    """Family-agnostic: the noisy expert's calibration goes through the CLIPort study's stages
+    with its own spool dtypes, and its fits land in the same kind of store."""
+    study = pipeline.Study(_noisy_family(), tmp_path, progress=False)
+    temps, fits = study.temperatures(["stack-block-pyramid-seq-seen-colors"], 1)
+    t = temps["stack-block-pyramid-seq-seen-colors"]
+    assert 2.0 < t["pick"] < 8.0  # built with over-confidence 4
+    assert study.calibration_data("stack-block-pyramid-seq-seen-colors", 1)["place"].logits.dtype == np.float32
+    stored = study.calibration_store.get(study.policy.checkpoint_hash, "stack-block-pyramid-seq-seen-colors", 1)
+    assert stored.temperatures_ == t and stored.seeds and fits["stack-block-pyramid-seq-seen-colors"]["pick"]["rows"]
+
+
+@pytest.mark.parametrize("changes, message", [({"metric": "steps"}, "metric"),
+                                               ({"spool_dtypes": {"pick": "float32"}}, "spool dtype"),
+                                               ({"primary_variant": "ua_nothing"}, "unknown variant")])
+def test_a_family_configuration_that_cannot_run_is_refused(changes, message):
+    with pytest.raises(ValueError, match=message):
+        _noisy_family(**changes)

@@ -118,6 +118,8 @@ CLIPORT = StudyFamily(
     preregistration=PREREGISTRATION,
     reliability_radius=RELIABILITY_RADIUS_PX,
     tau_to_grid=tau_metres,
+    tasks=PAPER_TASKS,
+    metric="reward",
 )
 
 

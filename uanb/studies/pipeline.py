@@ -63,7 +63,9 @@ class StudyFamily:
     ``ua_method(variant, tau)`` builds the UA method of a variant at τ given in ``tau_unit``
     (the study's unit, e.g. pixels; the method itself holds τ in the head grid's units);
     ``policy_factory(weights, bf16)`` returns a picklable zero-argument factory of the policy;
-    ``reliability_radius`` is the neighbourhood event's radius in ``tau_unit``.
+    ``reliability_radius`` is the neighbourhood event's radius in ``tau_unit``; ``metric`` is the
+    summary column the τ sweep maximises (``"reward"``, or ``"success"`` for tasks scored by
+    success alone); ``tasks`` are the family's evaluation tasks.
     """
 
     name: str
@@ -80,6 +82,16 @@ class StudyFamily:
     reliability_radius: float
     tau_to_grid: Callable[[float], float]
     primary_variant: str  # the variant of the primary comparison (against greedy)
+    tasks: tuple[str, ...] = ()
+    metric: str = "reward"
+
+    def __post_init__(self) -> None:
+        if self.metric not in ("reward", "success"):
+            raise ValueError(f"family {self.name!r}: metric must be 'reward' or 'success', got {self.metric!r}")
+        missing = [h for h in self.heads if h not in self.grids or h not in self.spool_dtypes]
+        if missing:
+            raise ValueError(f"family {self.name!r}: heads {missing} need a grid and a spool dtype")
+        self.variant(self.primary_variant)
 
     def variant(self, name: str) -> Variant:
         for v in self.variants:
@@ -254,7 +266,8 @@ def sweep(family: StudyFamily, factory: Callable[[], Any], tasks: Sequence[str],
           temperatures: dict[str, dict[str, float]], store: EpisodeStore | str | os.PathLike[str],
           taus: Sequence[float] | None = None, workers: int | None = None, progress: bool = True,
           ) -> tuple[dict[str, float], list[dict[str, Any]]]:
-    """Validation τ sweep: {variant: chosen τ} and rows (variant, τ, task, reward, SE)."""
+    """Validation τ sweep: {variant: chosen τ} (the best mean of the family's metric over
+    ``tasks``) and rows (variant, τ, task, reward, success, SE)."""
     from ..sim import splits
 
     taus = family.taus if taus is None else tuple(taus)
@@ -270,7 +283,7 @@ def sweep(family: StudyFamily, factory: Callable[[], Any], tasks: Sequence[str],
     rows = summarize(records, bootstrap=False)
     chosen = {}
     for v in family.variants:
-        means = {t: np.mean([r["reward"] for r in rows if r["method"] == f"{v.name}@{t:g}"]) for t in taus}
+        means = {t: np.mean([r[family.metric] for r in rows if r["method"] == f"{v.name}@{t:g}"]) for t in taus}
         chosen[v.name] = float(max(taus, key=lambda t: (means[t], -t)))  # ties → smaller τ
     return chosen, rows
 
