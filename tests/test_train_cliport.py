@@ -378,13 +378,18 @@ def test_chunked_splits_a_range_into_consecutive_disjoint_pieces():
     assert demo_io.chunked(demo_io.DemoSet(TASK, "train", 0), 50) == []
 
 
-def test_check_disjoint_raises_on_a_duplicated_row(train_data):
-    demo_io.check_disjoint(train_data)
-    doubled = {k: np.concatenate([v, v[3:4]]) for k, v in train_data.items()}
-    with pytest.raises(ValueError, match="appears twice"):
-        demo_io.check_disjoint(doubled)
-    other_task = dict(doubled, task=np.concatenate([train_data["task"], ["another-task"]]))
-    demo_io.check_disjoint(other_task)  # the same seed and step of another task is another row
+def test_an_episode_two_pieces_hold_is_kept_once(train_data):
+    same, repeated = demo_io.drop_repeated(train_data)
+    assert repeated == [] and same is train_data
+    seed = int(train_data["seed"][0])
+    rows = np.flatnonzero(train_data["seed"] == seed)  # the whole first episode, held again at the end
+    doubled = {k: np.concatenate([v, v[rows]]) for k, v in train_data.items()}
+    kept, repeated = demo_io.drop_repeated(doubled)
+    assert repeated == [(TASK, seed)]
+    for k in train_data:
+        np.testing.assert_array_equal(kept[k], train_data[k])
+    other_task = dict(doubled, task=np.concatenate([train_data["task"], ["another-task"] * len(rows)]))
+    assert demo_io.drop_repeated(other_task)[1] == []  # the same seed of another task is another episode
 
 
 def test_demonstration_sets_are_cached_and_recorded(train_data):

@@ -215,17 +215,23 @@ class TrainResult:
 
 def load_demos(config: TrainConfig, split: str, cache: Path | None = None, workers: int = 1,
                progress: bool = True) -> tuple[dict[str, np.ndarray], list[dict[str, Any]]]:
-    """The config's demonstrations of ``split`` (generated when missing) and their records."""
+    """The config's demonstrations of ``split`` (generated when missing) and their records; an
+    episode two pieces hold is kept once (:func:`uanb.train.demos.drop_repeated`) and listed
+    under ``repeated`` in the record of the piece that held it second."""
     sets = config.demo_sets(split)
     paths = demo_io.ensure_all(sets, cache=cache, workers=workers, progress=progress)
-    data = demo_io.load(paths)
-    demo_io.check_disjoint(data)
-    records = []
+    data, repeated = demo_io.drop_repeated(demo_io.load(paths))
+    if repeated and progress:
+        print(f"{len(repeated)} episode(s) held by two pieces, kept once: {repeated}", flush=True)
+    records, held = [], set()
     for p in paths:
         rec = json.loads(Path(p).with_suffix(".json").read_text())
+        seeds = [e["seed"] for e in rec["episodes"]]
+        again = [s for s in seeds if (rec["task"], s) in held]
+        held.update((rec["task"], s) for s in seeds)
         records.append({k: rec[k] for k in ("task", "split", "start", "count", "kept", "discarded_seeds",
                                             "steps", "sim_version")}
-                       | {"seeds": [e["seed"] for e in rec["episodes"]]})
+                       | {"seeds": seeds} | ({"repeated": again} if again else {}))
     return data, records
 
 

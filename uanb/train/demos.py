@@ -174,9 +174,9 @@ def load(paths: Iterable[Path]) -> dict[str, np.ndarray]:
 def chunked(demo_set: DemoSet, size: int) -> list[DemoSet]:
     """Split a set into consecutive pieces of at most ``size`` demonstrations (parallel, resumable).
 
-    Pieces are by seed *index* range, so two pieces never share a seed; a piece keeps trying
-    consecutive seeds past its range only if some of its own fail, which the expert's 100 %
-    success rate makes rare; :func:`check_disjoint` verifies the seeds actually used.
+    Pieces are by seed *index* range; a piece keeps trying consecutive seeds past its range
+    only if some of its own fail (rare: one of 6000 training seeds of the six tasks), and the
+    next piece then holds that episode too; :func:`drop_repeated` keeps it once.
     """
     out, start = [], demo_set.start
     while start < demo_set.start + demo_set.count:
@@ -186,11 +186,21 @@ def chunked(demo_set: DemoSet, size: int) -> list[DemoSet]:
     return out
 
 
-def check_disjoint(arrays: dict[str, np.ndarray]) -> None:
-    """Raise if one (task, seed) episode appears in two pieces (its steps would repeat)."""
-    keys = set()
-    for task, seed, step in zip(arrays["task"], arrays["seed"], arrays["step"]):
-        k = (str(task), int(seed), int(step))
-        if k in keys:
-            raise ValueError(f"demonstration {k} appears twice")
-        keys.add(k)
+def drop_repeated(arrays: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], list[tuple[str, int]]]:
+    """``arrays`` without the rows of an episode an earlier piece already holds, and those
+    episodes' (task, seed).
+
+    Pieces are disjoint by seed index, but a piece whose own seeds fail keeps trying the
+    seeds after its range (:func:`chunked`), which the next piece starts from: that episode
+    is then kept in both. It is the same episode (the same seed plays the same way), so it is
+    kept once, from the first piece that holds it; the task has one demonstration fewer than
+    asked, and the training provenance says so.
+    """
+    keys = np.rec.fromarrays([arrays["task"], arrays["seed"], arrays["step"]])
+    _, first = np.unique(keys, return_index=True)
+    keep = np.zeros(len(keys), dtype=bool)
+    keep[first] = True
+    if keep.all():
+        return arrays, []
+    repeated = sorted({(str(t), int(s)) for t, s in zip(arrays["task"][~keep], arrays["seed"][~keep])})
+    return {k: v[keep] for k, v in arrays.items()}, repeated
