@@ -1,0 +1,95 @@
+"""Compact episode records: what a committed table is computed from, small enough to commit.
+
+A full engine record (:func:`uanb.evaluate.policy.run_episode`) holds each step's world action
+and every head's choice; a study of 36 000 episodes is hundreds of MB of it. The compact record
+keeps what the kit's tables and figures read, and nothing that can be recomputed:
+
+* the episode: task, seed, method, config id, checkpoint (first 16 hex digits), reward and
+  success (exact), steps, truncated;
+* per step: outcome, reward (exact), the pick's offset from the nearest goal object's centre
+  (millimetres, 0.01 mm), and per head its chosen and greedy cell, confidence, entropy and
+  neighbourhood mass (6 significant digits);
+* ``distractors``: whether the task has distractor objects.
+
+:func:`expand` turns a compact record back into the shape :func:`~uanb.evaluate.summarize` and
+the analyses read (``step_records`` with ``outcome``, ``reward``, ``diagnostics`` and
+``heads``), so a table computed from the committed file equals the one computed from the run.
+Files are gzip-compressed JSON Lines written byte-for-byte reproducibly (sorted, no timestamp).
+"""
+
+from __future__ import annotations
+
+import gzip
+import io
+import json
+import os
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+from ..artifacts import write_atomic
+
+COMPACT_VERSION = 1
+_DIGITS = 6
+
+
+def _round(value: float | None, digits: int = _DIGITS) -> float | None:
+    return None if value is None else float(f"{float(value):.{digits}g}")
+
+
+def compact(record: Mapping[str, Any], distractors: bool | None = None) -> dict[str, Any]:
+    """The compact form of one engine record (see the module docstring)."""
+    steps = []
+    for s in record["step_records"]:
+        offset = (s.get("diagnostics") or {}).get("pick_offset_m")
+        steps.append({
+            "outcome": s.get("outcome"),
+            "reward": float(s.get("reward", 0.0)),
+            "offset_mm": None if offset is None else round(1000.0 * float(offset), 2),
+            "heads": [{"head": h["head"], "index": list(h["index"]), "greedy": list(h["greedy_index"]),
+                       "confidence": _round(h["confidence"]), "entropy": _round(h["entropy"]),
+                       "mass": _round(h.get("neighbourhood_mass"))} for h in s.get("heads", [])],
+        })
+    task = record["task"]
+    return {"v": COMPACT_VERSION, "task": task, "seed": int(record["seed"]), "method": record["method"],
+            "config_id": record.get("config_id"), "checkpoint": str(record.get("checkpoint_hash", ""))[:16],
+            "reward": float(record["reward"]), "success": bool(record["success"]),
+            "steps": int(record.get("steps", len(steps))), "truncated": bool(record.get("truncated", False)),
+            "distractors": bool(task.endswith("-diff-sizes") if distractors is None else distractors),
+            "step_records": steps}
+
+
+def expand(row: Mapping[str, Any]) -> dict[str, Any]:
+    """A compact record in the shape of an engine record (the fields the summaries read)."""
+    if row.get("v") != COMPACT_VERSION:
+        raise ValueError(f"compact record of version {row.get('v')!r}; this kit reads version {COMPACT_VERSION}")
+    steps = []
+    for s in row["step_records"]:
+        offset = s.get("offset_mm")
+        steps.append({"outcome": s["outcome"], "reward": s["reward"],
+                      "diagnostics": {"pick_offset_m": None if offset is None else offset / 1000.0},
+                      "heads": [{"head": h["head"], "index": h["index"], "greedy_index": h["greedy"],
+                                 "confidence": h["confidence"], "entropy": h["entropy"],
+                                 "neighbourhood_mass": h["mass"]} for h in s["heads"]]})
+    return {"task": row["task"], "seed": row["seed"], "method": row["method"], "config_id": row["config_id"],
+            "checkpoint_hash": row["checkpoint"], "reward": row["reward"], "success": row["success"],
+            "steps": row["steps"], "truncated": row["truncated"], "distractors": row["distractors"],
+            "step_records": steps}
+
+
+def write_compact(path: str | os.PathLike[str], records: Iterable[Mapping[str, Any]]) -> Path:
+    """Write the compact form of ``records`` as gzip JSON Lines (sorted by task, seed, method;
+    no file name or time in the gzip header, so the same records give the same bytes)."""
+    rows = sorted((compact(r) for r in records), key=lambda r: (r["task"], r["seed"], r["method"]))
+    text = "".join(json.dumps(r, sort_keys=True, separators=(",", ":")) + "\n" for r in rows)
+    buffer = io.BytesIO()
+    with gzip.GzipFile(filename="", mode="wb", fileobj=buffer, mtime=0, compresslevel=9) as fh:
+        fh.write(text.encode("utf-8"))
+    return write_atomic(Path(path), buffer.getvalue())
+
+
+def read_compact(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
+    """The records of a compact file, expanded (:func:`expand`)."""
+    with gzip.open(path, "rt", encoding="utf-8") as fh:
+        return [expand(json.loads(line)) for line in fh if line.strip()]
+
