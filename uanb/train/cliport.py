@@ -427,10 +427,12 @@ CONFIGS: dict[str, TrainConfig] = {
     # the first two heads: 200 demonstrations per task, a fixed cosine budget (best step = last)
     "cliport-ravens6": TrainConfig(text_encoder="gru"),
     "cliport-ravens6-bigru": TrainConfig(),
-    # 1000 demonstrations per task; stops when the validation loss on 20 checkpoint-selection
-    # demonstrations per task has stopped improving, at most 24 000 steps (about 3 CPU-hours)
-    "cliport-ravens6-1000": TrainConfig(demos_per_task=1000, val_demos_per_task=20, steps=24_000,
-                                        eval_every=1000, lr_schedule="plateau", patience=3, lr_decay=0.3,
+    # 1000 demonstrations per task; the learning rate drops ×0.3 whenever the validation loss on
+    # 20 checkpoint-selection demonstrations per task brings no new best for 2 evaluations in a
+    # row, and training stops at the third such plateau or at 15 000 steps: about 0.7 CPU-seconds
+    # per step and 40 s per evaluation on this 2-core machine, so at most about 3 CPU-hours
+    "cliport-ravens6-1000": TrainConfig(demos_per_task=1000, val_demos_per_task=20, steps=15_000,
+                                        eval_every=500, lr_schedule="plateau", patience=2, lr_decay=0.3,
                                         lr_final=1e-5),
 }
 DEFAULT_NAME = "cliport-ravens6-1000"
