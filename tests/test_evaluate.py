@@ -283,3 +283,21 @@ def test_table_i_averages_tasks_and_combines_their_standard_errors():
     (line,) = table_i(rows, "CLIPort")
     assert line["ours greedy"].startswith("0.600 ± 0.025")
     assert line["paper greedy"].startswith("0.803") and line["ours ua_calibrated"] == "—"
+
+
+def test_the_configuration_id_tells_bf16_from_fp32_inference_of_the_same_weights():
+    from uanb.evaluate.engine import config_id
+
+    m = greedy()
+    fp32, bf16 = (config_id("w", "sim", m, {}, inference) for inference in ("fp32", "bf16"))
+    assert fp32 != bf16
+    assert config_id("w", "sim", m, {}) == config_id("w", "sim", m, {}, "")  # policies without the setting
+
+
+def test_the_cliport_policy_states_its_inference_setting():
+    pytest.importorskip("torch", reason="the heads extra (torch) is not installed")
+    from uanb.heads.cliport import CLIPortHead, CLIPortPolicy
+
+    head = CLIPortHead(seed=0)
+    assert CLIPortPolicy(head).inference == "fp32"
+    assert CLIPortPolicy(head, bf16=True).inference == "bf16"

@@ -40,10 +40,13 @@ def _sim_version() -> str:
     return str(SIM_VERSION)
 
 
-def config_id(policy_hash: str, sim_version: str, method: Method, temperatures: Mapping[str, float]) -> str:
-    """Identity of an episode's configuration: policy, simulator, method and temperatures used."""
+def config_id(policy_hash: str, sim_version: str, method: Method, temperatures: Mapping[str, float],
+              inference: str = "") -> str:
+    """Identity of an episode's configuration: policy (weights and, when it has one, its
+    inference setting such as ``"bf16"``), simulator, method and temperatures used."""
     used = {k: round(v, 12) for k, v in method.temperatures_used(temperatures).items()}
-    blob = json.dumps({"policy": policy_hash, "sim": sim_version, "method": method.to_dict(),
+    policy = policy_hash + (f"|{inference}" if inference else "")
+    blob = json.dumps({"policy": policy, "sim": sim_version, "method": method.to_dict(),
                        "temperatures": used}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
@@ -98,10 +101,11 @@ def evaluate(
     policy_hash = str(getattr(probe, "checkpoint_hash", "unknown"))
     policy_name = str(getattr(probe, "name", type(probe).__name__))
     synthetic = bool(getattr(probe, "synthetic", False))
+    inference = str(getattr(probe, "inference", ""))  # e.g. bf16 autocast: other logits, other episodes
     del probe
     sim_version, commit = _sim_version(), code_commit()
 
-    ids = {(task, m.name): config_id(policy_hash, sim_version, m, temperatures.get(task, {}))
+    ids = {(task, m.name): config_id(policy_hash, sim_version, m, temperatures.get(task, {}), inference)
            for task in tasks for m in methods}
 
     with contextlib.ExitStack() as held:

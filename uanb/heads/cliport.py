@@ -348,6 +348,11 @@ class CLIPortPolicy:
         self._memo_episode: tuple[str, int] | None = None
 
     @property
+    def inference(self) -> str:
+        """How the head is run, part of an episode's configuration id (bf16 changes the logits)."""
+        return "bf16" if self.bf16 else "fp32"
+
+    @property
     def checkpoint_hash(self) -> str:
         """sha256 of the head's state dict (recomputed, so loaded weights change it)."""
         return state_dict_sha256(self.head)
