@@ -27,13 +27,30 @@ def test_tau_5_px_is_the_authors_11_by_11_window():
     assert choice.neighbourhood_mass == pytest.approx(box, rel=1e-6)
 
 
-def test_variants_and_final_methods():
-    methods = st.final_methods({v.name: 5 for v in st.VARIANTS})
-    assert [m.name for m in methods] == ["greedy", "ua_pick_T1", "ua_pick_cal", "ua_both_T1", "ua_both_cal"]
-    assert [m.temperature for m in methods[1:]] == ["one", "fitted", "one", "fitted"]
-    assert methods[3].heads == ("pick", "place")
+def test_six_methods_with_the_authors_window_as_a_fixed_arm():
+    methods = st.final_methods({v.name: 2 for v in st.SWEPT_VARIANTS})
+    assert [m.name for m in methods] == ["greedy", "ua_pick_T1", "ua_pick_cal", "ua_both_T1", "ua_both_cal",
+                                         "authors_window"]
+    assert [m.temperature for m in methods[1:]] == ["one", "fitted", "one", "fitted", "fitted"]
+    assert methods[3].heads == ("pick", "place") and methods[5].heads == ("pick",)
+    assert methods[2].tau == pytest.approx(2 * PIXEL_SIZE)
+    assert methods[5].tau == pytest.approx(5 * PIXEL_SIZE)  # fixed, whatever the sweep chose
+    with pytest.raises(ValueError, match="fixed τ 5"):
+        st.final_methods({**{v.name: 2 for v in st.SWEPT_VARIANTS}, "authors_window": 3})
+    with pytest.raises(ValueError, match="no τ chosen"):
+        st.final_methods({"ua_pick_T1": 2})
     with pytest.raises(ValueError, match="unknown variant"):
         st.ua_method("ua_everything", 5)
+    assert 1 in st.TAUS_PX and 5 in st.TAUS_PX and min(st.TAUS_PX) < 2 < max(st.TAUS_PX)
+
+
+def test_a_family_refuses_a_fixed_primary_variant_and_repeated_names():
+    from dataclasses import replace
+
+    with pytest.raises(ValueError, match="must be swept"):
+        replace(st.CLIPORT, primary_variant="authors_window")
+    with pytest.raises(ValueError, match="repeat"):
+        replace(st.CLIPORT, variants=st.VARIANTS + st.VARIANTS[:1])
 
 
 def _record(task, seed, method, outcomes, rewards, offsets=None):
@@ -84,7 +101,7 @@ def test_the_test_stage_refuses_test_seeds_without_a_committed_pre_registration(
 
     study = st.CLIPortStudy(tmp_path, progress=False)
     with pytest.raises(PreregistrationError, match="no pre-registration"):
-        study.test(["stack-block-pyramid-seq-seen-colors"], 1, {v.name: 2.0 for v in st.VARIANTS},
+        study.test(["stack-block-pyramid-seq-seen-colors"], 1, {v.name: 2.0 for v in st.SWEPT_VARIANTS},
                    {"stack-block-pyramid-seq-seen-colors": {"pick": 1.0, "place": 1.0}}, split="test",
                    preregistration=tmp_path / "missing.json")
     assert not (tmp_path / "test.jsonl").exists()  # nothing ran
@@ -375,3 +392,32 @@ def test_the_pipeline_runs_another_head_family_through_the_same_stages(tmp_path)
 def test_a_family_configuration_that_cannot_run_is_refused(changes, message):
     with pytest.raises(ValueError, match=message):
         _noisy_family(**changes)
+
+
+def test_segmentation_sees_each_object_at_its_centre():
+    from uanb import sim
+    from uanb.sim.camera import world_to_pixel
+
+    with sim.make("assembling-kits-seq-seen-colors") as env:
+        env.reset(seed=11500)
+        seg = env.world.segmentation()
+        assert seg.shape == PICK_GRID.shape and seg.dtype == np.int32
+        for body in env.task.goal_objects():
+            r, c = world_to_pixel(*env.world.xy_yaw(body)[:2])
+            window = seg[max(0, r - 1):r + 2, max(0, c - 1):c + 2]
+            assert body.id in window, body.name
+
+
+def test_pick_landings_say_what_each_selector_picked():
+    from uanb.heads.pretrained import cliport_policy
+
+    rows = analysis.pick_landings(cliport_policy(), "assembling-kits-seq-seen-colors", [11501],
+                                  {"pick": 1.0, "place": 1.0}, 5)
+    assert [r["selector"] for r in rows] == ["greedy", "ua"]
+    for r in rows:
+        assert r["on"] in analysis.LANDINGS
+        assert 0.0 <= r["box_goal_pixels"] <= 1.0 and 0.0 <= r["box_goal_mass"] <= 1.0
+        assert 0.0 < r["box_mass"] <= 1.0 and 0.0 <= r["goal_mass"] <= 1.0
+        if r["on"] == "goal object":
+            assert r["box_goal_pixels"] > 0 and r["offset_mm"] < 60
+    assert rows[1]["box_mass"] >= rows[0]["box_mass"] - 1e-6  # UA maximises the box mass

@@ -25,14 +25,14 @@ MODES: tuple[str, ...] = ("quick", "paper")
 CLIPORT_STUDY: dict[str, dict[str, Any]] = {
     "quick": {"run_dir": "runs/cliport-quick", "n_calibration": 5, "calibration_sizes": [2, 5],
               "n_holdout": 2, "n_validation": 2, "taus_px": [5], "n_test": 3,
-              "n_validation_gain": 2, "first_test": 3},
+              "test_chunk": 3},
     "paper": {"run_dir": "runs/cliport", "n_calibration": 100, "calibration_sizes": [5, 10, 25, 50, 100],
-              "n_holdout": 20, "n_validation": 10, "taus_px": [2, 5, 7, 10], "n_test": 1000,
-              "n_validation_gain": 10, "first_test": 100},
+              "n_holdout": 50, "n_validation": 50, "taus_px": [1, 2, 3, 5, 7, 10], "n_test": 1000,
+              "test_chunk": 25},
 }
 
 #: Study settings that only the command-line run uses (the notebooks read what it stored).
-STUDY_RUN_ONLY: tuple[str, ...] = ("n_validation_gain", "first_test")
+STUDY_RUN_ONLY: tuple[str, ...] = ("test_chunk",)
 
 
 def _study_for_notebook(mode: str, names: tuple[str, ...] | None = None) -> dict[str, Any]:

@@ -69,10 +69,10 @@ def main(argv: list[str] | None = None) -> int:
     from ..evaluate.policy import run_episode
     from ..heads.pretrained import cliport_policy
     from ..sim import splits
-    from ..studies.cliport import VARIANTS, final_methods
+    from ..studies.cliport import SWEPT_VARIANTS, final_methods
 
     torch.set_num_threads(1)
-    methods = final_methods({v.name: args.tau_px for v in VARIANTS})
+    methods = final_methods({v.name: args.tau_px for v in SWEPT_VARIANTS})
     temps = {"pick": 1.3, "place": 1.1}
     seeds = splits.validation_seeds("sweep", args.seeds)
     policies = {"plain": cliport_policy(), "shared": cliport_policy()}

@@ -166,3 +166,13 @@ class HeightmapCamera:
         height = self.depth_to_height(depth[::-1])
         np.clip(height, s.z_bounds[0], s.z_bounds[1], out=height)
         return color, height.astype(np.float32)
+
+    def segmentation(self, client) -> np.ndarray:
+        """The pybullet body id seen at every pixel (int32 (320, 160), rows along +y as in
+        :meth:`render`; -1 where nothing is). Analysis only: no policy reads it."""
+        rows, cols = self.shape
+        _, _, _, _, seg = client.getCameraImage(cols, rows, self.view, self.projection,
+                                                renderer=p.ER_TINY_RENDERER, shadow=0)
+        seg = np.asarray(seg, dtype=np.int64).reshape(rows, cols)[::-1]
+        ids = np.where(seg >= 0, seg & ((1 << 24) - 1), -1)  # the low 24 bits hold the body id
+        return np.ascontiguousarray(ids.astype(np.int32))

@@ -288,3 +288,7 @@ class World:
     def render(self) -> tuple[np.ndarray, np.ndarray]:
         """(color uint8 (320, 160, 3), height float32 (320, 160) m) of the workspace."""
         return self.camera.render(self.client)
+
+    def segmentation(self) -> np.ndarray:
+        """Body id per heightmap pixel, -1 for none (analysis only; see ``HeightmapCamera.segmentation``)."""
+        return self.camera.segmentation(self.client)

@@ -8,9 +8,11 @@ this module says what is CLIPort's:
 * one temperature per head and task; τ is the half-width of a closed L∞ box in **pixels**
   (|Δrow|, |Δcol| ≤ τ): τ = 5 is the authors' 11 × 11 window (±1.6 cm); their sweep of 5, 11,
   15, 21 px windows is τ ∈ {2, 5, 7, 10}. On the place head the box is per rotation (the 10°
-  rotation spacing exceeds every τ);
-* four UA variants (pick only or both heads, T = 1 or calibrated) against greedy;
-* the paper's tasks: four main tasks and two with distractors.
+  rotation spacing exceeds every τ). The sweep's grid, τ ∈ {1, 2, 3, 5, 7, 10}, brackets both
+  the authors' 5 px and the kit's earlier choice of 2 px;
+* six methods: greedy; four swept UA variants (pick only or both heads, T = 1 or calibrated);
+  and the authors' own window as a fixed arm (τ = 5 px, calibrated, pick only; never swept);
+* the paper's tasks: four main tasks, on which every choice is made, and two with distractors.
 
 The family's analyses (failure types, pick offsets, qualitative steps, distractor cases) are
 :mod:`uanb.studies.cliport_analysis`.
@@ -45,23 +47,28 @@ MAIN_TASKS: tuple[str, ...] = PAPER_TASKS[:4]
 DISTRACTOR_TASKS: tuple[str, ...] = PAPER_TASKS[4:]
 #: each distractor task and the task it adds distractors to
 DISTRACTOR_BASE: dict[str, str] = {t: t.removesuffix("-diff-sizes") for t in DISTRACTOR_TASKS}
-TAUS_PX: tuple[int, ...] = (2, 5, 7, 10)  # windows of 5, 11, 15, 21 pixels
-#: the four UA variants
+TAUS_PX: tuple[int, ...] = (1, 2, 3, 5, 7, 10)  # windows of 3, 5, 7, 11, 15, 21 pixels
+#: τ (pixels) of the authors' window, 11 × 11 (±1.6 cm)
+AUTHORS_TAU_PX = 5
+#: the four swept UA variants and the authors' window as a fixed arm
 VARIANTS: tuple[Variant, ...] = (
     Variant("ua_pick_T1", False, ("pick",)),
     Variant("ua_pick_cal", True, ("pick",)),
     Variant("ua_both_T1", False, ("pick", "place")),
     Variant("ua_both_cal", True, ("pick", "place")),
+    Variant("authors_window", True, ("pick",), fixed_tau=AUTHORS_TAU_PX),
 )
+#: the variants the τ sweep chooses a τ for
+SWEPT_VARIANTS: tuple[Variant, ...] = tuple(v for v in VARIANTS if v.swept)
 HEADS = ("pick", "place")
 #: radius (pixels) of the neighbourhood event of the reliability diagrams
 RELIABILITY_RADIUS_PX = 5.0
 
-PREREGISTRATION = Path(__file__).resolve().parents[2] / "figures" / "paper" / "04_cliport_preregistration.json"
+PREREGISTRATION = Path(__file__).resolve().parents[2] / "figures" / "paper" / "04_preregistration.json"
 """The committed pre-registration of the CLIPort-style study's test-split run."""
 
 __all__ = [
-    "CLIPORT", "CLIPortStudy", "DISTRACTOR_BASE", "DISTRACTOR_TASKS", "ECE_BINS", "HEADS", "HeadData",
+    "AUTHORS_TAU_PX", "CLIPORT", "SWEPT_VARIANTS", "CLIPortStudy", "DISTRACTOR_BASE", "DISTRACTOR_TASKS", "ECE_BINS", "HEADS", "HeadData",
     "MAIN_TASKS", "PREREGISTRATION", "TAUS_PX", "VARIANTS", "calibration_rows", "completed_seeds",
     "default_run_dir", "final_methods", "fit", "heldout_nll", "policy_factory", "save_json", "tau_metres",
     "ua_method",
@@ -86,7 +93,8 @@ def ua_method(variant: str, tau_px: float, name: str | None = None) -> Method:
 
 
 def final_methods(taus: dict[str, float]) -> list[Method]:
-    """Greedy and each variant at its chosen τ (pixels)."""
+    """Greedy and each variant at its τ (pixels): the chosen one of each swept variant, the
+    authors' 5 px for their window."""
     return CLIPORT.final_methods(taus)
 
 

@@ -1,4 +1,5 @@
-"""The CLIPort-style study's own analyses: failure types, pick offsets, qualitative steps, distractor cases.
+"""The CLIPort-style study's own analyses: failure types, pick offsets, qualitative steps, distractor
+cases, and where a window's picks land.
 
 They read the records the pipeline stored (:mod:`uanb.studies.pipeline`) or replay a stored
 episode in the deterministic simulator; the decoder keeps each head's calibrated map
@@ -168,3 +169,67 @@ def distractor_step_cases(policy: Any, records: Sequence[dict[str, Any]],
                 row[f"{name}_distractor_m"] = float(np.min(np.hypot(*(centres - xy).T)))
             out.append(row)
     return out
+
+
+# -- where the picks land -----------------------------------------------------------------------
+
+#: what a pick pixel can lie on
+LANDINGS = ("goal object", "other object", "distractor", "fixture", "table", "nothing")
+
+
+def _landing(body_id: int, goal_ids: set[int], bodies: dict[int, Any]) -> str:
+    if body_id in goal_ids:
+        return "goal object"
+    body = bodies.get(int(body_id))
+    if body is None:
+        return "nothing"
+    return {"object": "other object", "distractor": "distractor", "fixture": "fixture",
+            "table": "table"}.get(body.role, "other object")
+
+
+def pick_landings(policy: Any, task: str, seeds: Sequence[int], temperatures: dict[str, float],
+                  tau_px: float, variant: str = "ua_pick_cal") -> list[dict[str, Any]]:
+    """Where greedy's and UA's picks land at the first state of each seed (privileged state,
+    analysis only).
+
+    For each seed and selector (``greedy``; ``ua``: ``variant`` at ``tau_px``) a row: the pick
+    pixel; what lies under it (:data:`LANDINGS`, from a segmentation render); its distance (mm)
+    from the nearest goal object's centre; within the closed L∞ τ-box around it, the share of
+    pixels on a goal object and the share of the box's calibrated pick mass on a goal object;
+    the box mass; the calibrated mass on goal-object pixels over the whole map; and the outcome
+    and reward of executing that selector's action.
+    """
+    from ..sim import make
+    from ..sim.camera import pixel_to_world
+
+    methods = {"greedy": greedy(), "ua": ua_method(variant, tau_px)}
+    r_px = int(round(tau_px))
+    rows: list[dict[str, Any]] = []
+    with make(task) as env:
+        for seed in seeds:
+            for name, method in methods.items():
+                policy.begin_episode(task, int(seed))
+                obs, _ = env.reset(seed=int(seed))
+                seg = env.world.segmentation()
+                goal = env.task.goal_objects()
+                goal_ids = {b.id for b in goal}
+                centres = np.array([env.world.xy_yaw(b)[:2] for b in goal])
+                decoder = Decoder(method, temperatures, keep=True)
+                action = policy.act(obs, decoder, env)
+                pick = decoder.choices[0]
+                p = pick.probs
+                on_goal = np.isin(seg, list(goal_ids))
+                r, c = (int(v) for v in pick.index)
+                box = (slice(max(0, r - r_px), r + r_px + 1), slice(max(0, c - r_px), c + r_px + 1))
+                box_mass = float(p[box].sum())
+                xy = np.array(pixel_to_world(r, c))
+                _, reward, _, _, info = env.step(action)
+                rows.append({
+                    "task": task, "seed": int(seed), "selector": name, "pixel": (r, c),
+                    "on": _landing(int(seg[r, c]), goal_ids, env.world.bodies),
+                    "offset_mm": float(1000 * np.min(np.hypot(*(centres - xy).T))) if len(centres) else None,
+                    "box_goal_pixels": float(on_goal[box].mean()),
+                    "box_goal_mass": float((p[box] * on_goal[box]).sum() / box_mass) if box_mass > 0 else 0.0,
+                    "box_mass": box_mass, "goal_mass": float(p[on_goal].sum()),
+                    "outcome": str(info["outcome"].value), "reward": float(reward)})
+    return rows

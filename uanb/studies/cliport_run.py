@@ -1,10 +1,21 @@
 """Run the CLIPort-style study in the background, resumably: ``python -m uanb.studies.cliport_run``.
 
-Stages, in order (each is cached or resumable in the run directory, so an interrupted run
-goes on where it stopped): per-task calibration (collect + fit), the validation τ sweep, the
-calibration-set-size study (held-out ECE), the first ``--first-test`` test episodes per task,
-the size study's validation rewards, then the remaining test episodes up to ``--test``.
-Notebooks 04 and 07 in paper mode read what this run stored.
+Three stages, run in order (each cached or resumable in the run directory, so an interrupted
+run goes on where it stopped; ``--stage all`` runs them one after another, which a quick run
+does):
+
+``validate``
+    per-task calibration (collect + fit) on every task; the τ sweep on the validation seeds
+    reserved for sweeps, scored on the four main tasks only; the held-out demonstrations and
+    the calibration-set-size study (held-out ECE, validation reward per size). Writes the
+    compact validation records (``--records-dir``, paper mode: ``figures/paper/04_validation.jsonl.gz``).
+``preregister``
+    writes the pre-registration (plan and analysis, :mod:`uanb.studies.cliport_preregistration`)
+    to the family's file; commit it before the test stage.
+``test``
+    the test seeds in seed-major chunks of ``test_chunk`` seeds, after each chunk the compact
+    test records (``04_test.jsonl.gz``); ``--max-hours`` stops after the chunk that crosses it
+    (a run is resumed by starting it again).
 """
 
 from __future__ import annotations
@@ -21,6 +32,8 @@ from ..modes import CLIPORT_STUDY
 from ..sim.registry import PAPER_TASKS
 from . import cliport as st
 
+STAGES = ("validate", "preregister", "test", "all")
+
 
 @dataclass(frozen=True)
 class Settings:
@@ -31,16 +44,15 @@ class Settings:
     n_holdout: int
     sizes: tuple[int, ...]
     n_val: int
-    n_val_gain: int
     taus_px: tuple[float, ...]
     n_test: int
-    first_test: int
+    test_chunk: int
 
 
 #: Settings field → its name in :data:`uanb.modes.CLIPORT_STUDY` (shared with notebooks 04 and 07).
 STUDY_NAMES = {"run_dir": "run_dir", "n_cal": "n_calibration", "n_holdout": "n_holdout",
-               "sizes": "calibration_sizes", "n_val": "n_validation", "n_val_gain": "n_validation_gain",
-               "taus_px": "taus_px", "n_test": "n_test", "first_test": "first_test"}
+               "sizes": "calibration_sizes", "n_val": "n_validation", "taus_px": "taus_px", "n_test": "n_test",
+               "test_chunk": "test_chunk"}
 
 
 def settings(mode: str) -> Settings:
@@ -72,51 +84,138 @@ def collect_all(run_dir: Path, tasks, n: int, split: str, weights: str | None, w
             print(f"  spooled {n} {split} demonstrations of {task}", flush=True)
 
 
+class Run:
+    """One mode's study run: its settings, study object and clock."""
+
+    def __init__(self, mode: str, run_dir: str | os.PathLike[str] | None, workers: int, weights: str | None,
+                 records_dir: str | os.PathLike[str] | None) -> None:
+        from ..sim import splits
+
+        self.mode, self.s = mode, MODES[mode]
+        self.run_dir = Path(run_dir) if run_dir else repo_root() / self.s.run_dir
+        self.records_dir = Path(records_dir) if records_dir else (
+            repo_root() / "figures" / "paper" if mode == "paper" else self.run_dir / "records")
+        self.split = splits.reported_split(mode)
+        self.weights, self.workers = weights, workers
+        self.study = st.CLIPortStudy(self.run_dir, weights=weights, workers=workers)
+        self.tasks = list(PAPER_TASKS)
+        self.t0 = time.perf_counter()
+
+    def stage(self, name: str) -> None:
+        print(f"[{(time.perf_counter() - self.t0) / 60:6.1f} min] {name}", flush=True)
+
+    def temperatures(self) -> dict[str, dict[str, float]]:
+        collect_all(self.run_dir, self.tasks, self.s.n_cal, "calibration", self.weights, self.workers)
+        return self.study.temperatures(self.tasks, self.s.n_cal)[0]
+
+    def validate(self) -> None:
+        from ..evaluate.records import write_compact
+
+        s = self.s
+        self.stage(f"calibration: {s.n_cal} demonstrations per task")
+        temps = self.temperatures()
+        self.stage(f"τ sweep on {s.n_val} validation seeds per main task, τ ∈ {list(s.taus_px)} px")
+        taus, _ = self.study.sweep(st.MAIN_TASKS, s.n_val, temps, s.taus_px)
+        print(f"  τ (px): {taus}", flush=True)
+        self.stage(f"calibration-set size: {s.n_holdout} held-out demonstrations per task")
+        collect_all(self.run_dir, self.tasks, s.n_holdout, "holdout", self.weights, self.workers)
+        self.study.size_study(st.MAIN_TASKS, s.sizes, s.n_holdout)
+        self.stage(f"greedy on the distractor tasks' {s.n_val} sweep seeds (cases for notebook 07, no choice)")
+        self.study.greedy_episodes(st.DISTRACTOR_TASKS, s.n_val, temps)
+        self.stage("calibration-set size: validation rewards")
+        st.save_json(self.run_dir / "size_study_gain.json",
+                     self.study.size_gain(st.MAIN_TASKS, s.sizes, s.n_val, taus["ua_pick_cal"]))
+        path = write_compact(self.records_dir / "04_validation.jsonl.gz", self._own(self.study.validation_store()))
+        self.stage(f"validation records: {path}")
+
+    def _own(self, store) -> list[dict]:
+        """The store's records of this head (a run directory may hold older heads' episodes)."""
+        return [r for r in store.records() if r.get("checkpoint_hash") == self.study.policy.checkpoint_hash]
+
+    def frozen(self) -> tuple[dict[str, float], dict[str, dict[str, float]]]:
+        """τ per variant (``taus.json`` of the validation stage) and the temperatures."""
+        import json
+
+        taus_file = self.run_dir / "taus.json"
+        if not taus_file.is_file():
+            raise RuntimeError(f"no {taus_file}: run the validate stage first")
+        taus = json.loads(taus_file.read_text())["chosen"]
+        return st.CLIPORT.final_taus(taus), self.study.temperatures(self.tasks, self.s.n_cal)[0]
+
+    def preregister(self, path: str | os.PathLike[str] | None = None) -> Path:
+        from ..sim import splits
+        from .cliport_preregistration import N_TEST, analysis
+        from .preregistration import write_preregistration
+
+        taus, temps = self.frozen()
+        plan = self.study.test_plan(self.tasks, N_TEST, taus, temps, split="test")
+        records = self._own(self.study.validation_store())
+        choices = {"temperatures": f"one per head and task, fitted on the first {self.s.n_cal} calibration "
+                                   f"demonstrations (seeds {splits.SPLITS['calibration'].start}+)",
+                   "tau_sweep": {"tasks": list(st.MAIN_TASKS), "seeds": self.s.n_val,
+                                 "seed_range": "validation, reserved for sweeps",
+                                 "grid_px": list(self.s.taus_px), "rule": "best mean reward over the four "
+                                 "main tasks, ties to the smaller τ"},
+                   "taus_px": taus, "weights": self.study.weights}
+        out = write_preregistration(path or st.PREREGISTRATION, plan, analysis(records, taus, choices))
+        self.stage(f"pre-registration written: {out} (commit it before the test stage)")
+        return out
+
+    def test(self, max_hours: float | None, preregistration: str | os.PathLike[str] | None = None) -> None:
+        from ..evaluate.records import write_compact
+
+        taus, temps = self.frozen()
+        n_total, chunk = self.s.n_test, self.s.test_chunk
+        start = time.perf_counter()
+        n = 0  # stored chunks are read back from the store, not run again
+        while n < n_total:
+            n = min(n_total, n + chunk)
+            records = self.study.test(self.tasks, n, taus, temps, split=self.split,
+                                      preregistration=preregistration)
+            path = write_compact(self.records_dir / "04_test.jsonl.gz", records)
+            self.stage(f"test: {n} seeds per task stored, {len(records)} records in {path}")
+            hours = (time.perf_counter() - start) / 3600
+            if max_hours is not None and hours >= max_hours and n < n_total:
+                self.stage(f"stopping after {hours:.2f} h (cap {max_hours:g} h); start again to resume")
+                return
+        self.stage("test: done")
+
+
 def run(mode: str = "paper", run_dir: str | os.PathLike[str] | None = None, workers: int = 2,
-        weights: str | None = None) -> None:
-    from ..sim import splits
-
-    s = MODES[mode]
-    test_split = splits.reported_split(mode)
-    run_dir = Path(run_dir) if run_dir else repo_root() / s.run_dir
-    tasks = list(PAPER_TASKS)
-    study = st.CLIPortStudy(run_dir, weights=weights, workers=workers)
-    t0 = time.perf_counter()
-
-    def stage(name: str) -> None:
-        print(f"[{(time.perf_counter() - t0) / 60:6.1f} min] {name}", flush=True)
-
-    stage(f"calibration: {s.n_cal} demonstrations per task")
-    collect_all(run_dir, tasks, s.n_cal, "calibration", weights, workers)
-    temps, _ = study.temperatures(tasks, s.n_cal)
-    stage(f"τ sweep on {s.n_val} validation seeds per task")
-    taus, _ = study.sweep(tasks, s.n_val, temps, s.taus_px)
-    print(f"  chosen τ (px): {taus}", flush=True)
-    stage("calibration-set size: held-out demonstrations")
-    collect_all(run_dir, st.MAIN_TASKS, s.n_holdout, "holdout", weights, workers)
-    study.size_study(st.MAIN_TASKS, s.sizes, s.n_holdout)
-    stage(f"test: first {s.first_test} episodes per task")
-    study.test(tasks, s.first_test, taus, temps, split=test_split)
-    stage("calibration-set size: validation rewards")
-    st.save_json(run_dir / "size_study_gain.json",
-                 study.size_gain(st.MAIN_TASKS, s.sizes, s.n_val_gain, taus["ua_pick_cal"]))
-    stage(f"test: up to {s.n_test} episodes per task (seed-major)")
-    step = max(s.first_test, 50)
-    for n in range(s.first_test + step, s.n_test + step, step):
-        study.test(tasks, min(n, s.n_test), taus, temps, split=test_split)
-        stage(f"  {min(n, s.n_test)} test episodes per task stored")
-    stage("done")
+        weights: str | None = None, stage: str = "all", max_hours: float | None = None,
+        records_dir: str | os.PathLike[str] | None = None,
+        preregistration: str | os.PathLike[str] | None = None) -> None:
+    if stage not in STAGES:
+        raise ValueError(f"unknown stage {stage!r}; stages: {', '.join(STAGES)}")
+    r = Run(mode, run_dir, workers, weights, records_dir)
+    if stage in ("validate", "all"):
+        r.validate()
+    if stage == "preregister" or (stage == "all" and r.split == "test"):
+        r.preregister(preregistration)
+        if stage == "all":
+            r.stage("stopping: commit the pre-registration, then run --stage test")
+            return
+    if stage in ("test", "all"):
+        r.test(max_hours, preregistration)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--mode", choices=sorted(MODES), default="paper")
+    parser.add_argument("--stage", choices=STAGES, default="all")
     parser.add_argument("--run-dir", default=None,
                         help="default: the mode's directory (runs/cliport, runs/cliport-quick)")
+    parser.add_argument("--records-dir", default=None,
+                        help="where the compact records go (default: figures/paper in paper mode, "
+                             "<run-dir>/records otherwise)")
+    parser.add_argument("--preregistration", default=None, help="default: the family's committed file")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--weights", default=None)
+    parser.add_argument("--max-hours", type=float, default=None,
+                        help="stop the test stage after the chunk that crosses this many hours")
     args = parser.parse_args(argv)
-    run(args.mode, args.run_dir, args.workers, args.weights)
+    run(args.mode, args.run_dir, args.workers, args.weights, args.stage, args.max_hours, args.records_dir,
+        args.preregistration)
     return 0
 
 

@@ -49,11 +49,18 @@ ECE_BINS = 15
 
 @dataclass(frozen=True)
 class Variant:
-    """A UA variant of a study: its name, whether it applies the fitted temperatures, its heads."""
+    """A UA variant of a study: its name, whether it applies the fitted temperatures, its heads,
+    and ``fixed_tau`` (in the study's τ unit) for an arm whose τ is given, not swept (for example
+    the authors' own window)."""
 
     name: str
     calibrated: bool
     heads: tuple[str, ...]
+    fixed_tau: float | None = None
+
+    @property
+    def swept(self) -> bool:
+        return self.fixed_tau is None
 
 
 @dataclass(frozen=True)
@@ -91,7 +98,15 @@ class StudyFamily:
         missing = [h for h in self.heads if h not in self.grids or h not in self.spool_dtypes]
         if missing:
             raise ValueError(f"family {self.name!r}: heads {missing} need a grid and a spool dtype")
-        self.variant(self.primary_variant)
+        if not self.variant(self.primary_variant).swept:
+            raise ValueError(f"family {self.name!r}: the primary variant {self.primary_variant!r} must be swept")
+        names = [v.name for v in self.variants]
+        if len(set(names)) != len(names):
+            raise ValueError(f"family {self.name!r}: variant names repeat: {names}")
+
+    @property
+    def swept_variants(self) -> tuple[Variant, ...]:
+        return tuple(v for v in self.variants if v.swept)
 
     def variant(self, name: str) -> Variant:
         for v in self.variants:
@@ -99,8 +114,24 @@ class StudyFamily:
                 return v
         raise ValueError(f"unknown variant {name!r}; variants: {sorted(v.name for v in self.variants)}")
 
+    def final_taus(self, chosen: Mapping[str, float]) -> dict[str, float]:
+        """τ of every variant: the ``chosen`` one of each swept variant, the fixed one of the others
+        (a ``chosen`` τ for a fixed arm is refused, so a sweep can never move it)."""
+        out = {}
+        for v in self.variants:
+            if v.swept:
+                if v.name not in chosen:
+                    raise ValueError(f"no τ chosen for variant {v.name!r}; chosen: {sorted(chosen)}")
+                out[v.name] = float(chosen[v.name])
+            else:
+                if v.name in chosen and float(chosen[v.name]) != float(v.fixed_tau):
+                    raise ValueError(f"variant {v.name!r} has the fixed τ {v.fixed_tau:g}, not {chosen[v.name]:g}")
+                out[v.name] = float(v.fixed_tau)
+        return out
+
     def final_methods(self, taus: Mapping[str, float]) -> list[Method]:
-        """Greedy and each variant at its chosen τ."""
+        """Greedy and each variant at its τ (:meth:`final_taus`)."""
+        taus = self.final_taus(taus)
         return [greedy()] + [self.ua_method(v.name, taus[v.name]) for v in self.variants]
 
 
@@ -267,7 +298,8 @@ def sweep(family: StudyFamily, factory: Callable[[], Any], tasks: Sequence[str],
           taus: Sequence[float] | None = None, workers: int | None = None, progress: bool = True,
           ) -> tuple[dict[str, float], list[dict[str, Any]]]:
     """Validation τ sweep: {variant: chosen τ} (the best mean of the family's metric over
-    ``tasks``) and rows (variant, τ, task, reward, success, SE)."""
+    ``tasks``; fixed arms keep their τ and are not run) and rows (variant, τ, task, reward,
+    success, SE)."""
     from ..sim import splits
 
     taus = family.taus if taus is None else tuple(taus)
@@ -277,15 +309,15 @@ def sweep(family: StudyFamily, factory: Callable[[], Any], tasks: Sequence[str],
         raise ValueError(f"the τ sweep runs on the validation seeds reserved for sweeps ({reserved.start}–"
                          f"{reserved.stop - 1}) only; got {bad[:5]}")
     methods = [greedy()] + [replace(family.ua_method(v.name, t), name=f"{v.name}@{t:g}")
-                            for v in family.variants for t in taus]
+                            for v in family.swept_variants for t in taus]
     records = evaluate(factory, list(tasks), methods, list(seeds), store, temperatures=temperatures,
                        workers=workers, progress=progress)
     rows = summarize(records, bootstrap=False)
     chosen = {}
-    for v in family.variants:
+    for v in family.swept_variants:
         means = {t: np.mean([r[family.metric] for r in rows if r["method"] == f"{v.name}@{t:g}"]) for t in taus}
         chosen[v.name] = float(max(taus, key=lambda t: (means[t], -t)))  # ties → smaller τ
-    return chosen, rows
+    return family.final_taus(chosen), rows
 
 
 def completed_seeds(store: EpisodeStore, tasks: Sequence[str], method_names: Sequence[str],
@@ -430,6 +462,16 @@ class Study:
                                                "validation_seeds": n_seeds})
         return chosen, rows
 
+    def greedy_episodes(self, tasks: Sequence[str], n_seeds: int, temperatures: dict[str, dict[str, float]]
+                        ) -> list[dict[str, Any]]:
+        """Greedy's episodes on the first ``n_seeds`` sweep seeds of ``tasks`` (validation store):
+        for finding qualitative cases only; greedy has no τ, so no choice reads them."""
+        from ..sim import splits
+
+        return evaluate(self.factory, list(tasks), [greedy()], splits.validation_seeds("sweep", n_seeds),
+                        self.validation_store(), temperatures=temperatures, workers=self.workers,
+                        progress=self.progress)
+
     def size_gain(self, tasks: Sequence[str], sizes: Sequence[int], n_seeds: int, tau: float,
                   variant: str | None = None) -> list[dict[str, Any]]:
         """Validation reward of ``variant`` (default: the family's primary one) with T fitted on n
@@ -449,6 +491,18 @@ class Study:
                              "gain": r.get("vs_greedy_diff"), "gain_se": r.get("vs_greedy_diff_se")})
         return rows
 
+    def test_plan(self, tasks: Sequence[str], n_episodes: int, taus: Mapping[str, float],
+                  temperatures: Mapping[str, Mapping[str, float]], split: str = "test") -> dict[str, Any]:
+        """The plan of a test run (:func:`uanb.studies.preregistration.make_plan`): this head's
+        checkpoint, the simulator version, ``temperatures`` of ``tasks``, the final methods with
+        their τ, and the first ``n_episodes`` seeds of ``split`` for every task."""
+        from ..sim import SIM_VERSION, splits
+        from .preregistration import make_plan
+
+        seeds = splits.seeds(split, n_episodes)
+        return make_plan(self.policy.checkpoint_hash, SIM_VERSION, {t: temperatures.get(t, {}) for t in tasks},
+                         [m.to_dict() for m in self.family.final_methods(taus)], {t: seeds for t in tasks})
+
     def test(self, tasks: Sequence[str], n_episodes: int, taus: dict[str, float],
              temperatures: dict[str, dict[str, float]], run_missing: bool = True,
              split: str = "development", preregistration: str | os.PathLike[str] | None = None,
@@ -460,18 +514,16 @@ class Study:
         Before a test-split episode runs, the committed ``preregistration`` file (default: the
         family's) must match the checkpoint, simulator, temperatures, methods with τ and seeds
         (:func:`uanb.studies.preregistration.require_preregistered`)."""
-        from ..sim import SIM_VERSION, splits
-        from .preregistration import make_plan, require_preregistered
+        from ..sim import splits
+        from .preregistration import require_preregistered
 
         if split not in ("development", "test"):
             raise ValueError(f"the test stage runs on development or test seeds, not {split!r}")
         seeds = splits.seeds(split, n_episodes)
         methods = self.family.final_methods(taus)
         if split == "test" and run_missing:
-            plan = make_plan(self.policy.checkpoint_hash, SIM_VERSION,
-                             {t: temperatures.get(t, {}) for t in tasks}, [m.to_dict() for m in methods],
-                             {t: seeds for t in tasks})
-            require_preregistered(preregistration or self.family.preregistration, plan)
+            require_preregistered(preregistration or self.family.preregistration,
+                                  self.test_plan(tasks, n_episodes, taus, temperatures, split))
         if not run_missing:
             seeds = completed_seeds(self.test_store(), tasks, [m.name for m in methods], seeds,
                                     self.policy.checkpoint_hash)
