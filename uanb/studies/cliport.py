@@ -68,8 +68,9 @@ PREREGISTRATION = Path(__file__).resolve().parents[2] / "figures" / "paper" / "0
 """The committed pre-registration of the CLIPort-style study's test-split run."""
 
 __all__ = [
-    "AUTHORS_TAU_PX", "CLIPORT", "SWEPT_VARIANTS", "CLIPortStudy", "DISTRACTOR_BASE", "DISTRACTOR_TASKS", "ECE_BINS", "HEADS", "HeadData",
-    "MAIN_TASKS", "PREREGISTRATION", "TAUS_PX", "VARIANTS", "calibration_rows", "completed_seeds",
+    "AUTHORS_TAU_PX", "CLIPORT", "CLIPortStudy", "DISTRACTOR_BASE", "DISTRACTOR_TASKS", "ECE_BINS", "HEADS",
+    "HeadData", "MAIN_TASKS", "PREREGISTRATION", "SWEPT_VARIANTS", "TAUS_PX", "VARIANTS", "calibration_rows",
+    "completed_seeds",
     "default_run_dir", "final_methods", "fit", "heldout_nll", "policy_factory", "save_json", "tau_metres",
     "ua_method",
 ]
