@@ -42,6 +42,15 @@ def _study_for_notebook(mode: str, names: tuple[str, ...] | None = None) -> dict
     return {k: s[k] for k in (names or tuple(s))}
 
 
+#: Where notebooks 04 and 07 take the study from: ``live`` runs it (resumably, in ``run_dir``),
+#: ``committed`` reads the committed records and fits in ``records_dir``
+#: (:mod:`uanb.studies.committed`); ``reproduce --rerun`` turns paper mode live.
+STUDY_SOURCE: dict[str, dict[str, str]] = {
+    "quick": {"source": "live", "records_dir": "../figures/paper"},
+    "paper": {"source": "committed", "records_dir": "../figures/paper"},
+}
+SOURCES: tuple[str, ...] = ("live", "committed")
+
 #: Notebook name → mode → the parameters papermill injects (besides ``mode`` and ``output_dir``).
 NOTEBOOK_PARAMETERS: dict[str, dict[str, dict[str, Any]]] = {
     "01_calibration_and_ece": {"quick": {"n_simulations": 200}, "paper": {"n_simulations": 2000}},
@@ -57,11 +66,11 @@ NOTEBOOK_PARAMETERS: dict[str, dict[str, dict[str, Any]]] = {
                           "paper": {"n_expert_seeds": 50, "max_frames": 8}},
     "03c_evaluation_engine": {"quick": {"n_calibration": 5, "n_episodes": 4},
                               "paper": {"n_calibration": 25, "n_episodes": 50}},
-    "04_cliport": {"quick": {**_study_for_notebook("quick"), "n_cases": 2},
-                   "paper": {**_study_for_notebook("paper"), "n_cases": 3}},
+    "04_cliport": {"quick": {**_study_for_notebook("quick"), "n_cases": 2, **STUDY_SOURCE["quick"]},
+                   "paper": {**_study_for_notebook("paper"), "n_cases": 3, **STUDY_SOURCE["paper"]}},
     "07_distractors": {
         mode: {**_study_for_notebook(mode, ("run_dir", "n_calibration", "n_validation", "taus_px", "n_test")),
-               "n_cases": n_cases}
+               "n_cases": n_cases, **STUDY_SOURCE[mode]}
         for mode, n_cases in (("quick", 10), ("paper", 40))
     },
 }

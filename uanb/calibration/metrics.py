@@ -202,3 +202,35 @@ def calibration_summary(
         "nll": negative_log_likelihood(c, y),
         "brier": brier_score(c, y),
     }
+
+
+def grouped_bootstrap_interval(
+    metric: Callable[..., float],
+    groups: Any,
+    *arrays: Any,
+    n_resamples: int = 2000,
+    confidence_level: float = 0.95,
+    seed: int = 0,
+) -> tuple[float, float]:
+    """Percentile bootstrap interval of ``metric(*arrays)`` resampling whole groups.
+
+    Rows of one group (for example the steps of one demonstration, which share a scene) are
+    drawn together: each resample draws as many groups as there are, with replacement, and
+    evaluates ``metric`` on the concatenation of their rows. Seeded by ``seed``.
+    """
+    g = np.asarray(groups)
+    cols = [np.asarray(a) for a in arrays]
+    if any(len(a) != len(g) for a in cols):
+        raise ValueError("every array needs one entry per row of groups")
+    ids, inverse = np.unique(g, return_inverse=True)
+    if len(ids) < 2:
+        raise ValueError("a grouped bootstrap needs at least two groups")
+    members = [np.flatnonzero(inverse == k) for k in range(len(ids))]
+    rng = np.random.default_rng(seed)
+    stats = np.empty(n_resamples)
+    for b in range(n_resamples):
+        rows = np.concatenate([members[k] for k in rng.integers(0, len(ids), len(ids))])
+        stats[b] = metric(*(a[rows] for a in cols))
+    alpha = (1.0 - confidence_level) / 2
+    lo, hi = np.quantile(stats, [alpha, 1.0 - alpha])
+    return float(lo), float(hi)

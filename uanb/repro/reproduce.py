@@ -504,10 +504,13 @@ def main(argv: Sequence[str] | None = None, *, manifest: Sequence[NotebookSpec] 
                         help="override a parameter of the notebooks' parameters cells (a JSON value "
                              "of the default's type; names and types are checked), recorded in the "
                              "provenance of what it writes; e.g. --set run_missing=false")
+    parser.add_argument("--rerun", action="store_true",
+                        help="paper mode: run the CLIPort-style study live (resumably, in its run "
+                             "directory) instead of reading its committed records (same as --set source=live)")
     args = parser.parse_args(argv)
     try:
         specs = select(manifest, args.only)
-        overrides = overrides_for(specs, parse_overrides(args.set))
+        overrides = overrides_for(specs, {**parse_overrides(args.set), **({"source": "live"} if args.rerun else {})})
     except ValueError as exc:
         parser.error(str(exc))
 

@@ -70,7 +70,7 @@ PREREGISTRATION = Path(__file__).resolve().parents[2] / "figures" / "paper" / "0
 __all__ = [
     "AUTHORS_TAU_PX", "CLIPORT", "CLIPortStudy", "DISTRACTOR_BASE", "DISTRACTOR_TASKS", "ECE_BINS", "HEADS",
     "HeadData", "MAIN_TASKS", "PREREGISTRATION", "SWEPT_VARIANTS", "TAUS_PX", "VARIANTS", "calibration_rows",
-    "completed_seeds",
+    "RECORDS_PREFIX", "completed_seeds", "reporting_prefixes", "study_for",
     "default_run_dir", "final_methods", "fit", "heldout_nll", "policy_factory", "save_json", "tau_metres",
     "ua_method",
 ]
@@ -138,3 +138,33 @@ class CLIPortStudy(Study):
     def __init__(self, run_dir: str | os.PathLike[str] | None = None, weights: str | None = None,
                  workers: int | None = None, bf16: bool = True, progress: bool = True) -> None:
         super().__init__(CLIPORT, run_dir, weights or _default_weights(), workers, bf16, progress)
+
+
+#: the name prefix of the study's committed files (``figures/paper/04_*``)
+RECORDS_PREFIX = "04"
+
+
+def reporting_prefixes(path: str | os.PathLike[str] | None = None) -> tuple[int, ...]:
+    """The pre-registered prefixes (test seeds per task) at which results may be reported;
+    empty when nothing is pre-registered yet."""
+    import json
+
+    path = Path(path or PREREGISTRATION)
+    if not path.is_file():
+        return ()
+    return tuple(int(n) for n in json.loads(path.read_text())["analysis"].get("reporting_prefixes", ()))
+
+
+def study_for(source: str, run_dir: str | os.PathLike[str] | None, records_dir: str | os.PathLike[str],
+              weights: str | None = None, workers: int | None = None) -> Study:
+    """The study a notebook reads: ``live`` runs it in ``run_dir``; ``committed`` reads the
+    committed files in ``records_dir`` (:class:`uanb.studies.committed.CommittedStudy`),
+    reporting only at the pre-registered prefixes."""
+    from ..modes import SOURCES
+    from .committed import CommittedStudy
+
+    if source == "live":
+        return CLIPortStudy(run_dir, weights=weights, workers=workers)
+    if source == "committed":
+        return CommittedStudy(CLIPORT, records_dir, RECORDS_PREFIX, prefixes=reporting_prefixes(), weights=weights)
+    raise ValueError(f"unknown study source {source!r}; sources: {', '.join(SOURCES)}")

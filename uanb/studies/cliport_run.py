@@ -8,7 +8,8 @@ does):
     per-task calibration (collect + fit) on every task; the τ sweep on the validation seeds
     reserved for sweeps, scored on the four main tasks only; the held-out demonstrations and
     the calibration-set-size study (held-out ECE, validation reward per size). Writes the
-    compact validation records (``--records-dir``, paper mode: ``figures/paper/04_validation.jsonl.gz``).
+    committed files (:mod:`uanb.studies.committed`; ``--records-dir``, paper mode:
+    ``figures/paper/04_*``): validation records, temperature fits, reliability pairs, tables.
 ``preregister``
     writes the pre-registration (plan and analysis, :mod:`uanb.studies.cliport_preregistration`)
     to the family's file; commit it before the test stage.
@@ -33,6 +34,9 @@ from ..sim.registry import PAPER_TASKS
 from . import cliport as st
 
 STAGES = ("validate", "preregister", "test", "all")
+RECORDS_PREFIX = st.RECORDS_PREFIX
+#: the settings the committed study records (and checks when read back)
+EXPORTED_SETTINGS = ("n_calibration", "calibration_sizes", "n_holdout", "n_validation", "taus_px")
 
 
 @dataclass(frozen=True)
@@ -109,7 +113,7 @@ class Run:
         return self.study.temperatures(self.tasks, self.s.n_cal)[0]
 
     def validate(self) -> None:
-        from ..evaluate.records import write_compact
+        from .committed import export
 
         s = self.s
         self.stage(f"calibration: {s.n_cal} demonstrations per task")
@@ -125,8 +129,9 @@ class Run:
         self.stage("calibration-set size: validation rewards")
         st.save_json(self.run_dir / "size_study_gain.json",
                      self.study.size_gain(st.MAIN_TASKS, s.sizes, s.n_val, taus["ua_pick_cal"]))
-        path = write_compact(self.records_dir / "04_validation.jsonl.gz", self._own(self.study.validation_store()))
-        self.stage(f"validation records: {path}")
+        files = export(self.study, self.records_dir, RECORDS_PREFIX, self.tasks, st.MAIN_TASKS,
+                       {k: CLIPORT_STUDY[self.mode][k] for k in EXPORTED_SETTINGS})
+        self.stage(f"committed files written: {', '.join(str(f) for k, f in files.items() if k != 'test')}")
 
     def _own(self, store) -> list[dict]:
         """The store's records of this head (a run directory may hold older heads' episodes)."""
@@ -163,6 +168,7 @@ class Run:
 
     def test(self, max_hours: float | None, preregistration: str | os.PathLike[str] | None = None) -> None:
         from ..evaluate.records import write_compact
+        from .committed import paths
 
         taus, temps = self.frozen()
         n_total, chunk = self.s.n_test, self.s.test_chunk
@@ -172,7 +178,7 @@ class Run:
             n = min(n_total, n + chunk)
             records = self.study.test(self.tasks, n, taus, temps, split=self.split,
                                       preregistration=preregistration)
-            path = write_compact(self.records_dir / "04_test.jsonl.gz", records)
+            path = write_compact(paths(self.records_dir, RECORDS_PREFIX)["test"], records)
             self.stage(f"test: {n} seeds per task stored, {len(records)} records in {path}")
             hours = (time.perf_counter() - start) / 3600
             if max_hours is not None and hours >= max_hours and n < n_total:

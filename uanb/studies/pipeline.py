@@ -135,6 +135,11 @@ class StudyFamily:
         return [greedy()] + [self.ua_method(v.name, taus[v.name]) for v in self.variants]
 
 
+def size_gain_method(variant: str, tau: float, n_demos: int) -> str:
+    """The method name of ``variant`` at τ with T fitted on ``n_demos`` (calibration-set-size study)."""
+    return f"{variant}@{tau:g}|n={int(n_demos)}"
+
+
 def default_run_dir(family: str) -> Path:
     """``$UANB_RUNS/<family>`` (default ``<repo>/runs/<family>``)."""
     return Path(os.environ.get("UANB_RUNS", repo_root() / "runs")) / family
@@ -266,6 +271,55 @@ def heldout_nll(d: HeadData, temperature: float) -> float:
     return float(nll_profile(rows, None, [temperature])[0])
 
 
+def heldout_table(d: HeadData, grid: Grid, temperature: float, radius: float) -> dict[str, np.ndarray]:
+    """Per row of held-out data at ``temperature``: the demonstration, the full-grid NLL
+    −log p̃(expert) (nats), the full-grid Brier score Σ_a (p̃(a) − 1[a = expert])² = Σ p̃² − 2 p̃(expert) + 1,
+    and the (confidence, correct) pairs of the exact cell and of the neighbourhood event
+    (:func:`reliability`, ``radius`` in grid units). Small enough to commit."""
+    nll, brier = np.empty(len(d.targets)), np.empty(len(d.targets))
+    for i in range(len(d.targets)):
+        z = np.asarray(d.logits[i], dtype=np.float64).reshape(-1) / float(temperature)
+        z -= z.max()
+        log_p = z - np.log(np.exp(z).sum())
+        p = np.exp(log_p)
+        t = int(d.targets[i])
+        nll[i] = -log_p[t]
+        brier[i] = float(np.dot(p, p)) - 2.0 * p[t] + 1.0
+    rel = reliability(d, grid, temperature, radius)
+    return {"demo": np.asarray(d.demo, dtype=np.int32), "nll": nll, "brier": brier,
+            "exact_confidence": rel["exact"][0], "exact_correct": rel["exact"][1].astype(bool),
+            "neighbourhood_confidence": rel["neighbourhood"][0],
+            "neighbourhood_correct": rel["neighbourhood"][1].astype(bool)}
+
+
+def heldout_metrics(table: Mapping[str, np.ndarray], n_resamples: int = 2000, seed: int = 0
+                    ) -> dict[str, float]:
+    """Mean NLL, mean Brier and the ECE (15 equal-width bins) of both events of a
+    :func:`heldout_table`, each with a 95 % percentile bootstrap interval over demonstrations
+    (their steps resampled together; None with fewer than two demonstrations)."""
+    from ..calibration import grouped_bootstrap_interval
+
+    out: dict[str, Any] = {"rows": int(len(table["demo"])), "demos": int(len(np.unique(table["demo"])))}
+
+    def interval(metric: Callable[..., float], *arrays: np.ndarray) -> tuple[float, float] | None:
+        if out["demos"] < 2:
+            return None  # one demonstration: no interval
+        return grouped_bootstrap_interval(metric, table["demo"], *arrays, n_resamples=n_resamples, seed=seed)
+
+    for name in ("nll", "brier"):
+        out[name] = float(np.mean(table[name]))
+        out[f"{name}_ci"] = interval(np.mean, table[name])
+    for event in ("exact", "neighbourhood"):
+        c, k = table[f"{event}_confidence"], table[f"{event}_correct"]
+
+        def ece(cc: np.ndarray, kk: np.ndarray) -> float:
+            return expected_calibration_error(cc, kk, n_bins=ECE_BINS)
+
+        out[f"ece_{event}"] = ece(c, k)
+        out[f"ece_{event}_ci"] = interval(ece, c, k)
+    return out
+
+
 def calibration_rows(task: str, data: Mapping[str, HeadData], calibration: PolicyCalibration,
                      family: StudyFamily) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """Rows (task, head, event, T, ECE, accuracy, mean confidence, NLL) before and after, and the pairs."""
@@ -310,14 +364,27 @@ def sweep(family: StudyFamily, factory: Callable[[], Any], tasks: Sequence[str],
                          f"{reserved.stop - 1}) only; got {bad[:5]}")
     methods = [greedy()] + [replace(family.ua_method(v.name, t), name=f"{v.name}@{t:g}")
                             for v in family.swept_variants for t in taus]
+    assert [m.name for m in methods] == sweep_method_names(family, taus)
     records = evaluate(factory, list(tasks), methods, list(seeds), store, temperatures=temperatures,
                        workers=workers, progress=progress)
     rows = summarize(records, bootstrap=False)
+    return choose_taus(family, rows, taus), rows
+
+
+def sweep_method_names(family: StudyFamily, taus: Sequence[float]) -> list[str]:
+    """The method names of a τ sweep: greedy and ``variant@τ`` of each swept variant."""
+    return ["greedy"] + [f"{v.name}@{t:g}" for v in family.swept_variants for t in taus]
+
+
+def choose_taus(family: StudyFamily, rows: Sequence[Mapping[str, Any]], taus: Sequence[float]) -> dict[str, float]:
+    """τ of every variant from a sweep's summary ``rows``: for each swept variant the τ with the
+    best mean of the family's metric over the rows' tasks (ties → the smaller τ), the fixed arms
+    at their own τ."""
     chosen = {}
     for v in family.swept_variants:
         means = {t: np.mean([r[family.metric] for r in rows if r["method"] == f"{v.name}@{t:g}"]) for t in taus}
         chosen[v.name] = float(max(taus, key=lambda t: (means[t], -t)))  # ties → smaller τ
-    return family.final_taus(chosen), rows
+    return family.final_taus(chosen)
 
 
 def completed_seeds(store: EpisodeStore, tasks: Sequence[str], method_names: Sequence[str],
@@ -445,6 +512,26 @@ class Study:
         save_json(cache, {"tasks": list(tasks), "rows": rows})
         return rows
 
+    def heldout_tables(self, tasks: Sequence[str], n_calibration: int, n_holdout: int
+                       ) -> dict[tuple[str, str, str], dict[str, np.ndarray]]:
+        """{(task, head, "T=1" | "fitted"): :func:`heldout_table`} on the first ``n_holdout``
+        held-out demonstrations, T fitted on the first ``n_calibration`` calibration ones."""
+        radius = self.family.tau_to_grid(self.family.reliability_radius)
+        out = {}
+        for task in tasks:
+            cal = self.calibrations(tasks=[task], pool=n_calibration, n_demos=n_calibration)[task]
+            held = self.calibration_data(task, n_holdout, split="holdout")
+            for h in self.family.heads:
+                for label, t in (("T=1", 1.0), ("fitted", cal.temperature(h))):
+                    out[(task, h, label)] = heldout_table(held[h], self.family.grids[h], t, radius)
+        return out
+
+    def heldout_rows(self, tasks: Sequence[str], n_calibration: int, n_holdout: int) -> list[dict[str, Any]]:
+        """Held-out NLL, Brier and ECE of both events with bootstrap intervals
+        (:func:`heldout_metrics`) per task, head and T (1 or fitted)."""
+        return [{"task": t, "head": h, "temperature": label, **heldout_metrics(table)}
+                for (t, h, label), table in self.heldout_tables(tasks, n_calibration, n_holdout).items()]
+
     def validation_store(self) -> EpisodeStore:
         return EpisodeStore(self.run_dir / "validation.jsonl")
 
@@ -475,7 +562,7 @@ class Study:
     def size_gain(self, tasks: Sequence[str], sizes: Sequence[int], n_seeds: int, tau: float,
                   variant: str | None = None) -> list[dict[str, Any]]:
         """Validation reward of ``variant`` (default: the family's primary one) with T fitted on n
-        demos, for each n, and greedy's."""
+        demos, for each n (methods named :func:`size_gain_method`), and greedy's."""
         from ..sim import splits
 
         variant = variant or self.family.primary_variant
@@ -483,7 +570,8 @@ class Study:
         rows = []
         for n in sizes:
             temps, _ = self.temperatures_from(tasks, max(sizes), n)
-            records = evaluate(self.factory, list(tasks), [greedy(), self.family.ua_method(variant, tau)], seeds,
+            method = replace(self.family.ua_method(variant, tau), name=size_gain_method(variant, tau, n))
+            records = evaluate(self.factory, list(tasks), [greedy(), method], seeds,
                                self.validation_store(), temperatures=temps, workers=self.workers,
                                progress=self.progress)
             for r in summarize(records, bootstrap=False):

@@ -1,0 +1,239 @@
+"""A study's committed results, and a study that reads them instead of running anything.
+
+A live :class:`~uanb.studies.pipeline.Study` keeps gigabytes of spooled logits and full episode
+records in its run directory. What its tables and figures need is small, and :func:`export`
+writes it beside the figures (``<dest>/<prefix>_*``), to be committed:
+
+* ``_validation.jsonl.gz`` and ``_test.jsonl.gz``: every episode as a compact record
+  (:mod:`uanb.evaluate.records`);
+* ``_calibration.json``: every temperature fit of the head (a :class:`~uanb.calibration.CalibrationStore`);
+* ``_pairs.npz``: the (confidence, correct) pairs of the reliability diagrams and, per held-out
+  demonstration step, NLL, Brier and both events' pairs (:func:`~uanb.studies.pipeline.heldout_table`);
+* ``_study.json``: the settings, the calibration table, the size study's held-out rows and the
+  τ sweep's choice (which :class:`CommittedStudy` recomputes from the records and checks).
+
+:class:`CommittedStudy` has the live study's methods, computed from these files: the τ sweep
+and the size study's rewards are summarised from the validation records, the test stage returns
+the test records up to the largest pre-registered reporting prefix that is complete. Nothing
+runs the simulator except the few qualitative replays a notebook asks the policy for.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..artifacts import to_jsonable, write_atomic
+from ..calibration import CalibrationStore
+from ..evaluate import summarize
+from ..evaluate.records import read_compact, write_compact
+from ..evaluate.statistics import largest_prefix
+from .pipeline import (
+    HeadData,
+    Study,
+    StudyFamily,
+    choose_taus,
+    completed_seeds,
+    heldout_metrics,
+    size_gain_method,
+    sweep_method_names,
+)
+
+FILES = ("validation.jsonl.gz", "test.jsonl.gz", "calibration.json", "pairs.npz", "study.json")
+
+
+def paths(dest: str | os.PathLike[str], prefix: str) -> dict[str, Path]:
+    """{file kind: path} of a study's committed files."""
+    return {f.split(".")[0]: Path(dest) / f"{prefix}_{f}" for f in FILES}
+
+
+def _pair_key(*parts: str) -> str:
+    return "|".join(parts)
+
+
+def export(study: Study, dest: str | os.PathLike[str], prefix: str, tasks: Sequence[str],
+           main_tasks: Sequence[str], settings: Mapping[str, Any]) -> dict[str, Path]:
+    """Write the committed files of ``study`` (see the module docstring); ``settings`` holds
+    n_calibration, calibration_sizes, n_holdout, n_validation and taus_px."""
+    p = paths(dest, prefix)
+    checkpoint = study.policy.checkpoint_hash
+    n_cal, n_hold = int(settings["n_calibration"]), int(settings["n_holdout"])
+    cal_rows, pairs = study.calibration_table(tasks, n_cal)
+    arrays: dict[str, np.ndarray] = {}
+    for (task, head, label, event), (c, k) in pairs.items():
+        arrays[_pair_key("cal", task, head, label, event, "confidence")] = np.asarray(c, dtype=np.float64)
+        arrays[_pair_key("cal", task, head, label, event, "correct")] = np.asarray(k, dtype=bool)
+    held_rows = []
+    for (task, head, label), table in study.heldout_tables(tasks, n_cal, n_hold).items():
+        for name, values in table.items():
+            arrays[_pair_key("heldout", task, head, label, name)] = values
+        held_rows.append({"task": task, "head": head, "temperature": label, **heldout_metrics(table)})
+    taus = json.loads((study.run_dir / "taus.json").read_text())
+    fits = {k: v for k, v in json.loads(study.calibration_store.path.read_text()).items()
+            if v["checkpoint_hash"] == checkpoint}
+    write_atomic(p["calibration"], json.dumps(fits, indent=1, sort_keys=True) + "\n")
+    body = {"weights": study.weights, "checkpoint_hash": checkpoint, "tasks": list(tasks),
+            "main_tasks": list(main_tasks), "settings": dict(settings), "calibration_table": cal_rows,
+            "size_study": study.size_study(main_tasks, settings["calibration_sizes"], n_hold),
+            "heldout_metrics": held_rows,
+            "taus": {k: taus[k] for k in ("chosen", "tasks", "validation_seeds")}}
+    write_atomic(p["study"], json.dumps(to_jsonable(body), indent=1, sort_keys=True) + "\n")
+    with open(p["pairs"].with_suffix(".tmp.npz"), "wb") as fh:
+        np.savez_compressed(fh, **arrays)
+    os.replace(p["pairs"].with_suffix(".tmp.npz"), p["pairs"])
+    write_compact(p["validation"], [r for r in study.validation_store().records()
+                                    if r.get("checkpoint_hash") == checkpoint])
+    return p
+
+
+class CommittedStudy(Study):
+    """The study of ``family`` read from its committed files (see the module docstring).
+
+    ``prefixes``: the pre-registered reporting prefixes (test seeds per task); the test stage
+    returns the largest one every (task, method) completed, never a count in between.
+    """
+
+    def __init__(self, family: StudyFamily, dest: str | os.PathLike[str], prefix: str,
+                 prefixes: Sequence[int] = (), weights: str | None = None, progress: bool = False) -> None:
+        self.paths = paths(dest, prefix)
+        missing = [str(v) for k, v in self.paths.items() if k != "test" and not v.is_file()]
+        if missing:
+            raise FileNotFoundError(f"the committed study files are missing: {', '.join(missing)}; run the "
+                                    "study live (reproduce --rerun) or restore them from the repository")
+        self.body = json.loads(self.paths["study"].read_text(encoding="utf-8"))
+        self.prefixes = tuple(int(n) for n in prefixes)
+        self.family = family
+        self.run_dir = Path(dest)
+        self.weights = weights or self.body["weights"]
+        self.workers, self.bf16, self.progress = None, True, progress
+        self._policy = None
+        self._records: dict[str, list[dict[str, Any]]] = {}
+
+    # -- what the files hold ----------------------------------------------------------------
+    def records(self, kind: str) -> list[dict[str, Any]]:
+        """The committed ``validation`` or ``test`` records (expanded compact records)."""
+        if kind not in self._records:
+            path = self.paths[kind]
+            self._records[kind] = read_compact(path) if path.is_file() else []
+        return self._records[kind]
+
+    @property
+    def calibration_store(self) -> CalibrationStore:
+        return CalibrationStore(self.paths["calibration"])
+
+    def calibration_data(self, task: str, n_demos: int, split: str = "calibration") -> dict[str, HeadData]:
+        raise RuntimeError(f"the committed study holds no spooled logits ({task}, {split}, {n_demos}); "
+                           "run the study live for anything it did not store")
+
+    def _check(self, name: str, value: Any) -> None:
+        stored = self.body["settings"].get(name)
+        if json.dumps(stored) != json.dumps(value):
+            raise ValueError(f"the committed study used {name} = {stored}, not {value}")
+
+    def _pairs(self) -> Mapping[str, np.ndarray]:
+        return np.load(self.paths["pairs"])
+
+    # -- the stages ---------------------------------------------------------------------------
+    def calibration_table(self, tasks: Sequence[str], n_demos: int):
+        self._check("n_calibration", n_demos)
+        rows = [r for r in self.body["calibration_table"] if r["task"] in tasks]
+        z = self._pairs()
+        pairs = {}
+        for key in z.files:
+            kind, task, head, label, event, what = key.split("|") if key.startswith("cal|") else (None,) * 6
+            if kind == "cal" and task in tasks and what == "confidence":
+                pairs[(task, head, label, event)] = (z[key], z[_pair_key("cal", task, head, label, event, "correct")])
+        return rows, pairs
+
+    def heldout_tables(self, tasks: Sequence[str], n_calibration: int, n_holdout: int):
+        self._check("n_calibration", n_calibration)
+        self._check("n_holdout", n_holdout)
+        z = self._pairs()
+        out: dict[tuple[str, str, str], dict[str, np.ndarray]] = {}
+        for key in z.files:
+            if key.startswith("heldout|"):
+                _, task, head, label, name = key.split("|")
+                if task in tasks:
+                    out.setdefault((task, head, label), {})[name] = z[key]
+        return out
+
+    def heldout_rows(self, tasks: Sequence[str], n_calibration: int, n_holdout: int) -> list[dict[str, Any]]:
+        """The committed held-out ECE, NLL and Brier rows (with bootstrap intervals) of ``tasks``."""
+        self._check("n_calibration", n_calibration)
+        self._check("n_holdout", n_holdout)
+        return [r for r in self.body["heldout_metrics"] if r["task"] in tasks]
+
+    def size_study(self, tasks: Sequence[str], sizes: Sequence[int], n_holdout: int) -> list[dict[str, Any]]:
+        self._check("calibration_sizes", list(sizes))
+        self._check("n_holdout", n_holdout)
+        return [r for r in self.body["size_study"] if r["task"] in tasks]
+
+    def _sweep_records(self, tasks: Sequence[str], n_seeds: int, names: Sequence[str]) -> list[dict[str, Any]]:
+        from ..sim import splits
+
+        seeds = set(splits.validation_seeds("sweep", n_seeds))
+        return [r for r in self.records("validation")
+                if r["task"] in tasks and r["method"] in names and int(r["seed"]) in seeds]
+
+    def sweep(self, tasks: Sequence[str], n_seeds: int, temperatures: dict[str, dict[str, float]],
+              taus: Sequence[float] | None = None) -> tuple[dict[str, float], list[dict[str, Any]]]:
+        taus = self.family.taus if taus is None else tuple(taus)
+        names = sweep_method_names(self.family, taus)
+        records = self._sweep_records(tasks, n_seeds, names)
+        rows = summarize(records, bootstrap=False)
+        have = {(r["task"], r["method"]) for r in rows}
+        missing = [(t, m) for t in tasks for m in names if (t, m) not in have]
+        if missing:
+            raise ValueError(f"the committed validation records hold no sweep episodes of {missing[:3]}")
+        chosen = choose_taus(self.family, rows, taus)
+        stored = {k: float(v) for k, v in self.body["taus"]["chosen"].items()}
+        if chosen != stored:
+            raise ValueError(f"the sweep recomputed from the records chose {chosen}, the study stored {stored}")
+        return chosen, rows
+
+    def size_gain(self, tasks: Sequence[str], sizes: Sequence[int], n_seeds: int, tau: float,
+                  variant: str | None = None) -> list[dict[str, Any]]:
+        variant = variant or self.family.primary_variant
+        rows = []
+        for n in sizes:
+            name = size_gain_method(variant, tau, n)
+            for r in summarize(self._sweep_records(tasks, n_seeds, ["greedy", name]), bootstrap=False):
+                rows.append({"n_demos": int(n), **{k: r[k] for k in ("task", "method", "n", "reward", "reward_se")},
+                             "gain": r.get("vs_greedy_diff"), "gain_se": r.get("vs_greedy_diff_se")})
+        return rows
+
+    def greedy_episodes(self, tasks: Sequence[str], n_seeds: int, temperatures: dict[str, dict[str, float]]
+                        ) -> list[dict[str, Any]]:
+        return self._sweep_records(tasks, n_seeds, ["greedy"])
+
+    def test(self, tasks: Sequence[str], n_episodes: int, taus: dict[str, float],
+             temperatures: dict[str, dict[str, float]], run_missing: bool = True,
+             split: str = "development", preregistration: str | os.PathLike[str] | None = None,
+             ) -> list[dict[str, Any]]:
+        from ..sim import splits
+
+        methods = [m.name for m in self.family.final_methods(taus)]
+        seeds = splits.seeds(split, n_episodes)
+        records = [r for r in self.records("test") if r["task"] in tasks and r["method"] in methods]
+        done = completed_seeds(_ListStore(records), tasks, methods, seeds)
+        n = largest_prefix(len(done), self.prefixes) if self.prefixes else len(done)
+        if n == 0:
+            raise RuntimeError(f"the committed test records complete {len(done)} seeds per task, fewer than the "
+                               f"smallest pre-registered prefix {min(self.prefixes, default=0)}")
+        keep = set(done[:n])
+        return [r for r in records if int(r["seed"]) in keep]
+
+
+class _ListStore:
+    """The ``records()`` interface of an episode store over a list (for :func:`completed_seeds`)."""
+
+    def __init__(self, records: list[dict[str, Any]]) -> None:
+        self._records = records
+
+    def records(self) -> list[dict[str, Any]]:
+        return self._records
