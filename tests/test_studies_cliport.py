@@ -421,3 +421,14 @@ def test_pick_landings_say_what_each_selector_picked():
         if r["on"] == "goal object":
             assert r["box_goal_pixels"] > 0 and r["offset_mm"] < 60
     assert rows[1]["box_mass"] >= rows[0]["box_mass"] - 1e-6  # UA maximises the box mass
+
+
+def test_offset_success_bins_steps_by_their_pick_offset():
+    recs = [_record("t", 1, "greedy", ["grasped target"] * 4, [0.2, 0.0, 0.2, 0.0], [0.001, 0.004, 0.012, 0.05]),
+            _record("t", 2, "greedy", ["grasped target"], [0.2], [0.0045])]
+    rows = analysis.offset_success(recs, edges_mm=(0, 5, 10, 1e9))
+    by = {(r["low_mm"]): r for r in rows}
+    assert by[0.0]["steps"] == 3 and by[0.0]["success"] == pytest.approx(2 / 3)
+    assert 5.0 not in by  # no step in [5, 10) mm
+    assert by[10.0]["steps"] == 2 and by[10.0]["success"] == pytest.approx(0.5)
+    assert by[10.0]["success_se"] == pytest.approx(0.5 / np.sqrt(2))

@@ -95,6 +95,13 @@ def fmt(mean: float, se: float, digits: int = 3) -> str:
     return f"{mean:.{digits}f} ± {se:.{digits}f}"
 
 
+def fmt_interval(value: float, interval: Sequence[float] | None, digits: int = 3) -> str:
+    """'0.123 [0.100, 0.150]' (a value and its interval; the value alone when there is none)."""
+    if interval is None:
+        return f"{value:.{digits}f}"
+    return f"{value:.{digits}f} [{interval[0]:.{digits}f}, {interval[1]:.{digits}f}]"
+
+
 def table_ii(rows: Sequence[Mapping[str, Any]], greedy: str = "greedy", ua: str = "ua_calibrated",
              digits: int = 3) -> list[dict[str, str]]:
     """Table II layout: per task, ours (greedy, UA, paired Δ) beside the paper's numbers."""

@@ -10,7 +10,7 @@ import numpy as np
 from .calibration import _pyplot
 
 METHOD_COLOURS = {"greedy": "#555555", "ua_pick_T1": "#9ecae1", "ua_pick_cal": "#1f4e9c",
-                  "ua_both_T1": "#fdae6b", "ua_both_cal": "#d94801"}
+                  "ua_both_T1": "#fdae6b", "ua_both_cal": "#d94801", "authors_window": "#31a354"}
 
 
 def training_curve_figure(curve: Sequence[Mapping[str, float]], best_step: int | None = None):
@@ -175,5 +175,64 @@ def size_study_figure(ece_rows: Sequence[Mapping[str, Any]], gain_rows: Sequence
     axes[2].set_xlabel("calibration demonstrations")
     axes[2].set_ylabel("UA − greedy (validation reward)")
     axes[2].set_title("gain of calibrated UA (pick)")
+    fig.tight_layout()
+    return fig
+
+
+def offset_success_figure(rows: Sequence[Mapping[str, Any]], expert: Sequence[Mapping[str, Any]] = (),
+                          methods: Sequence[str] = ("greedy", "ua_pick_cal")):
+    """Step success against the pick's offset from the goal object's centre (mm): the learned
+    head's steps per method (points ± SE, :func:`uanb.studies.cliport_analysis.offset_success`)
+    beside the expert's compensated and uncompensated curves (notebook 03's ``03_offset_curve``)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.2, 3.4))
+    for m in methods:
+        r = [x for x in rows if x["method"] == m and x["steps"] > 0]
+        if r:
+            mid = [(x["low_mm"] + min(x["high_mm"], x["low_mm"] + 10)) / 2 for x in r]
+            ax.errorbar(mid, [x["success"] for x in r], yerr=[x["success_se"] for x in r], marker="o", ms=3,
+                        capsize=2, color=METHOD_COLOURS.get(m), label=f"learned head, {m}")
+    styles = {"compensated": "-", "uncompensated": ":"}
+    for (obj, place), grp in _groups(expert).items():
+        ax.plot([float(x["offset_mm"]) for x in grp], [float(x["success"]) for x in grp], styles.get(place, "--"),
+                color="#999999" if obj == "block" else "#bbbbbb", linewidth=1.2, label=f"expert, {obj}, {place}")
+    ax.set_xlabel("pick offset from the goal object's centre (mm)")
+    ax.set_ylabel("steps that earned reward")
+    ax.set_ylim(-0.02, 1.02)
+    ax.legend(fontsize=6, loc="lower left")
+    fig.tight_layout()
+    return fig
+
+
+def _groups(rows: Sequence[Mapping[str, Any]]) -> dict[tuple[str, str], list[Mapping[str, Any]]]:
+    out: dict[tuple[str, str], list[Mapping[str, Any]]] = {}
+    for r in rows:
+        out.setdefault((r["object"], r["place"]), []).append(r)
+    return out
+
+
+def landings_figure(rows: Sequence[Mapping[str, Any]]):
+    """Where picks land (:func:`uanb.studies.cliport_analysis.pick_landings` rows, one panel
+    per τ): what lies under each selector's pick, and the share of its τ-box on a goal object."""
+    from ..studies.cliport_analysis import LANDINGS
+
+    plt = _pyplot()
+    taus = sorted({r["tau_px"] for r in rows})
+    fig, axes = plt.subplots(2, len(taus), figsize=(3.2 * len(taus), 5.2), squeeze=False)
+    for j, tau in enumerate(taus):
+        sub = [r for r in rows if r["tau_px"] == tau]
+        for k, sel in enumerate(("greedy", "ua")):
+            picks = [r for r in sub if r["selector"] == sel]
+            frac = [sum(r["on"] == what for r in picks) / max(1, len(picks)) for what in LANDINGS]
+            axes[0, j].bar(np.arange(len(LANDINGS)) + 0.4 * k - 0.2, frac, width=0.4,
+                           color=("#555555", "#1f4e9c")[k], label=sel)
+            axes[1, j].hist([r["box_goal_pixels"] for r in picks], bins=np.linspace(0, 1, 11), histtype="step",
+                            linewidth=1.5, color=("#555555", "#1f4e9c")[k], label=sel)
+        axes[0, j].set_xticks(np.arange(len(LANDINGS)), LANDINGS, rotation=40, fontsize=6, ha="right")
+        axes[0, j].set_title(f"τ = {tau:g} px ({len(sub) // 2} states)", fontsize=8)
+        axes[1, j].set_xlabel(f"share of the {2 * int(tau) + 1}-px box on the goal object", fontsize=7)
+    axes[0, 0].set_ylabel("fraction of picks")
+    axes[1, 0].set_ylabel("picks")
+    axes[0, 0].legend(fontsize=7)
     fig.tight_layout()
     return fig

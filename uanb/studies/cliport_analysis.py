@@ -58,6 +58,31 @@ def pick_offsets(records: Sequence[dict[str, Any]]) -> dict[tuple[str, str], np.
     return {k: np.array(v) for k, v in out.items()}
 
 
+def offset_success(records: Sequence[dict[str, Any]], edges_mm: Sequence[float] = (0, 5, 10, 15, 20, 30, 1e9),
+                   tasks: Sequence[str] | None = None) -> list[dict[str, Any]]:
+    """Per method and offset bin [low, high) mm: the steps whose pick landed that far from the
+    nearest goal object's centre, and the fraction of them that earned reward (± binomial SE):
+    how well the learned place head makes up for an off-centre grasp."""
+    edges = np.asarray(edges_mm, dtype=float)
+    acc: dict[tuple[str, int], list[float]] = {}
+    for r in records:
+        if tasks is not None and r["task"] not in tasks:
+            continue
+        for s in r["step_records"]:
+            d = (s.get("diagnostics") or {}).get("pick_offset_m")
+            if d is None:
+                continue
+            k = int(np.searchsorted(edges, 1000.0 * float(d), side="right")) - 1
+            if 0 <= k < len(edges) - 1:
+                acc.setdefault((r["method"], k), []).append(float(s.get("reward", 0.0) > 1e-9))
+    rows = []
+    for (method, k), hits in sorted(acc.items()):
+        p, n = float(np.mean(hits)), len(hits)
+        rows.append({"method": method, "low_mm": float(edges[k]), "high_mm": float(edges[k + 1]), "steps": n,
+                     "success": p, "success_se": float(np.sqrt(p * (1 - p) / n))})
+    return rows
+
+
 # -- qualitative cases --------------------------------------------------------------------------
 
 def replay(env: Any, seed: int, steps: Sequence[dict[str, Any]]) -> dict[str, Any]:
@@ -225,7 +250,7 @@ def pick_landings(policy: Any, task: str, seeds: Sequence[int], temperatures: di
                 xy = np.array(pixel_to_world(r, c))
                 _, reward, _, _, info = env.step(action)
                 rows.append({
-                    "task": task, "seed": int(seed), "selector": name, "pixel": (r, c),
+                    "task": task, "seed": int(seed), "selector": name, "tau_px": float(tau_px), "pixel": (r, c),
                     "on": _landing(int(seg[r, c]), goal_ids, env.world.bodies),
                     "offset_mm": float(1000 * np.min(np.hypot(*(centres - xy).T))) if len(centres) else None,
                     "box_goal_pixels": float(on_goal[box].mean()),
