@@ -218,19 +218,33 @@ def test_cached_size_study_is_not_recomputed_and_changed_arguments_recompute(tmp
     collected = _synthetic_collect(monkeypatch)
     study = _stub_study(tmp_path)
     task, other = "stack-block-pyramid-seq-seen-colors", "put-block-in-bowl-seen-colors"
-    rows = study.size_study([task], (1, 2), 1)
+    rows = study.size_study([task], (1, 2), 1, subsets=1)
     assert len(fits) == 2 and collected == [(task, 2, "calibration"), (task, 1, "holdout")]
     assert {(r["n_demos"], r["head"], r["event"]) for r in rows} == {
         (n, h, e) for n in (1, 2) for h in ("pick", "place") for e in ("exact", "neighbourhood")}
-    assert study.size_study([task], (1, 2), 1) == rows
+    assert study.size_study([task], (1, 2), 1, subsets=1) == rows
     assert len(fits) == 2 and len(collected) == 2
     # other sizes, or other tasks, are not read from that cache; the fits themselves are
     # (calibration.json holds one per task and size)
-    single = study.size_study([task], (1,), 1)
+    single = study.size_study([task], (1,), 1, subsets=1)
     assert {r["n_demos"] for r in single} == {1} and len(fits) == 2
     assert single == [r for r in rows if r["n_demos"] == 1]
-    both = study.size_study([task, other], (1, 2), 1)
+    both = study.size_study([task, other], (1, 2), 1, subsets=1)
     assert len(fits) == 4 and {r["task"] for r in both} == {task, other}  # the other task's two sizes
+
+
+def test_the_size_study_repeats_a_size_on_disjoint_subsets(tmp_path, monkeypatch):
+    fits = _counting(monkeypatch, pipeline, "fit")
+    _synthetic_collect(monkeypatch)
+    study = _stub_study(tmp_path)
+    task = "stack-block-pyramid-seq-seen-colors"
+    rows = study.size_study([task], (1, 3), 1)  # a pool of 3: size 1 on demos 0, 1, 2; size 3 once
+    assert {(r["n_demos"], r["subset"]) for r in rows} == {(1, 0), (1, 1), (1, 2), (3, 0)}
+    subset_fits = [args[0] for args, _ in fits if len(args) == 1 and "first" not in _]
+    demos = sorted({tuple(np.unique(d["pick"].demo)) for d in subset_fits})
+    assert demos == [(1,), (2,)]  # each extra subset is one other demonstration
+    t = {(r["n_demos"], r["subset"]): r["T"] for r in rows if r["head"] == "pick" and r["event"] == "exact"}
+    assert len({t[(1, 0)], t[(1, 1)], t[(1, 2)]}) == 3  # three different fits
 
 
 def _step_record(action, info):

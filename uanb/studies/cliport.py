@@ -21,7 +21,7 @@ The family's analyses (failure types, pick offsets, qualitative steps, distracto
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -29,6 +29,7 @@ from typing import Any
 from ..evaluate import Method, ua
 from ..sim.camera import PICK_GRID, PIXEL_SIZE, PLACE_GRID
 from ..sim.registry import PAPER_TASKS
+from .committed import CommittedStudy
 from .pipeline import (
     ECE_BINS,
     HeadData,
@@ -68,10 +69,10 @@ PREREGISTRATION = Path(__file__).resolve().parents[2] / "figures" / "paper" / "0
 """The committed pre-registration of the CLIPort-style study's test-split run."""
 
 __all__ = [
-    "AUTHORS_TAU_PX", "CLIPORT", "CLIPortStudy", "DISTRACTOR_BASE", "DISTRACTOR_TASKS", "ECE_BINS", "HEADS",
-    "HeadData", "MAIN_TASKS", "PREREGISTRATION", "SWEPT_VARIANTS", "TAUS_PX", "VARIANTS", "calibration_rows",
-    "RECORDS_PREFIX", "completed_seeds", "reporting_prefixes", "study_for",
-    "default_run_dir", "final_methods", "fit", "heldout_nll", "policy_factory", "save_json", "tau_metres",
+    "AUTHORS_TAU_PX", "CLIPORT", "CLIPortStudy", "CommittedCLIPortStudy", "DISTRACTOR_BASE", "DISTRACTOR_TASKS",
+    "ECE_BINS", "HEADS", "HeadData", "MAIN_TASKS", "PREREGISTRATION", "RECORDS_PREFIX", "SWEPT_VARIANTS", "TAUS_PX",
+    "VARIANTS", "calibration_rows", "committed_extras", "completed_seeds", "default_run_dir", "final_methods",
+    "fit", "heldout_nll", "policy_factory", "reporting_prefixes", "save_json", "study_for", "tau_metres",
     "ua_method",
 ]
 
@@ -139,6 +140,71 @@ class CLIPortStudy(Study):
                  workers: int | None = None, bf16: bool = True, progress: bool = True) -> None:
         super().__init__(CLIPORT, run_dir, weights or _default_weights(), workers, bf16, progress)
 
+    def expert_rows(self, tasks: Sequence[str], n_seeds: int) -> list[dict[str, Any]]:
+        """The scripted expert's mean reward on the first ``n_seeds`` sweep seeds of each task
+        (the seeds greedy's validation reward is measured on)."""
+        from ..sim.demos import expert_success
+        from ..sim.splits import SPLITS, VALIDATION_RANGES
+
+        start = VALIDATION_RANGES["sweep"].start - SPLITS["validation"].start
+        return expert_success(list(tasks), "validation", n_seeds, start=start)
+
+    def landings(self, task: str, n_seeds: int, temperatures: dict[str, float], taus_px: Sequence[float],
+                 variant: str = "ua_pick_cal") -> list[dict[str, Any]]:
+        """:func:`uanb.studies.cliport_analysis.pick_landings` at each τ on the first ``n_seeds``
+        sweep seeds of ``task`` (cached in the run directory)."""
+        import json
+
+        from ..sim import splits
+        from .cliport_analysis import pick_landings
+
+        cache = self.run_dir / (f"landings-{self.policy.checkpoint_hash[:16]}-{task}-{n_seeds}-{variant}-"
+                                f"{'-'.join(f'{t:g}' for t in taus_px)}.json")
+        if cache.is_file():
+            return json.loads(cache.read_text())
+        rows = []
+        for tau in taus_px:
+            rows += pick_landings(self.policy, task, splits.validation_seeds("sweep", n_seeds), temperatures,
+                                  tau, variant)
+        save_json(cache, rows)
+        return json.loads(cache.read_text())
+
+
+class CommittedCLIPortStudy(CommittedStudy):
+    """The CLIPort-style study read from its committed files, with the family's extra tables
+    (the expert's validation reward, where the picks land) as the live run stored them."""
+
+    def _extra(self, name: str, **arguments: Any) -> Any:
+        entry = self.body.get("extras", {}).get(name)
+        if entry is None:
+            raise KeyError(f"the committed study holds no {name!r}; run the study live")
+        if json_dumps(entry["arguments"]) != json_dumps(arguments):
+            raise ValueError(f"the committed {name!r} used {entry['arguments']}, not {arguments}")
+        return entry["rows"]
+
+    def expert_rows(self, tasks: Sequence[str], n_seeds: int) -> list[dict[str, Any]]:
+        return [r for r in self._extra("expert_rows", n_seeds=n_seeds) if r["task"] in tasks]
+
+    def landings(self, task: str, n_seeds: int, temperatures: dict[str, float], taus_px: Sequence[float],
+                 variant: str = "ua_pick_cal") -> list[dict[str, Any]]:
+        return self._extra("landings", task=task, n_seeds=n_seeds, taus_px=[float(t) for t in taus_px],
+                           variant=variant)
+
+
+def json_dumps(value: Any) -> str:
+    import json
+
+    return json.dumps(value, sort_keys=True)
+
+
+def committed_extras(study: CLIPortStudy, tasks: Sequence[str], n_seeds: int, temperatures: dict[str, dict[str, float]],
+                     landing_task: str, landing_taus: Sequence[float], variant: str = "ua_pick_cal") -> dict[str, Any]:
+    """The extra tables :class:`CommittedCLIPortStudy` serves, computed by the live ``study``."""
+    taus = [float(t) for t in landing_taus]
+    return {"expert_rows": {"arguments": {"n_seeds": n_seeds}, "rows": study.expert_rows(tasks, n_seeds)},
+            "landings": {"arguments": {"task": landing_task, "n_seeds": n_seeds, "taus_px": taus, "variant": variant},
+                         "rows": study.landings(landing_task, n_seeds, temperatures[landing_task], taus, variant)}}
+
 
 #: the name prefix of the study's committed files (``figures/paper/04_*``)
 RECORDS_PREFIX = "04"
@@ -161,10 +227,9 @@ def study_for(source: str, run_dir: str | os.PathLike[str] | None, records_dir: 
     committed files in ``records_dir`` (:class:`uanb.studies.committed.CommittedStudy`),
     reporting only at the pre-registered prefixes."""
     from ..modes import SOURCES
-    from .committed import CommittedStudy
-
     if source == "live":
         return CLIPortStudy(run_dir, weights=weights, workers=workers)
     if source == "committed":
-        return CommittedStudy(CLIPORT, records_dir, RECORDS_PREFIX, prefixes=reporting_prefixes(), weights=weights)
+        return CommittedCLIPortStudy(CLIPORT, records_dir, RECORDS_PREFIX, prefixes=reporting_prefixes(),
+                                     weights=weights)
     raise ValueError(f"unknown study source {source!r}; sources: {', '.join(SOURCES)}")

@@ -35,6 +35,8 @@ from . import cliport as st
 
 STAGES = ("validate", "preregister", "test", "all")
 RECORDS_PREFIX = st.RECORDS_PREFIX
+#: the task whose picks :func:`uanb.studies.cliport_analysis.pick_landings` follows (the τ = 5 px collapse)
+LANDING_TASK = "assembling-kits-seq-seen-colors"
 #: the settings the committed study records (and checks when read back)
 EXPORTED_SETTINGS = ("n_calibration", "calibration_sizes", "n_holdout", "n_validation", "taus_px")
 
@@ -129,8 +131,12 @@ class Run:
         self.stage("calibration-set size: validation rewards")
         st.save_json(self.run_dir / "size_study_gain.json",
                      self.study.size_gain(st.MAIN_TASKS, s.sizes, s.n_val, taus["ua_pick_cal"]))
+        landing_taus = sorted({taus["ua_pick_cal"], float(st.AUTHORS_TAU_PX)})
+        self.stage(f"the expert on the sweep seeds; where picks land on the kits at τ ∈ {landing_taus} px")
+        extras = st.committed_extras(self.study, self.tasks, s.n_val, temps, LANDING_TASK, landing_taus)
+        self.stage("committed files")
         files = export(self.study, self.records_dir, RECORDS_PREFIX, self.tasks, st.MAIN_TASKS,
-                       {k: CLIPORT_STUDY[self.mode][k] for k in EXPORTED_SETTINGS})
+                       {k: CLIPORT_STUDY[self.mode][k] for k in EXPORTED_SETTINGS}, extras)
         self.stage(f"committed files written: {', '.join(str(f) for k, f in files.items() if k != 'test')}")
 
     def _own(self, store) -> list[dict]:

@@ -57,9 +57,11 @@ def _pair_key(*parts: str) -> str:
 
 
 def export(study: Study, dest: str | os.PathLike[str], prefix: str, tasks: Sequence[str],
-           main_tasks: Sequence[str], settings: Mapping[str, Any]) -> dict[str, Path]:
+           main_tasks: Sequence[str], settings: Mapping[str, Any],
+           extras: Mapping[str, Any] | None = None) -> dict[str, Path]:
     """Write the committed files of ``study`` (see the module docstring); ``settings`` holds
-    n_calibration, calibration_sizes, n_holdout, n_validation and taus_px."""
+    n_calibration, calibration_sizes, n_holdout, n_validation and taus_px; ``extras``: a family's
+    own tables ({name: {"arguments": ..., "rows": ...}}), served by its committed study."""
     p = paths(dest, prefix)
     checkpoint = study.policy.checkpoint_hash
     n_cal, n_hold = int(settings["n_calibration"]), int(settings["n_holdout"])
@@ -81,7 +83,7 @@ def export(study: Study, dest: str | os.PathLike[str], prefix: str, tasks: Seque
             "main_tasks": list(main_tasks), "settings": dict(settings), "calibration_table": cal_rows,
             "size_study": study.size_study(main_tasks, settings["calibration_sizes"], n_hold),
             "heldout_metrics": held_rows,
-            "taus": {k: taus[k] for k in ("chosen", "tasks", "validation_seeds")}}
+            "taus": {k: taus[k] for k in ("chosen", "tasks", "validation_seeds")}, "extras": dict(extras or {})}
     write_atomic(p["study"], json.dumps(to_jsonable(body), indent=1, sort_keys=True) + "\n")
     with open(p["pairs"].with_suffix(".tmp.npz"), "wb") as fh:
         np.savez_compressed(fh, **arrays)

@@ -45,6 +45,8 @@ from ..evaluate import EpisodeStore, Method, evaluate, greedy, summarize
 from ..geometry import Grid
 
 ECE_BINS = 15
+#: disjoint calibration subsets per size in the calibration-set-size study (as many as the pool holds, at most this)
+SIZE_SUBSETS = 3
 
 
 @dataclass(frozen=True)
@@ -162,9 +164,12 @@ class HeadData:
     def first(self, n_demos: int | None) -> "HeadData":
         if n_demos is None:
             return self
-        m = self.demo < n_demos
-        k = int(m.sum())  # rows are in demonstration order
-        return HeadData(self.logits[:k], self.targets[:k], self.demo[:k])
+        return self.demos(0, n_demos)
+
+    def demos(self, start: int, n_demos: int) -> "HeadData":
+        """The rows of demonstrations start, …, start + n_demos − 1 (rows are in demonstration order)."""
+        lo, hi = np.searchsorted(self.demo, [start, start + n_demos], side="left")
+        return HeadData(self.logits[lo:hi], self.targets[lo:hi], self.demo[lo:hi])
 
 
 def _collect_dir(run_dir: Path, checkpoint_hash: str, task: str, split: str, n: int) -> Path:
@@ -485,12 +490,15 @@ class Study:
             pairs.update({(task, *k): v for k, v in p.items()})
         return rows, pairs
 
-    def size_study(self, tasks: Sequence[str], sizes: Sequence[int], n_holdout: int) -> list[dict[str, Any]]:
-        """ECE and NLL on held-out validation demonstrations with T fitted on the first n calibration
-        demos (cached in the run directory under its arguments)."""
+    def size_study(self, tasks: Sequence[str], sizes: Sequence[int], n_holdout: int,
+                   subsets: int = SIZE_SUBSETS) -> list[dict[str, Any]]:
+        """ECE and NLL on held-out validation demonstrations with T fitted on n calibration demos,
+        for each n on up to ``subsets`` disjoint subsets of the pool of max(sizes) demonstrations
+        (demos k·n … (k+1)·n − 1, subset k = 0 being the first n), so the spread of a size is
+        seen; cached in the run directory under its arguments."""
         radius = self.family.reliability_radius
         cache = self.run_dir / (f"size_study-{self.policy.checkpoint_hash[:16]}-{'-'.join(map(str, sizes))}"
-                                f"-holdout{n_holdout}-{radius:g}.json")
+                                f"-holdout{n_holdout}-{radius:g}-subsets{subsets}.json")
         if cache.is_file():
             cached = json.loads(cache.read_text())
             if cached["tasks"] == list(tasks):
@@ -500,15 +508,22 @@ class Study:
         for task in tasks:
             cals = self.calibrations_of(task, n_max, sizes)
             held = self.calibration_data(task, n_holdout, split="holdout")
+            data = None
             for n in sizes:
-                for h in self.family.heads:
-                    t = cals[n].temperature(h)
-                    nll = heldout_nll(held[h], t)
-                    rel = reliability(held[h], self.family.grids[h], t, self.family.tau_to_grid(radius))
-                    for event, (c, k) in rel.items():
-                        rows.append({"task": task, "head": h, "n_demos": int(n), "T": t, "event": event,
-                                     "ece": expected_calibration_error(c, k, n_bins=ECE_BINS),
-                                     "heldout_nll": nll, "heldout_rows": int(len(held[h].targets))})
+                for k in range(max(1, min(subsets, n_max // n))):
+                    if k == 0:
+                        cal = cals[n]
+                    else:
+                        data = data or self.calibration_data(task, n_max)
+                        cal = fit({h: d.demos(k * n, n) for h, d in data.items()})
+                    for h in self.family.heads:
+                        t = cal.temperature(h)
+                        nll = heldout_nll(held[h], t)
+                        rel = reliability(held[h], self.family.grids[h], t, self.family.tau_to_grid(radius))
+                        for event, (c, kk) in rel.items():
+                            rows.append({"task": task, "head": h, "n_demos": int(n), "subset": k, "T": t,
+                                         "event": event, "ece": expected_calibration_error(c, kk, n_bins=ECE_BINS),
+                                         "heldout_nll": nll, "heldout_rows": int(len(held[h].targets))})
         save_json(cache, {"tasks": list(tasks), "rows": rows})
         return rows
 
