@@ -218,8 +218,8 @@ def pick_landings(policy: Any, task: str, seeds: Sequence[int], temperatures: di
     analysis only).
 
     For each seed and selector (``greedy``; ``ua``: ``variant`` at ``tau_px``) a row: the pick
-    pixel; what lies under it (:data:`LANDINGS`, from a segmentation render); its distance (mm)
-    from the nearest goal object's centre; within the closed L∞ τ-box around it, the share of
+    pixel; what lies under it (:data:`LANDINGS`, from a segmentation render); the nearest goal
+    object (``target``, e.g. "green ring") and the pick's distance (mm) from its centre; within the closed L∞ τ-box around it, the share of
     pixels on a goal object and the share of the box's calibrated pick mass on a goal object;
     the box mass; the calibrated mass on goal-object pixels over the whole map; and the outcome
     and reward of executing that selector's action.
@@ -248,11 +248,13 @@ def pick_landings(policy: Any, task: str, seeds: Sequence[int], temperatures: di
                 box = (slice(max(0, r - r_px), r + r_px + 1), slice(max(0, c - r_px), c + r_px + 1))
                 box_mass = float(p[box].sum())
                 xy = np.array(pixel_to_world(r, c))
+                dist = np.hypot(*(centres - xy).T) if len(centres) else np.array([])
+                target = goal[int(np.argmin(dist))].name if len(dist) else None
                 _, reward, _, _, info = env.step(action)
                 rows.append({
                     "task": task, "seed": int(seed), "selector": name, "tau_px": float(tau_px), "pixel": (r, c),
                     "on": _landing(int(seg[r, c]), goal_ids, env.world.bodies),
-                    "offset_mm": float(1000 * np.min(np.hypot(*(centres - xy).T))) if len(centres) else None,
+                    "target": target, "offset_mm": float(1000 * dist.min()) if len(dist) else None,
                     "box_goal_pixels": float(on_goal[box].mean()),
                     "box_goal_mass": float((p[box] * on_goal[box]).sum() / box_mass) if box_mass > 0 else 0.0,
                     "box_mass": box_mass, "goal_mass": float(p[on_goal].sum()),
