@@ -219,8 +219,9 @@ def pick_landings(policy: Any, task: str, seeds: Sequence[int], temperatures: di
 
     For each seed and selector (``greedy``; ``ua``: ``variant`` at ``tau_px``) a row: the pick
     pixel; what lies under it (:data:`LANDINGS`, from a segmentation render); the nearest goal
-    object (``target``, e.g. "green ring") and the pick's distance (mm) from its centre; within the closed L∞ τ-box around it, the share of
-    pixels on a goal object and the share of the box's calibrated pick mass on a goal object;
+    object (``target``, e.g. "green ring") and the pick's distance (mm) from its centre; within
+    the closed L∞ τ-box around the pick, the share of pixels on a goal object and the share of
+    the box's calibrated pick mass on a goal object;
     the box mass; the calibrated mass on goal-object pixels over the whole map; and the outcome
     and reward of executing that selector's action.
     """
