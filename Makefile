@@ -3,13 +3,14 @@ MODE ?= quick
 WHAT ?= calibration
 ARGS ?=
 
-.PHONY: help bootstrap reproduce test test-slow test-kernels test-packaging lab bench pretrain
+.PHONY: help bootstrap reproduce student test test-slow test-kernels test-packaging lab bench pretrain
 .DEFAULT_GOAL := help
 
 help:
 	@echo "uanb targets:"
 	@echo "  make bootstrap                            create .venv from environment.txt (no-op when up to date)"
 	@echo "  make reproduce [MODE=quick|paper]         execute the notebooks, write figures/<mode>/"
+	@echo "  make student                              write the student editions (nbgrader) to student/"
 	@echo "  make test                                 fast tests + notebooks through nbval"
 	@echo "  make test-slow                            heavier tests marked slow"
 	@echo "  make test-kernels                         notebooks and key numbers under other CPU kernel paths"
@@ -23,6 +24,9 @@ bootstrap:
 
 reproduce: bootstrap
 	.venv/bin/python -m uanb reproduce --mode $(MODE)
+
+student: bootstrap
+	.venv/bin/python -m uanb student
 
 test: bootstrap
 	.venv/bin/python -m uanb test

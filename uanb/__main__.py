@@ -1,4 +1,4 @@
-"""Command line of the kit: ``python -m uanb {bootstrap,reproduce,test,lab,bench,pretrain}``.
+"""Command line of the kit: ``python -m uanb {bootstrap,reproduce,student,test,lab,bench,pretrain}``.
 
 Only the standard library is imported at module level, so ``python -m uanb bootstrap``
 works under a bare Python; heavy modules are imported inside the subcommands.
@@ -38,7 +38,16 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         argv += ["--only", name]
     for item in args.set or ():
         argv += ["--set", item]
+    if args.rerun:
+        argv.append("--rerun")
     return reproduce.main(argv)
+
+
+def cmd_student(args: argparse.Namespace) -> int:
+    """Write the student editions of the notebooks (nbgrader)."""
+    from uanb.repro import coursework
+
+    return coursework.main(["--dest", str(args.dest)] if args.dest else [])
 
 
 def _pytest(arguments: list[str], extra_env: dict[str, str] | None = None) -> int:
@@ -184,7 +193,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run only these notebooks (repeatable)")
     p.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="override a notebook parameter (JSON value), e.g. --set run_missing=false")
+    p.add_argument("--rerun", action="store_true",
+                   help="paper mode: run the CLIPort-style study live instead of reading its committed records")
     p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser("student", help="write the student editions of the notebooks (nbgrader) to student/")
+    p.add_argument("--dest", type=Path, default=None, metavar="DIR", help="default: student/ (git-ignored)")
+    p.set_defaults(func=cmd_student)
 
     p = sub.add_parser("test", help="run the test suite and the notebooks (nbval)")
     tier = p.add_mutually_exclusive_group()
