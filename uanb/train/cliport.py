@@ -365,11 +365,13 @@ def weights_dir() -> Path:
     return repo_root() / "uanb" / "heads" / "weights"
 
 
-def export(result: TrainResult, name: str = "cliport-ravens6-bigru", out_dir: Path | None = None,
+def export(result: TrainResult, name: str | None = None, out_dir: Path | None = None,
            probe: dict[str, float] | None = None) -> Path:
-    """Write ``<name>.pt`` (state dict) and ``<name>.json`` (provenance); returns the .pt path."""
+    """Write ``<name>.pt`` (state dict) and ``<name>.json`` (provenance; name default
+    :data:`DEFAULT_NAME`); returns the .pt path."""
     from ..sim import SIM_VERSION
 
+    name = name or DEFAULT_NAME
     out_dir = out_dir or weights_dir()
     out_dir.mkdir(parents=True, exist_ok=True)
     pt = out_dir / f"{name}.pt"
