@@ -20,6 +20,7 @@ from uanb.sim import splits  # noqa: E402
 from uanb.sim.demos import expert_episodes, play, seed_budget  # noqa: E402
 from uanb.sim.suction import Outcome  # noqa: E402
 
+
 def _provenance_path() -> str:
     from uanb.heads.pretrained import DEFAULT_CLIPORT
 
