@@ -1,4 +1,4 @@
-"""The committed CLIPort-style weights ``uanb/heads/weights/cliport-ravens6.pt`` and their provenance.
+"""The committed CLIPort-style weights (``uanb/heads/weights/<DEFAULT_CLIPORT>.pt``) and their provenance.
 
 These tests fail (they do not skip) when the files are missing: the kit ships them, and
 ``make pretrain`` rebuilds them. The probe check regenerates 2 validation demonstrations into
@@ -24,6 +24,7 @@ DIRECTORY = pretrained.weights_dir()
 #: what ``make pretrain ARGS="--name NAME"`` trains: the committed weights must come from it
 EXPECTED_CONFIG = config_for(NAME)
 MAX_BYTES = 25 * 1024 * 1024
+CLIPORT_BUDGET = 6 * 1024 * 1024  # the CLIPort-style family's share, leaving room for the other heads
 
 
 @pytest.fixture(scope="module")
@@ -67,6 +68,8 @@ def test_weights_file_is_a_plain_state_dict_loadable_with_weights_only(info, wei
 
 def test_all_committed_weights_together_are_small(weights_file):
     assert sum(p.stat().st_size for p in DIRECTORY.glob("*.pt")) < MAX_BYTES
+    cliport = sum(p.stat().st_size for p in DIRECTORY.glob("cliport*.pt"))
+    assert cliport <= CLIPORT_BUDGET, f"the CLIPort-style family's weights take {cliport} bytes"
 
 
 def test_default_head_reads_the_word_that_names_what_to_pick(head):
@@ -102,7 +105,7 @@ def test_provenance_records_how_the_weights_were_made(info):
                 "final_validation_loss", "best_step", "torch", "written"):
         assert key in info, key
     assert info["sim_version"] == SIM_VERSION
-    assert re.fullmatch(r"[0-9a-f]{40}(-dirty)?", info["code_commit"]), info["code_commit"]
+    assert re.fullmatch(r"[0-9a-f]{40}", info["code_commit"]), f"built from a dirty tree: {info['code_commit']}"
     assert info["wall_seconds"] > 0
     config = TrainConfig.from_dict(info["config"])
     assert {k: v for k, v in config.to_dict().items() if k in info["config"]} == info["config"]
@@ -113,7 +116,12 @@ def test_curve_and_final_validation_loss_are_consistent(info):
     config = TrainConfig.from_dict(info["config"])
     curve = info["curve"]
     steps = [p["step"] for p in curve]
-    assert steps == sorted(steps) and steps[-1] == config.steps  # the whole budget was trained
+    assert steps == sorted(steps) and steps[-1] <= config.steps
+    if info.get("stop_reason", "budget") == "budget":
+        assert steps[-1] == config.steps  # the whole budget was trained
+    else:  # the plateau rule stopped it: the learning rate fell below lr_final
+        assert info["stop_reason"] == "plateau" and config.lr_schedule == "plateau", info["stop_reason"]
+    assert info["best_step"] < steps[-1], "the best step is the last one: the budget did not reach a minimum"
     assert all(s % config.eval_every == 0 or s == config.steps for s in steps)
     best = next(p for p in curve if p["step"] == info["best_step"])
     final = info["final_validation_loss"]
@@ -129,6 +137,7 @@ def test_demonstrations_come_from_the_train_and_validation_splits_only(info):
     assert {r["split"] for r in records} == {"train", "validation"}
     kept: dict[tuple[str, str], int] = {}
     seen: dict[tuple[str, str], set[int]] = {}
+    repeated: dict[tuple[str, str], int] = {}
     for r in records:
         assert r["task"] in config.tasks and r["sim_version"] == SIM_VERSION
         split = splits.SPLITS[r["split"]]
@@ -140,9 +149,15 @@ def test_demonstrations_come_from_the_train_and_validation_splits_only(info):
         assert r["kept"] == r["count"] == len(r["seeds"]) == len(set(r["seeds"]))
         assert not set(r["discarded_seeds"]) & set(r["seeds"])
         key = (r["task"], r["split"])
-        assert not seen.setdefault(key, set()) & set(r["seeds"]), f"{key}: a seed is used twice"
+        # an episode two pieces hold is trained on once, and the second piece lists it as repeated
+        again = set(r.get("repeated", []))
+        assert again <= seen.get(key, set()), f"{key}: repeated seeds not held by an earlier piece"
+        assert not seen.setdefault(key, set()) & (set(r["seeds"]) - again), f"{key}: a seed is used twice"
         seen[key] |= set(r["seeds"])
         kept[key] = kept.get(key, 0) + r["kept"]
+        repeated[key] = repeated.get(key, 0) + len(again)
     for task in config.tasks:
         assert kept[(task, "train")] == config.demos_per_task, task
         assert kept[(task, "validation")] == config.val_demos_per_task, task
+        assert len(seen[(task, "train")]) == config.demos_per_task - repeated.get((task, "train"), 0)
+        assert len(seen[(task, "train")]) >= 0.99 * config.demos_per_task, task

@@ -307,6 +307,25 @@ def exported(full_run, tmp_path):
     return result, pt
 
 
+def test_exporting_into_a_clean_tree_records_a_clean_commit(full_run, tmp_path, monkeypatch):
+    """The weights being written are not a code change: the commit is read before they exist."""
+    import subprocess
+
+    from uanb import artifacts
+
+    repo = tmp_path / "repo"
+    (repo / "weights").mkdir(parents=True)
+    (repo / "code.py").write_text("x = 1\n")
+    for args in (["init", "-q"], ["add", "code.py"], ["-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "c"]):
+        subprocess.run(["git", "-C", str(repo), *args], check=True)
+    monkeypatch.setattr(cliport, "code_commit", lambda: artifacts.code_commit(repo))
+    result, _, _ = full_run
+    pt = cliport.export(result, name="mini", out_dir=repo / "weights", probe={"total": 1.0})
+    commit = json.loads(pt.with_suffix(".json").read_text())["code_commit"]
+    assert len(commit) == 40 and not commit.endswith("-dirty"), commit
+    assert artifacts.code_commit(repo).endswith("-dirty")  # the new files are there now
+
+
 def test_export_and_load_round_trip(exported):
     result, pt = exported
     assert pt.is_file() and pt.with_suffix(".json").is_file()

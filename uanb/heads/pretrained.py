@@ -21,7 +21,7 @@ import torch
 
 from .cliport import CLIPortHead, CLIPortPolicy, state_dict_sha256
 
-DEFAULT_CLIPORT = "cliport-ravens6-bigru"
+DEFAULT_CLIPORT = "cliport-ravens6-1000"
 
 
 def weights_dir() -> Path:

@@ -372,6 +372,7 @@ def export(result: TrainResult, name: str | None = None, out_dir: Path | None = 
     from ..sim import SIM_VERSION
 
     name = name or DEFAULT_NAME
+    commit = code_commit()  # before the new files exist: the weights being written are not a code change
     out_dir = out_dir or weights_dir()
     out_dir.mkdir(parents=True, exist_ok=True)
     pt = out_dir / f"{name}.pt"
@@ -389,7 +390,7 @@ def export(result: TrainResult, name: str | None = None, out_dir: Path | None = 
         "config": result.config.to_dict(),
         "demonstrations": result.demo_records,
         "sim_version": SIM_VERSION,
-        "code_commit": code_commit(),
+        "code_commit": commit,
         "torch": torch.__version__,
         "best_step": result.best_step,
         "final_validation_loss": result.best_val,
