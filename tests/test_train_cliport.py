@@ -316,7 +316,8 @@ def test_exporting_into_a_clean_tree_records_a_clean_commit(full_run, tmp_path, 
     repo = tmp_path / "repo"
     (repo / "weights").mkdir(parents=True)
     (repo / "code.py").write_text("x = 1\n")
-    for args in (["init", "-q"], ["add", "code.py"], ["-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "c"]):
+    identity = ["-c", "user.name=t", "-c", "user.email=t@t"]
+    for args in (["init", "-q"], ["add", "code.py"], [*identity, "commit", "-qm", "c"]):
         subprocess.run(["git", "-C", str(repo), *args], check=True)
     monkeypatch.setattr(cliport, "code_commit", lambda: artifacts.code_commit(repo))
     result, _, _ = full_run
