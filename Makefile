@@ -3,7 +3,7 @@ MODE ?= quick
 WHAT ?= calibration
 ARGS ?=
 
-.PHONY: help bootstrap reproduce student test test-slow test-kernels test-packaging lab bench pretrain
+.PHONY: help bootstrap reproduce student test test-slow test-kernels test-packaging test-browser lab bench pretrain
 .DEFAULT_GOAL := help
 
 help:
@@ -15,6 +15,7 @@ help:
 	@echo "  make test-slow                            heavier tests marked slow"
 	@echo "  make test-kernels                         notebooks and key numbers under other CPU kernel paths"
 	@echo "  make test-packaging                       build the wheel, install it into fresh environments"
+	@echo "  make test-browser                         every notebook in JupyterLab, driven by Chromium (apt)"
 	@echo "  make lab                                  register the uanb kernel and start JupyterLab"
 	@echo "  make bench [WHAT=calibration] [ARGS=...]  run a benchmark (python -m uanb.bench)"
 	@echo "  make pretrain [ARGS=...]                  retrain the committed CLIPort-style head (hours on CPU)"
@@ -39,6 +40,9 @@ test-kernels: bootstrap
 
 test-packaging: bootstrap
 	.venv/bin/python -m uanb test --packaging
+
+test-browser: bootstrap
+	.venv/bin/python -m uanb test --browser
 
 lab: bootstrap
 	.venv/bin/python -m uanb lab

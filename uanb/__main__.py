@@ -74,12 +74,38 @@ def cmd_test(args: argparse.Namespace) -> int:
         return _pytest(["-m", "packaging", "tests/test_packaging.py"])
     if args.lint:
         return _lint()
+    if args.browser:
+        return _browser_tier()
     lint = _lint()
-    code = _pytest(["-m", "not slow and not packaging", "--durations=15", "tests"])
+    code = _pytest(["-m", "not slow and not packaging and not browser", "--durations=15", "tests"])
     if lint:
         print("uanb test: FAILED: lint (ruff) or the layers contract (import-linter) failed; see above.",
               file=sys.stderr)
     return code or lint
+
+
+BROWSER_PACKAGES = ("chromium", "chromium-driver")
+
+
+def _browser_tier() -> int:
+    """Install Debian's Chromium with apt when it is missing (never a downloaded browser build),
+    then run the browser tests (``tests/test_browser.py``) with the widgets live."""
+    if not (shutil.which("chromium") or shutil.which("chromium-browser")):
+        apt = ["apt-get", "install", "-y", "--no-install-recommends", *BROWSER_PACKAGES]
+        if os.geteuid() != 0:
+            apt = ["sudo", *apt]
+        update = [*apt[:apt.index("apt-get") + 1], "update"]
+        print("$ " + " ".join(update) + " && " + " ".join(apt), flush=True)
+        env = dict(os.environ, DEBIAN_FRONTEND="noninteractive")
+        if subprocess.run(update, env=env, check=False).returncode != 0 or \
+                subprocess.run(apt, env=env, check=False).returncode != 0:
+            print("uanb test --browser: FAILED: could not install chromium with apt (run the line above "
+                  "as root, or install the packages chromium and chromium-driver).", file=sys.stderr)
+            return 1
+    command = [sys.executable, "-m", "pytest", "-m", "browser", "-s", "tests/test_browser.py"]
+    print("$ " + " ".join(command), flush=True)
+    env = {k: v for k, v in os.environ.items() if k != "UANB_HEADLESS"}
+    return subprocess.run(command, cwd=_repo_root(), env=env, check=False).returncode
 
 
 def _lint() -> int:
@@ -210,6 +236,8 @@ def build_parser() -> argparse.ArgumentParser:
                       help="build the wheel and test it in fresh virtual environments")
     tier.add_argument("--lint", action="store_true",
                       help="only ruff and the import-linter layers contract (the fast tier runs them too)")
+    tier.add_argument("--browser", action="store_true",
+                      help="every notebook in JupyterLab, driven by Chromium (installed with apt when missing)")
     p.set_defaults(func=cmd_test)
 
     p = sub.add_parser("lab", help="install the 'uanb' kernel and start JupyterLab")
