@@ -121,23 +121,32 @@ def failures_figure(counts: Sequence[Mapping[str, Any]], tasks: Sequence[str],
     return fig
 
 
+#: the power of the colour scale of the heatmaps in :func:`step_figure`
+MAP_GAMMA = 0.35
+
+
 def step_figure(case: Mapping[str, Any], title: str = ""):
     """The paper's qualitative panel: observation; pick heatmap with the greedy and UA choices;
     place heatmap (best rotation) around the executed pick; the scene after the step."""
+    from matplotlib.colors import PowerNorm
+
     plt = _pyplot()
     fig, axes = plt.subplots(1, 4, figsize=(9.6, 4.4))
     axes[0].imshow(case["color"])
     axes[0].set_title("observation", fontsize=9)
-    axes[1].imshow(case["pick_probs"], cmap="inferno")
+    # a power scale (γ = MAP_GAMMA): on a linear one the broad, low mass of a map is black
+    im = axes[1].imshow(case["pick_probs"], cmap="inferno", norm=PowerNorm(MAP_GAMMA))
+    fig.colorbar(im, ax=axes[1], fraction=0.05, pad=0.02).ax.tick_params(labelsize=6)
     for (r, c), style, label in ((case["greedy_pick"], "x", "greedy"), (case["ua_pick"], "+", "UA")):
         axes[1].plot(c, r, style, color="cyan" if label == "UA" else "white", markersize=12,
                      markeredgewidth=2, label=label)
     axes[1].legend(fontsize=7, loc="lower right")
-    axes[1].set_title("pick probability (calibrated)", fontsize=9)
-    axes[2].imshow(case["place_probs"], cmap="inferno")
+    axes[1].set_title(f"pick probability (calibrated, γ = {MAP_GAMMA:g})", fontsize=9)
+    im = axes[2].imshow(case["place_probs"], cmap="inferno", norm=PowerNorm(MAP_GAMMA))
+    fig.colorbar(im, ax=axes[2], fraction=0.05, pad=0.02).ax.tick_params(labelsize=6)
     r, c = case["place"]
     axes[2].plot(c, r, "+", color="cyan", markersize=12, markeredgewidth=2)
-    axes[2].set_title(f"place probability (rotation {case['rotation_deg']:.0f}°)", fontsize=9)
+    axes[2].set_title(f"place probability (rotation {case['rotation_deg']:.0f}°, γ = {MAP_GAMMA:g})", fontsize=9)
     axes[3].imshow(case["color_after"])
     axes[3].set_title(f"after: reward {case['reward']:+.2f}, {case['outcome']}", fontsize=9)
     for ax in axes:
