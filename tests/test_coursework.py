@@ -39,15 +39,17 @@ def test_the_student_edition_as_released_fails_and_hides_its_solution(exercise):
     assert cw.SENTINEL in exercise.answer
     assert exercise.answer.count("### BEGIN SOLUTION") == exercise.answer.count(cw.SENTINEL)
     passed, error = cw.grade(stub, exercise.tests)
-    assert not passed and "NotImplementedError" in error, error
+    assert not passed and error.startswith("tests: NotImplementedError"), error
     assert "### BEGIN HIDDEN TESTS" in exercise.tests, "every exercise keeps some tests for grading"
 
 
 @pytest.mark.parametrize("grade_id,index", [(g, i) for g, answers in WRONG.items() for i in range(len(answers))])
 def test_a_plausible_wrong_answer_fails(grade_id, index):
     exercise = BY_ID[grade_id]
-    passed, _ = cw.grade(WRONG[grade_id][index], exercise.tests)
+    passed, error = cw.grade(WRONG[grade_id][index], exercise.tests)
     assert not passed, f"{grade_id}: wrong answer {index} passes the tests"
+    # the wrong answer itself is valid code: the exercise's tests are what catch it
+    assert error.startswith("tests: "), f"{grade_id}: wrong answer {index} is broken itself: {error}"
 
 
 def test_every_exercise_has_a_wrong_answer_checked():

@@ -60,3 +60,12 @@ def test_an_existing_pre_registration_is_never_overwritten_with_another_plan(rep
     path = write_preregistration(repo / "prereg.json", _plan(), {})
     with pytest.raises(PreregistrationError, match="another plan"):
         write_preregistration(path, _plan(tau=0.01), {})
+
+
+def test_an_existing_pre_registration_is_never_overwritten_with_another_analysis(repo):
+    path = write_preregistration(repo / "prereg.json", _plan(), {"prefixes": [250, 500]})
+    before = path.read_bytes()
+    assert write_preregistration(path, _plan(), {"prefixes": [250, 500]}) == path  # the same: left as it is
+    with pytest.raises(PreregistrationError, match="another analysis"):
+        write_preregistration(path, _plan(), {"prefixes": [500]})
+    assert path.read_bytes() == before

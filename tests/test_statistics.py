@@ -98,3 +98,49 @@ def test_the_cliport_preregistration_analysis_fixes_the_comparisons_and_the_dete
     assert set(mde["per_task"]) == set(st.MAIN_TASKS) | set(st.DISTRACTOR_TASKS)
     with pytest.raises(ValueError, match="fewer than two seeds"):
         prereg.analysis(recs[:2], taus, {})
+
+
+def test_heldout_table_by_hand():
+    from uanb.geometry import Grid
+    from uanb.studies.pipeline import HeadData, heldout_metrics, heldout_table
+
+    logits = np.array([[[0.0, 1.0], [2.0, 0.0]], [[1.0, 1.0], [1.0, 1.0]]], dtype=np.float32)
+    d = HeadData(logits, np.array([2, 0]), np.array([0, 1]))
+    table = heldout_table(d, Grid(shape=(2, 2)), 1.0, 0.5)
+    p0 = np.exp([0.0, 1.0, 2.0, 0.0]) / np.exp([0.0, 1.0, 2.0, 0.0]).sum()
+    assert table["nll"][0] == pytest.approx(-np.log(p0[2]))
+    assert table["brier"][0] == pytest.approx(np.sum((p0 - np.eye(4)[2]) ** 2))
+    assert table["nll"][1] == pytest.approx(np.log(4)) and table["brier"][1] == pytest.approx(0.75)
+    assert table["exact_confidence"][0] == pytest.approx(p0.max()) and table["exact_correct"][0]
+    out = heldout_metrics(table, n_resamples=200)
+    assert out["demos"] == 2 and out["nll"] == pytest.approx(table["nll"].mean())
+    assert heldout_metrics({k: v[:1] for k, v in table.items()})["nll_ci"] is None  # one demonstration
+
+
+def test_the_grouped_bootstrap_draws_whole_groups():
+    from uanb.calibration import grouped_bootstrap_interval
+
+    # two groups: one of ten rows at 0, one of ten rows at 1; whole groups → the mean is 0, 0.5 or 1
+    values = np.array([0.0] * 10 + [1.0] * 10)
+    groups = np.array([0] * 10 + [1] * 10)
+    lo, hi = grouped_bootstrap_interval(np.mean, groups, values, n_resamples=400)
+    assert lo == 0.0 and hi == 1.0
+    with pytest.raises(ValueError, match="two groups"):
+        grouped_bootstrap_interval(np.mean, np.zeros(5), np.ones(5))
+
+
+def test_difference_in_differences_is_the_paired_difference_of_the_drops():
+    from uanb.evaluate.summary import paired_difference
+
+    rng = np.random.default_rng(1)
+    table = {("k", "greedy"): rng.uniform(size=30), ("k-d", "greedy"): rng.uniform(size=30),
+             ("k", "ua"): rng.uniform(size=30), ("k-d", "ua"): rng.uniform(size=30)}
+    out = stats.difference_in_differences(_records(table), "k", "k-d", "ua")
+    g = {s: table[("k", "greedy")][s] - table[("k-d", "greedy")][s] for s in range(30)}
+    u = {s: table[("k", "ua")][s] - table[("k-d", "ua")][s] for s in range(30)}
+    ref = paired_difference(g, u)
+    assert out["p_value"] == pytest.approx(ref["p_value"]) and out["diff_se"] == pytest.approx(ref["diff_se"])
+    same = stats.difference_in_differences(_records({("k", "greedy"): [1, 0, 1], ("k-d", "greedy"): [0, 0, 1],
+                                                      ("k", "ua"): [1, 0, 1], ("k-d", "ua"): [0, 0, 1]}),
+                                           "k", "k-d", "ua")
+    assert same["diff"] == 0.0 and same["p_value"] == 1.0

@@ -36,7 +36,8 @@ def readout_html(text: str, **values: float | int) -> str:
     setting as ``data-*`` attributes (what a browser test reads back)."""
     import html
 
-    attrs = " ".join(f'data-{k.replace("_", "-")}="{v!r}"' for k, v in values.items())
+    attrs = " ".join(f'data-{k.replace("_", "-")}="{v if isinstance(v, int) else float(v)!r}"'
+                     for k, v in values.items())
     return f'<span class="uanb-readout" {attrs}>{html.escape(text)}</span>'
 
 
@@ -93,12 +94,20 @@ def temperature_explorer(logits: Any, labels: Any, fitted: float, n_bins: int = 
     def pairs(t: float) -> tuple[Any, Any]:
         return top_label_pairs(apply_temperature(logits, t, logits.ndim - 1), labels)
 
+    last: dict[float, Any] = {}  # describe(t) then draw(t): the pairs of one T computed once
+
+    def pairs_of(t: float) -> Any:
+        if t not in last:
+            last.clear()
+            last[t] = pairs(t)
+        return last[t]
+
     def draw(t: float) -> Any:
         tag = " (fitted)" if abs(t - fitted) < 0.01 * fitted else ""
-        return reliability_diagrams({f"T = {t:.2f}{tag}": pairs(t)}, n_bins)
+        return reliability_diagrams({f"T = {t:.2f}{tag}": pairs_of(t)}, n_bins)
 
     def describe(t: float) -> str:
-        ece = expected_calibration_error(*pairs(t), n_bins=n_bins)
+        ece = expected_calibration_error(*pairs_of(t), n_bins=n_bins)
         return readout_html(f"T = {t:.3g}: ECE = {100 * ece:.2f} % ({n_bins} bins)", temperature=float(t),
                             ece=float(ece))
 

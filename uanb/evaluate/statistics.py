@@ -81,23 +81,21 @@ def difference_in_differences(records: Sequence[Mapping], base_task: str, distra
     """Seed-level (base's drop) − (method's drop) from ``base_task`` to ``distractor_task``.
 
     The two tasks share their seeds' scenes except for the distractors, so the drop of a method
-    on seed s is r(base_task, s) − r(distractor_task, s); Δ_s = drop_base − drop_method.
-    Returns n, diff (mean Δ), diff_se, p_value (one-sample t-test of Δ = 0) and each mean drop.
+    on seed s is r(base_task, s) − r(distractor_task, s); Δ_s = drop_base − drop_method. This is
+    the paired difference of the two drops (:func:`~uanb.evaluate.summary.paired_difference`):
+    n, diff (mean Δ), diff_se, p_value, and each mean drop.
     """
-    from scipy.stats import ttest_1samp
-
     series = {k: _by_seed(records, t, m) for k, (t, m) in
               {"gb": (base_task, base), "gd": (distractor_task, base),
                "mb": (base_task, method), "md": (distractor_task, method)}.items()}
     common = sorted(set.intersection(*(set(v) for v in series.values())))
     if len(common) < 2:
         raise ValueError(f"fewer than two seeds with all four episodes ({base_task}, {distractor_task})")
-    g = np.array([series["gb"][s] - series["gd"][s] for s in common])
-    m = np.array([series["mb"][s] - series["md"][s] for s in common])
-    d = g - m
-    p = 1.0 if np.all(d == d[0]) and d[0] == 0 else float(ttest_1samp(d, 0.0).pvalue)
-    return {"n": len(common), "diff": float(d.mean()), "diff_se": float(d.std(ddof=1) / math.sqrt(len(d))),
-            "p_value": p if not math.isnan(p) else 0.0, "base_drop": float(g.mean()), "method_drop": float(m.mean())}
+    drop_base = {s: series["gb"][s] - series["gd"][s] for s in common}
+    drop_method = {s: series["mb"][s] - series["md"][s] for s in common}
+    d = paired_difference(drop_base, drop_method)
+    return {**d, "base_drop": float(np.mean(list(drop_base.values()))),
+            "method_drop": float(np.mean(list(drop_method.values())))}
 
 
 def spearman_with_interval(x: Sequence[float], y: Sequence[float], n_resamples: int = 2000,

@@ -83,47 +83,46 @@ def exercises(path: str | os.PathLike[str]) -> list[Exercise]:
     return out
 
 
-def student_source(source: str) -> str:
-    """``source`` as nbgrader's student edition writes it: each solution region replaced by
-    ``# YOUR CODE HERE`` / ``raise NotImplementedError()`` at its indentation."""
+def _strip(source: str, begin: str, end: str, replacement: Sequence[str] = ()) -> str:
+    """``source`` with every region between the marker lines ``begin`` and ``end`` replaced by
+    ``replacement`` (lines, indented like the ``begin`` marker)."""
     out, inside = [], False
     for line in source.splitlines():
         stripped = line.strip()
-        if stripped == "### BEGIN SOLUTION":
+        if stripped == begin:
             inside = True
             indent = line[: len(line) - len(line.lstrip())]
-            out += [f"{indent}# YOUR CODE HERE", f"{indent}raise NotImplementedError()"]
-        elif stripped == "### END SOLUTION":
+            out += [f"{indent}{r}" for r in replacement]
+        elif stripped == end:
             inside = False
         elif not inside:
             out.append(line)
     if inside:
-        raise ValueError("a solution region is not closed with ### END SOLUTION")
+        raise ValueError(f"a region is not closed with {end}")
     return "\n".join(out)
+
+
+def student_source(source: str) -> str:
+    """``source`` as nbgrader's student edition writes it: each solution region replaced by
+    ``# YOUR CODE HERE`` / ``raise NotImplementedError()`` at its indentation."""
+    return _strip(source, "### BEGIN SOLUTION", "### END SOLUTION",
+                  ("# YOUR CODE HERE", "raise NotImplementedError()"))
 
 
 def without_hidden_tests(source: str) -> str:
     """``source`` with the hidden tests removed (what the student sees)."""
-    out, inside = [], False
-    for line in source.splitlines():
-        stripped = line.strip()
-        if stripped == "### BEGIN HIDDEN TESTS":
-            inside = True
-        elif stripped == "### END HIDDEN TESTS":
-            inside = False
-        elif not inside:
-            out.append(line)
-    return "\n".join(out)
+    return _strip(source, "### BEGIN HIDDEN TESTS", "### END HIDDEN TESTS")
 
 
 def grade(answer: str, tests: str) -> tuple[bool, str]:
-    """Run ``answer`` then ``tests`` in one fresh namespace: (passed, the error if any)."""
+    """Run ``answer`` then ``tests`` in one fresh namespace: (passed, the error if any); an
+    error while defining the answer is reported as ``answer: ...``, one in the tests as ``tests: ...``."""
     namespace: dict = {"__name__": "__exercise__"}
-    try:
-        exec(compile(answer, "<answer>", "exec"), namespace)
-        exec(compile(tests, "<tests>", "exec"), namespace)
-    except Exception as exc:  # a failing answer is a result here, not an error
-        return False, f"{type(exc).__name__}: {exc}"
+    for stage, source in (("answer", answer), ("tests", tests)):
+        try:
+            exec(compile(source, f"<{stage}>", "exec"), namespace)
+        except Exception as exc:  # a failing answer is a result here, not an error
+            return False, f"{stage}: {type(exc).__name__}: {exc}"
     return True, ""
 
 

@@ -142,12 +142,20 @@ class CLIPortStudy(Study):
 
     def expert_rows(self, tasks: Sequence[str], n_seeds: int) -> list[dict[str, Any]]:
         """The scripted expert's mean reward on the first ``n_seeds`` sweep seeds of each task
-        (the seeds greedy's validation reward is measured on)."""
+        (the seeds greedy's validation reward is measured on; cached in the run directory)."""
+        import json
+
         from ..sim.demos import expert_success
         from ..sim.splits import SPLITS, VALIDATION_RANGES
 
-        start = VALIDATION_RANGES["sweep"].start - SPLITS["validation"].start
-        return expert_success(list(tasks), "validation", n_seeds, start=start)
+        cache = self.run_dir / f"expert-{n_seeds}.json"
+        done = {r["task"]: r for r in (json.loads(cache.read_text()) if cache.is_file() else [])}
+        missing = [t for t in tasks if t not in done]
+        if missing:
+            start = VALIDATION_RANGES["sweep"].start - SPLITS["validation"].start  # the sweep's seeds
+            done.update({r["task"]: r for r in expert_success(missing, "validation", n_seeds, start=start)})
+            save_json(cache, list(done.values()))
+        return [done[t] for t in tasks]
 
     def landings(self, task: str, n_seeds: int, temperatures: dict[str, float], taus_px: Sequence[float],
                  variant: str = "ua_pick_cal") -> list[dict[str, Any]]:

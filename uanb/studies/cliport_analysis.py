@@ -243,7 +243,9 @@ def pick_landings(policy: Any, task: str, seeds: Sequence[int], temperatures: di
                 decoder = Decoder(method, temperatures, keep=True)
                 action = policy.act(obs, decoder, env)
                 pick = decoder.choices[0]
-                p = pick.probs
+                # the masses on the calibrated map for both selectors (greedy's own map is at T = 1)
+                p = pick.probs if name == "ua" else Decoder(methods["ua"], temperatures, keep=True).probabilities(
+                    "pick", pick.logits, PICK_GRID)
                 on_goal = np.isin(seg, list(goal_ids))
                 r, c = (int(v) for v in pick.index)
                 box = (slice(max(0, r - r_px), r + r_px + 1), slice(max(0, c - r_px), c + r_px + 1))

@@ -19,10 +19,12 @@ from typing import Any
 import numpy as np
 
 from ..evaluate.statistics import minimum_detectable_effect
+from ..modes import CLIPORT_STUDY
 from .cliport import AUTHORS_TAU_PX, DISTRACTOR_BASE, MAIN_TASKS, SWEPT_VARIANTS
+from .pipeline import sweep_method
 
-#: test seeds per task, and the prefixes at which results may be reported (never chosen after looking)
-N_TEST = 1000
+#: test seeds per task (paper mode's), and the prefixes at which results may be reported (never chosen after looking)
+N_TEST = int(CLIPORT_STUDY["paper"]["n_test"])
 REPORTING_PREFIXES: tuple[int, ...] = (250, 500, 1000)
 ALPHA = 0.05
 POWER = 0.8
@@ -31,11 +33,15 @@ CAPS_HOURS = {"pretraining": 3.0, "sweep": 1.0, "test": 4.0, "chunk": 2.0}
 
 
 def sweep_paired_sd(validation_records: Sequence[Mapping[str, Any]], taus: Mapping[str, float],
-                    variant: str = "ua_pick_cal", tasks: Sequence[str] = MAIN_TASKS) -> dict[str, Any]:
+                    seeds: Sequence[int] | None = None, variant: str = "ua_pick_cal",
+                    tasks: Sequence[str] = MAIN_TASKS) -> dict[str, Any]:
     """Standard deviation of the paired reward difference (``variant`` at its chosen τ − greedy)
-    per task and of the per-seed four-task mean, on the sweep's validation seeds."""
-    name = f"{variant}@{taus[variant]:g}"
-    by = {(r["task"], r["method"], int(r["seed"])): float(r["reward"]) for r in validation_records}
+    per task and of the per-seed four-task mean, on the sweep's validation ``seeds`` (default:
+    every seed the records hold)."""
+    name = sweep_method(variant, taus[variant])
+    keep = None if seeds is None else {int(s) for s in seeds}
+    by = {(r["task"], r["method"], int(r["seed"])): float(r["reward"]) for r in validation_records
+          if keep is None or int(r["seed"]) in keep}
     diffs: dict[str, dict[int, float]] = {}
     for t in tasks:
         seeds = sorted(s for (task, m, s) in by if task == t and m == "greedy" and (t, name, s) in by)
@@ -50,10 +56,11 @@ def sweep_paired_sd(validation_records: Sequence[Mapping[str, Any]], taus: Mappi
 
 
 def analysis(validation_records: Sequence[Mapping[str, Any]], taus: Mapping[str, float],
-             choices: Mapping[str, Any]) -> dict[str, Any]:
+             choices: Mapping[str, Any], seeds: Sequence[int] | None = None) -> dict[str, Any]:
     """The analysis block of the pre-registration (see the module docstring); ``choices`` records
-    how the frozen settings were chosen (seeds, tasks, calibration sizes)."""
-    sd = sweep_paired_sd(validation_records, taus)
+    how the frozen settings were chosen (seeds, tasks, calibration sizes); ``seeds``: the sweep's
+    validation seeds the detectable effect is estimated on."""
+    sd = sweep_paired_sd(validation_records, taus, seeds)
     n_tasks = len(MAIN_TASKS) + len(DISTRACTOR_BASE)
     pooled = float(np.sqrt(np.mean([v ** 2 for v in sd["per_task_sd"].values()])))
     mde = {
@@ -72,7 +79,12 @@ def analysis(validation_records: Sequence[Mapping[str, Any]], taus: Mapping[str,
                  for v in SWEPT_VARIANTS if v.name != "ua_pick_cal"]
     secondary.insert(0, {"method": "authors_window", "baseline": "greedy", "tasks": list(MAIN_TASKS),
                          "note": f"the authors' window: τ = {AUTHORS_TAU_PX} px (11 × 11), calibrated, pick only"})
+    coincide = [v.name for v in SWEPT_VARIANTS if v.name != "ua_pick_cal" and v.calibrated and v.heads == ("pick",)
+                and taus[v.name] == taus["authors_window"]]
+    if taus["ua_pick_cal"] == taus["authors_window"]:
+        coincide.append("ua_pick_cal")
     return {
+        "arms_that_coincide_with_the_authors_window": coincide,
         "primary": {"method": "ua_pick_cal", "baseline": "greedy", "tasks": list(MAIN_TASKS),
                     "statistic": "paired Δ of the four-task mean reward: per seed the mean over the four main "
                                  "tasks of (UA − greedy), mean ± SE over seeds, two-sided paired t-test",

@@ -10,6 +10,8 @@ does):
     the calibration-set-size study (held-out ECE, validation reward per size). Writes the
     committed files (:mod:`uanb.studies.committed`; ``--records-dir``, paper mode:
     ``figures/paper/04_*``): validation records, temperature fits, reliability pairs, tables.
+``export``
+    writes the validation stage's committed files again (all its stages are cached).
 ``preregister``
     writes the pre-registration (plan and analysis, :mod:`uanb.studies.cliport_preregistration`)
     to the family's file; commit it before the test stage.
@@ -33,7 +35,7 @@ from ..modes import CLIPORT_STUDY
 from ..sim.registry import PAPER_TASKS
 from . import cliport as st
 
-STAGES = ("validate", "preregister", "test", "all")
+STAGES = ("validate", "export", "preregister", "test", "all")
 RECORDS_PREFIX = st.RECORDS_PREFIX
 #: the task whose picks :func:`uanb.studies.cliport_analysis.pick_landings` follows (the τ = 5 px collapse)
 LANDING_TASK = "assembling-kits-seq-seen-colors"
@@ -115,8 +117,6 @@ class Run:
         return self.study.temperatures(self.tasks, self.s.n_cal)[0]
 
     def validate(self) -> None:
-        from .committed import export
-
         s = self.s
         self.stage(f"calibration: {s.n_cal} demonstrations per task")
         temps = self.temperatures()
@@ -134,6 +134,17 @@ class Run:
         landing_taus = sorted({taus["ua_pick_cal"], float(st.AUTHORS_TAU_PX)})
         self.stage(f"the expert on the sweep seeds; where picks land on the kits at τ ∈ {landing_taus} px")
         extras = st.committed_extras(self.study, self.tasks, s.n_val, temps, LANDING_TASK, landing_taus)
+        self.export(extras)
+
+    def export(self, extras: dict | None = None) -> None:
+        """Write the committed files of the validation stage (its stages are all cached)."""
+        from .committed import export
+
+        s = self.s
+        taus, temps = self.frozen()
+        if extras is None:
+            landing_taus = sorted({taus["ua_pick_cal"], float(st.AUTHORS_TAU_PX)})
+            extras = st.committed_extras(self.study, self.tasks, s.n_val, temps, LANDING_TASK, landing_taus)
         self.stage("committed files")
         files = export(self.study, self.records_dir, RECORDS_PREFIX, self.tasks, st.MAIN_TASKS,
                        {k: CLIPORT_STUDY[self.mode][k] for k in EXPORTED_SETTINGS}, extras)
@@ -150,8 +161,11 @@ class Run:
         taus_file = self.run_dir / "taus.json"
         if not taus_file.is_file():
             raise RuntimeError(f"no {taus_file}: run the validate stage first")
-        taus = json.loads(taus_file.read_text())["chosen"]
-        return st.CLIPORT.final_taus(taus), self.study.temperatures(self.tasks, self.s.n_cal)[0]
+        stored = json.loads(taus_file.read_text())
+        if stored["tasks"] != list(st.MAIN_TASKS) or stored["validation_seeds"] != self.s.n_val:
+            raise RuntimeError(f"{taus_file} holds a sweep of {stored['tasks']} on {stored['validation_seeds']} seeds, "
+                               f"not this mode's ({list(st.MAIN_TASKS)}, {self.s.n_val}); run the validate stage again")
+        return st.CLIPORT.final_taus(stored["chosen"]), self.study.temperatures(self.tasks, self.s.n_cal)[0]
 
     def preregister(self, path: str | os.PathLike[str] | None = None) -> Path:
         from ..sim import splits
@@ -161,6 +175,7 @@ class Run:
         taus, temps = self.frozen()
         plan = self.study.test_plan(self.tasks, N_TEST, taus, temps, split="test")
         records = self._own(self.study.validation_store())
+        seeds = splits.validation_seeds("sweep", self.s.n_val)
         choices = {"temperatures": f"one per head and task, fitted on the first {self.s.n_cal} calibration "
                                    f"demonstrations (seeds {splits.SPLITS['calibration'].start}+)",
                    "tau_sweep": {"tasks": list(st.MAIN_TASKS), "seeds": self.s.n_val,
@@ -168,18 +183,26 @@ class Run:
                                  "grid_px": list(self.s.taus_px), "rule": "best mean reward over the four "
                                  "main tasks, ties to the smaller τ"},
                    "taus_px": taus, "weights": self.study.weights}
-        out = write_preregistration(path or st.PREREGISTRATION, plan, analysis(records, taus, choices))
+        out = write_preregistration(path or st.PREREGISTRATION, plan, analysis(records, taus, choices, seeds))
         self.stage(f"pre-registration written: {out} (commit it before the test stage)")
         return out
 
     def test(self, max_hours: float | None, preregistration: str | os.PathLike[str] | None = None) -> None:
         from ..evaluate.records import write_compact
+        from ..sim import splits
         from .committed import paths
+        from .pipeline import completed_seeds
 
         taus, temps = self.frozen()
         n_total, chunk = self.s.n_test, self.s.test_chunk
         start = time.perf_counter()
-        n = 0  # stored chunks are read back from the store, not run again
+        names = [m.name for m in st.final_methods(taus)]
+        store = self.study.test_store()
+        done = len(completed_seeds(store, self.tasks, names, splits.seeds(self.split, n_total),
+                                   self.study.policy.checkpoint_hash)) if store.path.exists() else 0
+        n = done // chunk * chunk  # resume at the first chunk not complete
+        if n:
+            self.stage(f"test: {done} seeds per task already complete, resuming at seed {n}")
         while n < n_total:
             n = min(n_total, n + chunk)
             records = self.study.test(self.tasks, n, taus, temps, split=self.split,
@@ -200,6 +223,13 @@ def run(mode: str = "paper", run_dir: str | os.PathLike[str] | None = None, work
     if stage not in STAGES:
         raise ValueError(f"unknown stage {stage!r}; stages: {', '.join(STAGES)}")
     r = Run(mode, run_dir, workers, weights, records_dir)
+    if max_hours is None and r.split == "test":
+        from .cliport_preregistration import CAPS_HOURS
+
+        max_hours = CAPS_HOURS["chunk"]  # a chunk of at most two hours, then commit and start again
+    if stage == "export":
+        r.export()
+        return
     if stage in ("validate", "all"):
         r.validate()
     if stage == "preregister" or (stage == "all" and r.split == "test"):
@@ -224,7 +254,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--weights", default=None)
     parser.add_argument("--max-hours", type=float, default=None,
-                        help="stop the test stage after the chunk that crosses this many hours")
+                        help="stop the test stage after the chunk that crosses this many hours (paper mode's "
+                             "default: 2, the pre-registered chunk cap)")
     args = parser.parse_args(argv)
     run(args.mode, args.run_dir, args.workers, args.weights, args.stage, args.max_hours, args.records_dir,
         args.preregistration)

@@ -39,6 +39,7 @@ from .pipeline import (
     StudyFamily,
     choose_taus,
     completed_seeds,
+    gain_rows,
     heldout_metrics,
     size_gain_method,
     sweep_method_names,
@@ -88,9 +89,23 @@ def export(study: Study, dest: str | os.PathLike[str], prefix: str, tasks: Seque
     with open(p["pairs"].with_suffix(".tmp.npz"), "wb") as fh:
         np.savez_compressed(fh, **arrays)
     os.replace(p["pairs"].with_suffix(".tmp.npz"), p["pairs"])
-    write_compact(p["validation"], [r for r in study.validation_store().records()
-                                    if r.get("checkpoint_hash") == checkpoint])
+    write_compact(p["validation"], unique_configurations(
+        [r for r in study.validation_store().records() if r.get("checkpoint_hash") == checkpoint], "validation"))
     return p
+
+
+def unique_configurations(records: list[dict[str, Any]], what: str) -> list[dict[str, Any]]:
+    """``records`` unchanged, or ValueError when one (task, method, seed) was run under two
+    configurations (another τ or temperature under the same method name): a table computed
+    from such a file would silently mix them."""
+    seen: dict[tuple[str, str, int], str] = {}
+    for r in records:
+        key = (r["task"], r["method"], int(r["seed"]))
+        other = seen.setdefault(key, r.get("config_id"))
+        if other != r.get("config_id"):
+            raise ValueError(f"the {what} records hold {key} under two configurations ({other}, "
+                             f"{r.get('config_id')}); keep one run per method name in a run directory")
+    return records
 
 
 class CommittedStudy(Study):
@@ -108,21 +123,44 @@ class CommittedStudy(Study):
             raise FileNotFoundError(f"the committed study files are missing: {', '.join(missing)}; run the "
                                     "study live (reproduce --rerun) or restore them from the repository")
         self.body = json.loads(self.paths["study"].read_text(encoding="utf-8"))
+        if weights is not None and weights != self.body["weights"]:
+            raise ValueError(f"the committed study is of the weights {self.body['weights']!r}, not {weights!r}; "
+                             "run the study live for other weights")
         self.prefixes = tuple(int(n) for n in prefixes)
         self.family = family
-        self.run_dir = Path(dest)
-        self.weights = weights or self.body["weights"]
+        self.run_dir = Path(dest)  # read only: nothing of this class writes there
+        self.weights = self.body["weights"]
         self.workers, self.bf16, self.progress = None, True, progress
         self._policy = None
         self._records: dict[str, list[dict[str, Any]]] = {}
 
     # -- what the files hold ----------------------------------------------------------------
+    @property
+    def policy(self):
+        policy = super().policy
+        if policy.checkpoint_hash != self.body["checkpoint_hash"]:
+            raise ValueError(f"the committed study is of checkpoint {self.body['checkpoint_hash'][:16]}, the weights "
+                             f"{self.weights!r} load as {policy.checkpoint_hash[:16]}")
+        return policy
+
     def records(self, kind: str) -> list[dict[str, Any]]:
-        """The committed ``validation`` or ``test`` records (expanded compact records)."""
+        """The committed ``validation`` or ``test`` records (expanded compact records) of this
+        study's checkpoint; ValueError when they hold another head's episodes or one episode
+        under two configurations."""
         if kind not in self._records:
             path = self.paths[kind]
-            self._records[kind] = read_compact(path) if path.is_file() else []
+            rows = read_compact(path) if path.is_file() else []
+            other = {r["checkpoint_hash"] for r in rows} - {self.body["checkpoint_hash"][:16]}
+            if other:
+                raise ValueError(f"{path} holds episodes of other checkpoints ({sorted(other)}); the study is of "
+                                 f"{self.body['checkpoint_hash'][:16]}")
+            self._records[kind] = unique_configurations(rows, kind)
         return self._records[kind]
+
+    def validation_store(self):
+        raise RuntimeError("the committed study has no episode store; its records are CommittedStudy.records()")
+
+    test_store = validation_store
 
     @property
     def calibration_store(self) -> CalibrationStore:
@@ -137,8 +175,9 @@ class CommittedStudy(Study):
         if json.dumps(stored) != json.dumps(value):
             raise ValueError(f"the committed study used {name} = {stored}, not {value}")
 
-    def _pairs(self) -> Mapping[str, np.ndarray]:
-        return np.load(self.paths["pairs"])
+    def _pairs(self) -> dict[str, np.ndarray]:
+        with np.load(self.paths["pairs"]) as z:
+            return {k: z[k] for k in z.files}
 
     # -- the stages ---------------------------------------------------------------------------
     def calibration_table(self, tasks: Sequence[str], n_demos: int):
@@ -146,7 +185,7 @@ class CommittedStudy(Study):
         rows = [r for r in self.body["calibration_table"] if r["task"] in tasks]
         z = self._pairs()
         pairs = {}
-        for key in z.files:
+        for key in z:
             kind, task, head, label, event, what = key.split("|") if key.startswith("cal|") else (None,) * 6
             if kind == "cal" and task in tasks and what == "confidence":
                 pairs[(task, head, label, event)] = (z[key], z[_pair_key("cal", task, head, label, event, "correct")])
@@ -157,7 +196,7 @@ class CommittedStudy(Study):
         self._check("n_holdout", n_holdout)
         z = self._pairs()
         out: dict[tuple[str, str, str], dict[str, np.ndarray]] = {}
-        for key in z.files:
+        for key in z:
             if key.startswith("heldout|"):
                 _, task, head, label, name = key.split("|")
                 if task in tasks:
@@ -182,16 +221,26 @@ class CommittedStudy(Study):
         return [r for r in self.records("validation")
                 if r["task"] in tasks and r["method"] in names and int(r["seed"]) in seeds]
 
+    def _complete(self, records: list[dict[str, Any]], tasks: Sequence[str], names: Sequence[str],
+                  n_seeds: int) -> list[dict[str, Any]]:
+        """``records``, or ValueError unless every (task, method) has all ``n_seeds`` seeds."""
+        count: dict[tuple[str, str], int] = {}
+        for r in records:
+            count[(r["task"], r["method"])] = count.get((r["task"], r["method"]), 0) + 1
+        short = [(t, m, count.get((t, m), 0)) for t in tasks for m in names if count.get((t, m), 0) != n_seeds]
+        if short:
+            raise ValueError(f"the committed validation records do not hold {n_seeds} seeds of every (task, method): "
+                             f"{short[:3]} (task, method, seeds)")
+        return records
+
     def sweep(self, tasks: Sequence[str], n_seeds: int, temperatures: dict[str, dict[str, float]],
               taus: Sequence[float] | None = None) -> tuple[dict[str, float], list[dict[str, Any]]]:
         taus = self.family.taus if taus is None else tuple(taus)
+        self._check("n_validation", n_seeds)
+        self._check("taus_px", [float(t) if float(t) != int(t) else int(t) for t in taus])
         names = sweep_method_names(self.family, taus)
-        records = self._sweep_records(tasks, n_seeds, names)
+        records = self._complete(self._sweep_records(tasks, n_seeds, names), tasks, names, n_seeds)
         rows = summarize(records, bootstrap=False)
-        have = {(r["task"], r["method"]) for r in rows}
-        missing = [(t, m) for t in tasks for m in names if (t, m) not in have]
-        if missing:
-            raise ValueError(f"the committed validation records hold no sweep episodes of {missing[:3]}")
         chosen = choose_taus(self.family, rows, taus)
         stored = {k: float(v) for k, v in self.body["taus"]["chosen"].items()}
         if chosen != stored:
@@ -201,12 +250,13 @@ class CommittedStudy(Study):
     def size_gain(self, tasks: Sequence[str], sizes: Sequence[int], n_seeds: int, tau: float,
                   variant: str | None = None) -> list[dict[str, Any]]:
         variant = variant or self.family.primary_variant
+        self._check("calibration_sizes", list(sizes))
+        self._check("n_validation", n_seeds)
         rows = []
         for n in sizes:
-            name = size_gain_method(variant, tau, n)
-            for r in summarize(self._sweep_records(tasks, n_seeds, ["greedy", name]), bootstrap=False):
-                rows.append({"n_demos": int(n), **{k: r[k] for k in ("task", "method", "n", "reward", "reward_se")},
-                             "gain": r.get("vs_greedy_diff"), "gain_se": r.get("vs_greedy_diff_se")})
+            names = ["greedy", size_gain_method(variant, tau, n)]
+            records = self._complete(self._sweep_records(tasks, n_seeds, names), tasks, names, n_seeds)
+            rows += gain_rows(n, records)
         return rows
 
     def greedy_episodes(self, tasks: Sequence[str], n_seeds: int, temperatures: dict[str, dict[str, float]]
@@ -219,6 +269,9 @@ class CommittedStudy(Study):
              ) -> list[dict[str, Any]]:
         from ..sim import splits
 
+        committed = self.family.final_taus(self.body["taus"]["chosen"])
+        if self.family.final_taus(taus) != committed:
+            raise ValueError(f"the committed study froze τ = {committed}, not {dict(taus)}")
         methods = [m.name for m in self.family.final_methods(taus)]
         seeds = splits.seeds(split, n_episodes)
         records = [r for r in self.records("test") if r["task"] in tasks and r["method"] in methods]

@@ -137,6 +137,19 @@ class StudyFamily:
         return [greedy()] + [self.ua_method(v.name, taus[v.name]) for v in self.variants]
 
 
+def sweep_method(variant: str, tau: float) -> str:
+    """The method name of ``variant`` at τ in a τ sweep."""
+    return f"{variant}@{tau:g}"
+
+
+def gain_rows(n_demos: int, records: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Rows (n_demos, task, method, n, reward ± SE, gain over greedy ± SE) of the size study's
+    records of one calibration-set size."""
+    return [{"n_demos": int(n_demos), **{k: r[k] for k in ("task", "method", "n", "reward", "reward_se")},
+             "gain": r.get("vs_greedy_diff"), "gain_se": r.get("vs_greedy_diff_se")}
+            for r in summarize(records, bootstrap=False)]
+
+
 def size_gain_method(variant: str, tau: float, n_demos: int) -> str:
     """The method name of ``variant`` at τ with T fitted on ``n_demos`` (calibration-set-size study)."""
     return f"{variant}@{tau:g}|n={int(n_demos)}"
@@ -280,21 +293,28 @@ def heldout_table(d: HeadData, grid: Grid, temperature: float, radius: float) ->
     """Per row of held-out data at ``temperature``: the demonstration, the full-grid NLL
     −log p̃(expert) (nats), the full-grid Brier score Σ_a (p̃(a) − 1[a = expert])² = Σ p̃² − 2 p̃(expert) + 1,
     and the (confidence, correct) pairs of the exact cell and of the neighbourhood event
-    (:func:`reliability`, ``radius`` in grid units). Small enough to commit."""
-    nll, brier = np.empty(len(d.targets)), np.empty(len(d.targets))
-    for i in range(len(d.targets)):
-        z = np.asarray(d.logits[i], dtype=np.float64).reshape(-1) / float(temperature)
+    (as :func:`reliability`, ``radius`` in grid units); one float64 softmax per row. Small
+    enough to commit."""
+    n = len(d.targets)
+    nll, brier = np.empty(n), np.empty(n)
+    exact_c, exact_k, nb_c, nb_k = np.empty(n), np.empty(n, dtype=bool), np.empty(n), np.empty(n, dtype=bool)
+    for i in range(n):
+        z = np.asarray(d.logits[i], dtype=np.float64) / float(temperature)
         z -= z.max()
         log_p = z - np.log(np.exp(z).sum())
         p = np.exp(log_p)
         t = int(d.targets[i])
-        nll[i] = -log_p[t]
-        brier[i] = float(np.dot(p, p)) - 2.0 * p[t] + 1.0
-    rel = reliability(d, grid, temperature, radius)
+        nll[i] = -log_p.reshape(-1)[t]
+        brier[i] = float(np.dot(p.reshape(-1), p.reshape(-1))) - 2.0 * p.reshape(-1)[t] + 1.0
+        expert = np.array(np.unravel_index(t, grid.shape))[None]
+        c, k = top_label_pairs(p[None], expert)
+        exact_c[i], exact_k[i] = c[0], k[0]
+        c, k = neighbourhood_pairs(p[None], expert, radius, spacing=grid.spacing, metric="linf",
+                                   periodic=grid.periodic, closed=True)
+        nb_c[i], nb_k[i] = c[0], k[0]
     return {"demo": np.asarray(d.demo, dtype=np.int32), "nll": nll, "brier": brier,
-            "exact_confidence": rel["exact"][0], "exact_correct": rel["exact"][1].astype(bool),
-            "neighbourhood_confidence": rel["neighbourhood"][0],
-            "neighbourhood_correct": rel["neighbourhood"][1].astype(bool)}
+            "exact_confidence": exact_c, "exact_correct": exact_k,
+            "neighbourhood_confidence": nb_c, "neighbourhood_correct": nb_k}
 
 
 def heldout_metrics(table: Mapping[str, np.ndarray], n_resamples: int = 2000, seed: int = 0
@@ -367,9 +387,8 @@ def sweep(family: StudyFamily, factory: Callable[[], Any], tasks: Sequence[str],
     if bad:
         raise ValueError(f"the τ sweep runs on the validation seeds reserved for sweeps ({reserved.start}–"
                          f"{reserved.stop - 1}) only; got {bad[:5]}")
-    methods = [greedy()] + [replace(family.ua_method(v.name, t), name=f"{v.name}@{t:g}")
+    methods = [greedy()] + [replace(family.ua_method(v.name, t), name=sweep_method(v.name, t))
                             for v in family.swept_variants for t in taus]
-    assert [m.name for m in methods] == sweep_method_names(family, taus)
     records = evaluate(factory, list(tasks), methods, list(seeds), store, temperatures=temperatures,
                        workers=workers, progress=progress)
     rows = summarize(records, bootstrap=False)
@@ -378,7 +397,7 @@ def sweep(family: StudyFamily, factory: Callable[[], Any], tasks: Sequence[str],
 
 def sweep_method_names(family: StudyFamily, taus: Sequence[float]) -> list[str]:
     """The method names of a τ sweep: greedy and ``variant@τ`` of each swept variant."""
-    return ["greedy"] + [f"{v.name}@{t:g}" for v in family.swept_variants for t in taus]
+    return ["greedy"] + [sweep_method(v.name, t) for v in family.swept_variants for t in taus]
 
 
 def choose_taus(family: StudyFamily, rows: Sequence[Mapping[str, Any]], taus: Sequence[float]) -> dict[str, float]:
@@ -387,7 +406,7 @@ def choose_taus(family: StudyFamily, rows: Sequence[Mapping[str, Any]], taus: Se
     at their own τ."""
     chosen = {}
     for v in family.swept_variants:
-        means = {t: np.mean([r[family.metric] for r in rows if r["method"] == f"{v.name}@{t:g}"]) for t in taus}
+        means = {t: np.mean([r[family.metric] for r in rows if r["method"] == sweep_method(v.name, t)]) for t in taus}
         chosen[v.name] = float(max(taus, key=lambda t: (means[t], -t)))  # ties → smaller τ
     return family.final_taus(chosen)
 
@@ -530,15 +549,28 @@ class Study:
     def heldout_tables(self, tasks: Sequence[str], n_calibration: int, n_holdout: int
                        ) -> dict[tuple[str, str, str], dict[str, np.ndarray]]:
         """{(task, head, "T=1" | "fitted"): :func:`heldout_table`} on the first ``n_holdout``
-        held-out demonstrations, T fitted on the first ``n_calibration`` calibration ones."""
+        held-out demonstrations, T fitted on the first ``n_calibration`` calibration ones
+        (cached per task in the run directory)."""
         radius = self.family.tau_to_grid(self.family.reliability_radius)
         out = {}
         for task in tasks:
-            cal = self.calibrations(tasks=[task], pool=n_calibration, n_demos=n_calibration)[task]
-            held = self.calibration_data(task, n_holdout, split="holdout")
-            for h in self.family.heads:
-                for label, t in (("T=1", 1.0), ("fitted", cal.temperature(h))):
-                    out[(task, h, label)] = heldout_table(held[h], self.family.grids[h], t, radius)
+            cache = self.run_dir / (f"heldout-{self.policy.checkpoint_hash[:16]}-{task}-cal{n_calibration}-"
+                                    f"holdout{n_holdout}-{self.family.reliability_radius:g}.npz")
+            if not cache.is_file():
+                cal = self.calibrations(tasks=[task], pool=n_calibration, n_demos=n_calibration)[task]
+                held = self.calibration_data(task, n_holdout, split="holdout")
+                arrays = {}
+                for h in self.family.heads:
+                    for label, t in (("T=1", 1.0), ("fitted", cal.temperature(h))):
+                        for name, v in heldout_table(held[h], self.family.grids[h], t, radius).items():
+                            arrays[f"{h}|{label}|{name}"] = v
+                private = cache.with_name(f".{os.getpid()}.{cache.name}")
+                np.savez(private, **arrays)
+                os.replace(private, cache)
+            with np.load(cache) as z:
+                for key in z.files:
+                    h, label, name = key.split("|")
+                    out.setdefault((task, h, label), {})[name] = z[key]
         return out
 
     def heldout_rows(self, tasks: Sequence[str], n_calibration: int, n_holdout: int) -> list[dict[str, Any]]:
@@ -589,9 +621,7 @@ class Study:
             records = evaluate(self.factory, list(tasks), [greedy(), method], seeds,
                                self.validation_store(), temperatures=temps, workers=self.workers,
                                progress=self.progress)
-            for r in summarize(records, bootstrap=False):
-                rows.append({"n_demos": int(n), **{k: r[k] for k in ("task", "method", "n", "reward", "reward_se")},
-                             "gain": r.get("vs_greedy_diff"), "gain_se": r.get("vs_greedy_diff_se")})
+            rows += gain_rows(n, records)
         return rows
 
     def test_plan(self, tasks: Sequence[str], n_episodes: int, taus: Mapping[str, float],

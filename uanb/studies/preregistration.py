@@ -41,18 +41,23 @@ def make_plan(checkpoint_sha256: str, sim_version: str, temperatures: Mapping[st
 def write_preregistration(path: str | Path, plan: Mapping[str, Any], analysis: Mapping[str, Any]) -> Path:
     """Write ``plan`` and ``analysis`` (statistics, tables, what counts as a gain) to ``path``.
 
-    An existing file with another plan is never overwritten: a pre-registration is changed by a
-    new file and a note, not in place.
+    An existing file is never overwritten: the same plan and analysis leave it as it is, another
+    plan or analysis is refused (a pre-registration is changed by a new file and a note, not in place).
     """
     path = Path(path)
     missing = [f for f in PLAN_FIELDS if f not in plan]
     if missing:
         raise ValueError(f"a plan needs {', '.join(PLAN_FIELDS)}; missing {', '.join(missing)}")
+    body = {"plan": dict(plan), "analysis": dict(analysis)}
     if path.is_file():
         old = json.loads(path.read_text(encoding="utf-8"))
         if _differences(old.get("plan", {}), plan):
             raise PreregistrationError(f"{path} already pre-registers another plan; write a new file")
-    body = {"plan": dict(plan), "analysis": dict(analysis)}
+        if json.dumps(old.get("analysis"), sort_keys=True) != json.dumps(json.loads(json.dumps(body["analysis"])),
+                                                                         sort_keys=True):
+            raise PreregistrationError(f"{path} already pre-registers this plan with another analysis; it is not "
+                                       "changed in place (write a new file and say why)")
+        return path
     return write_atomic(path, json.dumps(body, indent=2, sort_keys=True) + "\n")
 
 
