@@ -244,3 +244,13 @@ def test_the_notebook_runs_in_jupyterlab_and_its_widgets_answer(lab, browser, na
               f"{result['sliders']} sliders; " + "; ".join(moved))
     finally:
         page.close()
+        _shut_down_kernels(lab)
+
+
+def _shut_down_kernels(lab) -> None:
+    """Stop every kernel of the server, so the next notebook runs beside no other."""
+    with urllib.request.urlopen(f"{lab['base']}/api/kernels?token={lab['token']}", timeout=10) as r:
+        kernels = json.loads(r.read())
+    for k in kernels:
+        req = urllib.request.Request(f"{lab['base']}/api/kernels/{k['id']}?token={lab['token']}", method="DELETE")
+        urllib.request.urlopen(req, timeout=30).close()
