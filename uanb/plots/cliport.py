@@ -159,15 +159,21 @@ def step_figure(case: Mapping[str, Any], title: str = ""):
 
 
 def size_study_figure(ece_rows: Sequence[Mapping[str, Any]], gain_rows: Sequence[Mapping[str, Any]]):
-    """ECE (held-out, neighbourhood event) and the UA gain against the number of calibration demos."""
+    """ECE (held-out, both events; bars: the range over disjoint calibration subsets of one size)
+    and the UA gain against the number of calibration demos."""
     plt = _pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(11, 3.2))
     for ax, head in zip(axes[:2], ("pick", "place")):
         for event, style in (("exact", "o-"), ("neighbourhood", "s--")):
             sizes = sorted({r["n_demos"] for r in ece_rows})
-            ys = [np.mean([r["ece"] for r in ece_rows if r["n_demos"] == n and r["head"] == head
-                           and r["event"] == event]) for n in sizes]
-            ax.plot(sizes, np.array(ys) * 100, style, label=event)
+            # per size: the task-mean ECE of each disjoint calibration subset; the bar spans the subsets
+            per_subset = [[np.mean([r["ece"] for r in ece_rows if r["n_demos"] == n and r["head"] == head
+                                    and r["event"] == event and r.get("subset", 0) == k])
+                           for k in sorted({r.get("subset", 0) for r in ece_rows if r["n_demos"] == n})]
+                          for n in sizes]
+            ys = np.array([np.mean(v) for v in per_subset]) * 100
+            spread = np.array([[np.mean(v) - min(v), max(v) - np.mean(v)] for v in per_subset]).T * 100
+            ax.errorbar(sizes, ys, yerr=spread, fmt=style, capsize=3, label=event)
         ax.set_xscale("log")
         ax.set_xlabel("calibration demonstrations")
         ax.set_ylabel("held-out ECE (%)")
