@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from uanb.calibration import neighbourhood_pairs, top_label_pairs
-from uanb.geometry import Grid
+from uanb.geometry import Grid, within
 
 
 def brute_distance(a, b, shape, spacing, periodic, metric):
@@ -42,7 +42,9 @@ def test_neighbourhood_mass_equals_the_sum_over_actions_within_radius(
                                         periodic=periodic, closed=closed)
     for i in range(3):
         chosen = np.unravel_index(probs[i].argmax(), shape)
-        inside = (lambda d: d <= radius) if closed else (lambda d: d < radius)
+        # the kit's boundary rule (geometry.within: d ≤ r(1 + 1e-9) closed, d < r(1 − 1e-9) open), so a
+        # distance equal to the radius up to rounding counts the same here as in the kit
+        inside = lambda d: bool(within(d, radius, closed))  # noqa: E731
         mass = sum(
             probs[i][a] for a in itertools.product(*map(range, shape))
             if inside(brute_distance(a, chosen, shape, (spacing,) * len(shape), (periodic,) * len(shape), metric))
