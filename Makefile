@@ -18,7 +18,7 @@ help:
 	@echo "  make test-browser                         every notebook in JupyterLab, driven by Chromium (apt)"
 	@echo "  make lab                                  register the uanb kernel and start JupyterLab"
 	@echo "  make bench [WHAT=calibration] [ARGS=...]  run a benchmark (python -m uanb.bench)"
-	@echo "  make pretrain [ARGS=...]                  retrain the committed CLIPort-style head (hours on CPU)"
+	@echo "  make pretrain [ARGS=...]                  retrain a committed head, ARGS='--name NAME' (hours on CPU)"
 
 bootstrap:
 	$(PYTHON) -m uanb bootstrap

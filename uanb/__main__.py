@@ -177,11 +177,16 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def cmd_pretrain(args: argparse.Namespace) -> int:
-    """Train (or resume) the CLIPort-style head and export ``uanb/heads/weights/<name>.pt``."""
-    from uanb.train import cliport
+    """Train (or resume) the head named ``args.name`` (a CLIPort- or PerAct-style configuration)
+    and export ``uanb/heads/weights/<name>.pt``."""
+    from uanb.train import cliport, peract
 
-    out = cliport.pretrain(name=args.name, run_dir=args.run_dir, workers=args.workers,
-                           stop_after_seconds=args.stop_after_seconds)
+    families = {**{n: cliport for n in cliport.CONFIGS}, **{n: peract for n in peract.CONFIGS}}
+    if args.name not in families:
+        print(f"uanb pretrain: no configuration named {args.name!r}; known: {', '.join(families)}", flush=True)
+        return 2
+    out = families[args.name].pretrain(name=args.name, run_dir=args.run_dir, workers=args.workers,
+                                       stop_after_seconds=args.stop_after_seconds)
     if out is None:
         print("uanb pretrain: stopped before the end of the budget; the checkpoint keeps the "
               "state, run the same command again to resume.", flush=True)
@@ -248,10 +253,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("rest", nargs=argparse.REMAINDER, metavar="ARGS")
     p.set_defaults(func=cmd_bench)
 
-    p = sub.add_parser("pretrain", help="retrain the committed CLIPort-style head (hours on CPU)")
+    p = sub.add_parser("pretrain", help="retrain a committed head (hours on CPU)")
     p.add_argument("--name", default="cliport-ravens6-1000",
                    help="weights name: uanb/heads/weights/NAME.pt and NAME.json, trained with the "
-                        "configuration of that name (uanb.train.cliport.CONFIGS)")
+                        "configuration of that name (uanb.train.cliport.CONFIGS, e.g. cliport-ravens6-1000, "
+                        "or uanb.train.peract.CONFIGS, e.g. peract-rlbench11)")
     p.add_argument("--run-dir", type=Path, default=None, metavar="DIR",
                    help="checkpoint directory, resumed when present (default runs/train/NAME)")
     p.add_argument("--workers", type=int, default=2,

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import os
 import time
 from collections.abc import Callable
@@ -40,6 +39,7 @@ from ..artifacts import code_commit, repo_root, write_atomic
 from ..heads.cliport import COLOR_MEAN, COLOR_STD, HEIGHT_MEAN, HEIGHT_STD, TRAIN_TASKS, CLIPortHead, state_dict_sha256
 from . import augment
 from . import demos as demo_io
+from .loop import learning_rate, train_loop  # noqa: F401 (learning_rate: re-exported, the schedule of this head too)
 
 
 @dataclass(frozen=True)
@@ -183,17 +183,6 @@ def _per_sample(head: CLIPortHead, batch: dict[str, Any]) -> tuple[np.ndarray, n
     return pl.numpy(), ql.numpy()
 
 
-def learning_rate(config: TrainConfig, step: int, decays: int = 0) -> float:
-    """Linear warm-up to ``lr`` over ``warmup`` steps, then cosine decay to ``lr_final`` over
-    ``steps``, or (plateau schedule) ``lr · lr_decay^decays``."""
-    if step < config.warmup:
-        return config.lr * (step + 1) / config.warmup
-    if config.lr_schedule == "plateau":
-        return config.lr * config.lr_decay ** decays
-    frac = (step - config.warmup) / max(1, config.steps - config.warmup)
-    return config.lr_final + 0.5 * (config.lr - config.lr_final) * (1 + math.cos(math.pi * min(1.0, frac)))
-
-
 @dataclass
 class TrainResult:
     head: CLIPortHead
@@ -248,113 +237,24 @@ def train(config: TrainConfig, run_dir: str | os.PathLike[str], cache: Path | No
     ``stop_after_seconds`` ends this call early (the checkpoint keeps the state; call again to
     go on): the budget itself is ``config.steps`` and does not depend on it.
     """
-    run_dir = Path(run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    ckpt_path = run_dir / "checkpoint.pt"
     train_data, train_records = load_demos(config, "train", cache, workers, progress)
     val_data, val_records = load_demos(config, "validation", cache, workers, progress)
-    head = head_for(config)
-    head.train()
-    opt = torch.optim.Adam(head.parameters(), lr=config.lr, weight_decay=config.weight_decay)
-    step, curve, best, elapsed = 0, [], None, 0.0
-    plateau = {"decays": 0, "bad": 0, "stopped": False, "cpu": 0.0}
-    window: list[tuple[float, float]] = []
-    if ckpt_path.is_file():
-        state = torch.load(ckpt_path, map_location="cpu", weights_only=False)
-        if TrainConfig.from_dict(state["config"]) != config:
-            new = config.to_dict()
-            diff = ", ".join(f"{k}: {state['config'].get(k)!r} there, {new.get(k)!r} here"
-                             for k in sorted(set(state["config"]) | set(new))
-                             if state["config"].get(k) != new.get(k))
-            raise ValueError(f"{ckpt_path} was written by a different configuration ({diff}); "
-                             f"use another run directory or delete it")
-        head.load_state_dict(state["model"])
-        opt.load_state_dict(state["optimizer"])
-        step, curve, best, elapsed = state["step"], state["curve"], state["best"], state["elapsed"]
-        window = [tuple(w) for w in state.get("window", [])]  # train losses since the last evaluation
-        plateau = dict(state.get("plateau", plateau))
-        log(f"resumed at step {step} ({elapsed / 60:.1f} min trained so far)")
     n = len(train_data["seed"])
     log(f"{n} training samples from {sum(r['kept'] for r in train_records)} demonstrations; "
         f"{len(val_data['seed'])} validation samples")
 
-    def save() -> None:
-        tmp = ckpt_path.with_suffix(".tmp")
-        torch.save({"config": config.to_dict(), "model": head.state_dict(), "optimizer": opt.state_dict(),
-                    "step": step, "curve": curve, "best": best, "elapsed": elapsed, "window": window,
-                    "plateau": plateau}, tmp)
-        os.replace(tmp, ckpt_path)
-
-    start = time.perf_counter()
-    session_start, last_save = start, start
-    cpu_start = time.process_time()
-    interrupted = False
-    while step < config.steps and not plateau["stopped"]:
-        rng = np.random.default_rng([config.seed, step])
+    def sample(rng: np.random.Generator) -> dict[str, Any]:
         idx = rng.choice(n, size=config.batch, replace=False)
-        batch = make_batch(train_data, idx, rng if config.augment else None, config.max_shift)
-        for g in opt.param_groups:
-            g["lr"] = learning_rate(config, step, plateau["decays"])
-        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=config.bf16):
-            pick_loss, place_loss = losses(head, batch)
-        loss = pick_loss + place_loss
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
-        step += 1
-        window.append((float(pick_loss.detach()), float(place_loss.detach())))
-        now = time.perf_counter()
-        if step % config.eval_every == 0 or step == config.steps:
-            elapsed += now - start
-            start = now
-            val = evaluate_loss(head, val_data, config.bf16)
-            w = np.mean(window, axis=0)
-            window = []
-            plateau["cpu"] += time.process_time() - cpu_start
-            cpu_start = time.process_time()
-            point = {"step": step, "train_pick": float(w[0]), "train_place": float(w[1]),
-                     "val_pick": val["pick"], "val_place": val["place"], "val_total": val["total"],
-                     "lr": learning_rate(config, step - 1, plateau["decays"]), "minutes": elapsed / 60,
-                     "cpu_minutes": plateau["cpu"] / 60}
-            curve.append(point)
-            if best is None or val["total"] < best["val"]["total"]:
-                best = {"step": step, "val": val, "model": {k: v.clone() for k, v in head.state_dict().items()}}
-                plateau["bad"] = 0
-            else:
-                plateau["bad"] += 1
-            if config.patience and plateau["bad"] >= config.patience:
-                if config.lr_schedule == "plateau" and (
-                        learning_rate(config, step, plateau["decays"] + 1) >= config.lr_final * (1 - 1e-9)):
-                    plateau["decays"] += 1
-                    plateau["bad"] = 0
-                    log(f"validation loss has not improved for {config.patience} evaluations: lr → "
-                        f"{learning_rate(config, step, plateau['decays']):.2e}")
-                else:
-                    plateau["stopped"] = True
-                    log(f"validation loss has stopped improving: stop at step {step}, best@{best['step']}")
-            log(f"step {step}/{config.steps}  train {w.sum():.3f} (pick {w[0]:.3f}, place {w[1]:.3f})  "
-                f"val {val['total']:.3f}  best@{best['step']}  {elapsed / 60:.1f} min")
-            start = time.perf_counter()
-            save()
-            last_save = start
-        elif now - last_save > config.checkpoint_seconds:
-            elapsed += now - start
-            start = now
-            save()
-            last_save = now
-        if stop_after_seconds is not None and time.perf_counter() - session_start > stop_after_seconds:
-            elapsed += time.perf_counter() - start
-            plateau["cpu"] += time.process_time() - cpu_start
-            save()
-            log(f"stopped after {stop_after_seconds:.0f} s at step {step}; run again to resume")
-            interrupted = True
-            break
-    if best is not None:
-        head.load_state_dict(best["model"])
-    head.eval()
-    reason = "interrupted" if interrupted else ("plateau" if plateau["stopped"] else "budget")
-    return TrainResult(head, best["step"] if best else 0, best["val"] if best else {}, curve, elapsed, config,
-                       train_records + val_records, reason, plateau["cpu"])
+        return make_batch(train_data, idx, rng if config.augment else None, config.max_shift)
+
+    def terms(head: CLIPortHead, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
+        pick_loss, place_loss = losses(head, batch)
+        return {"pick": pick_loss, "place": place_loss}
+
+    out = train_loop(config, head_for(config), run_dir, sample, terms,
+                     lambda head: evaluate_loss(head, val_data, config.bf16), log, stop_after_seconds)
+    return TrainResult(out.head, out.best_step, out.best_val, out.curve, out.wall_seconds, config,
+                       train_records + val_records, out.stop_reason, out.cpu_seconds)
 
 
 def file_sha256(path: str | os.PathLike[str]) -> str:

@@ -2,7 +2,9 @@
 
 A demonstration set is named by (task, split, first seed index, count) and regenerated bit for
 bit from the seeds by :func:`uanb.sim.demos.expert_episodes`: only successful expert episodes
-are kept (the task's ``is_success``), the discarded seeds are listed. Each set is one ``.npz`` of
+are kept (the task's ``is_success``), the discarded seeds are listed. An RLBench-style task's
+set holds keyframes instead (:mod:`uanb.train.keyframes`), cached under that simulator's version.
+A Ravens-style set is one ``.npz`` of
 
 * ``color`` (N, 320, 160, 3) uint8 and ``height`` (N, 320, 160) float16 (metres; float16 is
   exact to 0.1 mm below 0.28 m), the observation *before* each expert step;
@@ -49,7 +51,18 @@ def default_cache() -> Path:
     return Path(os.environ.get("UANB_DEMO_CACHE", repo_root() / "runs" / "demos"))
 
 
-def _sim_dir(cache: Path) -> Path:
+def is_rlbench(task: str) -> bool:
+    """Whether ``task`` is an RLBench-style task (its sets are keyframes: :mod:`uanb.train.keyframes`)."""
+    from ..sim.rlbench.registry import TASKS
+
+    return task in TASKS
+
+
+def _sim_dir(cache: Path, task: str | None = None) -> Path:
+    if task is not None and is_rlbench(task):
+        from ..sim.rlbench.physics import RLBENCH_SIM_VERSION
+
+        return cache / RLBENCH_SIM_VERSION
     from ..sim import SIM_VERSION
 
     return cache / SIM_VERSION
@@ -94,7 +107,8 @@ def generate(demo_set: DemoSet, max_tries: int | None = None) -> tuple[dict[str,
 
 
 def path_of(demo_set: DemoSet, cache: Path | None = None) -> Path:
-    return _sim_dir(cache or default_cache()) / f"{demo_set.stem}.npz"
+    """Where the set is cached: under the simulator version of its task's family."""
+    return _sim_dir(cache or default_cache(), demo_set.task) / f"{demo_set.stem}.npz"
 
 
 def ensure(demo_set: DemoSet, cache: Path | None = None) -> Path:
@@ -102,7 +116,12 @@ def ensure(demo_set: DemoSet, cache: Path | None = None) -> Path:
     path = path_of(demo_set, cache)
     if path.is_file():
         return path
-    arrays, record = generate(demo_set)
+    if is_rlbench(demo_set.task):
+        from .keyframes import generate as generate_keyframes
+
+        arrays, record = generate_keyframes(demo_set)
+    else:
+        arrays, record = generate(demo_set)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp.npz")
     np.savez(tmp, **arrays)

@@ -99,24 +99,40 @@ class VoxelGrid:
         return out
 
 
-def voxelise(cloud: PointCloud, voxels: int = VOXELS) -> VoxelGrid:
-    """The :class:`VoxelGrid` of ``cloud`` on a ``voxels``³ grid over the workspace cube."""
+def voxelise(cloud: PointCloud, voxels: int = VOXELS, weights: np.ndarray | None = None) -> VoxelGrid:
+    """The :class:`VoxelGrid` of ``cloud`` on a ``voxels``³ grid over the workspace cube.
+
+    ``weights`` (n,) ≥ 0: point i stands for ``weights[i]`` points (a cloud already reduced to
+    finer voxels, with their point counts): means are weighted, counts are summed weights,
+    and a voxel whose weights sum to 0 is empty.
+    """
     pts = np.asarray(cloud.points, dtype=np.float32)
     size = np.float32(SIDE / voxels)
     idx = ((pts - BOUNDS[:, 0].astype(np.float32)) / size).astype(np.int64)
     np.clip(idx, 0, voxels - 1, out=idx)
     flat = (idx[:, 0] * voxels + idx[:, 1]) * voxels + idx[:, 2]
-    per_cell = np.bincount(flat, minlength=voxels ** 3)
+    if weights is not None:
+        w = np.asarray(weights, dtype=np.float64).reshape(-1)
+        if w.shape != (len(pts),) or not np.all(np.isfinite(w)) or np.any(w < 0):
+            raise ValueError(f"weights must be {len(pts)} finite numbers >= 0, got shape {w.shape}")
+    else:
+        w = None
+    per_cell = np.bincount(flat, weights=w, minlength=voxels ** 3)
     cells = np.flatnonzero(per_cell)
     slot = np.empty(voxels ** 3, dtype=np.int32)
     slot[cells] = np.arange(len(cells), dtype=np.int32)
     inverse = slot[flat]
     n = len(cells)
     counts = per_cell[cells]
+    keep = slice(None) if w is None else w > 0  # a weightless point lies in no occupied voxel
+    inverse, pts_k = inverse[keep], pts[keep]
+    cols, wk = np.asarray(cloud.colors)[keep], (None if w is None else w[keep])
     points = np.empty((n, 3), dtype=np.float32)
     rgb = np.empty((n, 3), dtype=np.uint8)
     for ch in range(3):
-        points[:, ch] = np.bincount(inverse, weights=pts[:, ch], minlength=n) / counts
-        rgb[:, ch] = np.rint(np.bincount(inverse, weights=cloud.colors[:, ch], minlength=n) / counts)
+        pw = pts_k[:, ch] if wk is None else pts_k[:, ch] * wk
+        cw = cols[:, ch] if wk is None else cols[:, ch] * wk
+        points[:, ch] = np.bincount(inverse, weights=pw, minlength=n) / counts
+        rgb[:, ch] = np.rint(np.bincount(inverse, weights=cw, minlength=n) / counts)
     index = np.stack(np.unravel_index(cells, (voxels,) * 3), axis=1).astype(np.int16)
-    return VoxelGrid(voxels, index, rgb, points, counts.astype(np.int32))
+    return VoxelGrid(voxels, index, rgb, points, np.rint(counts).astype(np.int32))

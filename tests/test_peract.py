@@ -1,0 +1,253 @@
+"""The PerAct-style voxel head: shapes and errors, the policy's head-by-head decoding, the keyframe
+demonstrations (1 cm clouds, PerAct's SE(3) augmentation) and a mini pre-training run.
+
+Demonstrations are written under ``tmp_path`` (``UANB_DEMO_CACHE``): 3 train and 2 validation
+episodes of reach_target and slide_block_to_color_target (a few seconds on one core).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from uanb.evaluate import Decoder, greedy, sparse, ua  # noqa: E402
+from uanb.heads.cliport import state_dict_sha256  # noqa: E402
+from uanb.heads.peract import GRIDS, HEADS, PerActHead, PerActPolicy, keyframe_targets, split_heads  # noqa: E402
+from uanb.sim.rlbench.cameras import PointCloud  # noqa: E402
+from uanb.sim.rlbench.geometry import BOUNDS, VOXEL_SIZE, in_workspace, voxel_to_world  # noqa: E402
+from uanb.sim.rlbench.keyframe import Keyframe  # noqa: E402
+from uanb.sim.rlbench.voxels import voxelise  # noqa: E402
+from uanb.train import demos as demo_io  # noqa: E402
+from uanb.train import keyframes, peract  # noqa: E402
+
+TASKS = ("reach_target", "slide_block_to_color_target")
+MINI = peract.PerActTrainConfig(tasks=TASKS, demos_per_task=3, val_demos_per_task=2, steps=6, batch=2,
+                                warmup=2, eval_every=3, lr=1e-3, checkpoint_seconds=1e9)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def one_thread_and_tmp_demo_cache(tmp_path_factory):
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("UANB_DEMO_CACHE", str(tmp_path_factory.mktemp("demo-cache")))
+        yield
+    torch.set_num_threads(previous)
+
+
+@pytest.fixture(scope="module")
+def train_data():
+    data, records = peract.load_keyframes(MINI, "train", progress=False)
+    return data
+
+
+@pytest.fixture(scope="module")
+def mini_run(tmp_path_factory):
+    lines: list[str] = []
+    result = peract.train(MINI, tmp_path_factory.mktemp("run"), progress=False, log=lines.append)
+    return result, lines
+
+
+def _inputs(batch: int = 1, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    x = torch.from_numpy(rng.uniform(0, 1, (batch, 10, 50, 50, 50)).astype(np.float32))
+    return x, torch.zeros(batch, 2), ["reach the red target"] * batch
+
+
+# ---------------------------------------------------------------- the head
+
+
+def test_head_outputs_one_logit_per_voxel_and_the_five_small_heads():
+    head = PerActHead(vocabulary=["reach", "the", "red", "target"]).eval()
+    with torch.no_grad():
+        out = head(*_inputs(2))
+    assert out["translation"].shape == (2, 50, 50, 50)
+    assert out["rotation"].shape == (2, 3, 72)
+    assert out["gripper"].shape == (2, 2) and out["collision"].shape == (2, 2)
+    named = split_heads({k: v[0] for k, v in out.items()})
+    assert list(named) == list(HEADS)
+    assert all(tuple(named[h].shape) == GRIDS[h].shape for h in HEADS)
+
+
+def test_head_weights_follow_the_seed_and_leave_the_global_rng_alone():
+    torch.manual_seed(123)
+    before = torch.rand(1)
+    torch.manual_seed(123)
+    a, b, c = PerActHead(seed=0), PerActHead(seed=0), PerActHead(seed=1)
+    assert torch.equal(torch.rand(1), before)
+    assert state_dict_sha256(a) == state_dict_sha256(b) != state_dict_sha256(c)
+    assert state_dict_sha256(PerActHead(seed=0, depth=2)) != state_dict_sha256(a)  # architecture in the hash
+
+
+def test_head_parameters_fit_the_families_checkpoint_budget():
+    params = sum(p.numel() for p in PerActHead().parameters())
+    assert params * 4 < 8e6, f"{params} float32 parameters exceed the PerAct-style family's 8 MB"
+
+
+def test_head_refuses_inputs_of_the_wrong_shape():
+    head = PerActHead()
+    x, p, t = _inputs(1)
+    with pytest.raises(ValueError, match=r"expected a \(B, 10, 50, 50, 50\)"):
+        head(x[:, :, :40], p, t)
+    with pytest.raises(ValueError, match="proprio must be"):
+        head(x, torch.zeros(1, 3), t)
+    with pytest.raises(ValueError, match="must be a multiple of the patch size"):
+        PerActHead(voxels=48)
+
+
+def test_keyframe_targets_name_the_voxel_bins_and_states_of_a_keyframe():
+    kf = Keyframe((0.51, -0.03, 0.105), (36, 0, 40), gripper_open=False, avoid_collisions=True)
+    t = keyframe_targets(kf)
+    assert np.unravel_index(t["translation"], (50, 50, 50)) == (25, 23, 5)
+    assert (t["rot_x"], t["rot_y"], t["rot_z"], t["gripper"], t["collision"]) == (36, 0, 40, 0, 1)
+
+
+# ---------------------------------------------------------------- the policy
+
+
+@pytest.fixture(scope="module")
+def env_and_obs():
+    import uanb.sim.rlbench as rlb
+
+    env = rlb.make("reach_target")
+    obs, _ = env.reset(seed=rlb.seeds("validation", 1)[0])
+    yield env, obs
+    env.close()
+
+
+def test_policy_decodes_the_six_heads_in_order_into_a_keyframe(env_and_obs):
+    env, obs = env_and_obs
+    policy = PerActPolicy(PerActHead(seed=3))
+    decoder = Decoder(greedy())
+    action = policy.act(obs, decoder, env)
+    assert isinstance(action, Keyframe)
+    assert [c.head for c in decoder.choices] == list(HEADS)
+    logits = policy.logits(obs, env.steps)
+    ijk = np.unravel_index(int(np.argmax(logits["translation"])), (50, 50, 50))
+    np.testing.assert_allclose(action.position, voxel_to_world(np.array(ijk)))
+    assert action.rotation == tuple(int(np.argmax(logits[h])) for h in ("rot_x", "rot_y", "rot_z"))
+    assert action.gripper_open == bool(np.argmax(logits["gripper"]) == 1)
+    assert in_workspace(np.array(action.position))
+
+
+def test_policy_memo_reuses_the_same_read_only_logits_within_a_seed(env_and_obs):
+    env, obs = env_and_obs
+    policy = PerActPolicy(PerActHead(seed=3))
+    policy.begin_episode("reach_target", 1)
+    a = policy.logits(obs, 0)
+    assert policy.logits(obs, 0)["translation"] is a["translation"]
+    assert not a["translation"].flags.writeable
+    assert policy.logits(obs, 1)["translation"] is not a["translation"]  # the keyframe index is an input
+    policy.begin_episode("reach_target", 2)
+    assert policy.logits(obs, 0)["translation"] is not a["translation"]
+    fresh = PerActPolicy(PerActHead(seed=3), memo=False).logits(obs, 0)
+    np.testing.assert_array_equal(fresh["translation"], a["translation"])
+
+
+def test_ua_methods_move_only_the_translation_and_calibration_scores_the_experts_cells(env_and_obs):
+    env, obs = env_and_obs
+    policy = PerActPolicy(PerActHead(seed=3))
+    for method in (ua(0.05, calibrated=False, heads=("translation",)),
+                   sparse(0.05, calibrated=False, heads=("translation",), search_size=10, search_step=1)):
+        d = Decoder(method)
+        policy.act(obs, d, env)
+        assert all(c.index == c.greedy_index for c in d.choices if c.head != "translation")
+    expert = env.oracle_action()
+    cal = policy.calibration_logits(obs, expert, env)
+    assert list(cal) == list(HEADS)
+    assert {h: cal[h][1] for h in HEADS} == keyframe_targets(expert)
+
+
+# ---------------------------------------------------------------- keyframe demonstrations
+
+
+def test_keyframe_sets_are_cached_under_the_rlbench_simulator_version(train_data):
+    from uanb.sim.rlbench.physics import RLBENCH_SIM_VERSION
+
+    path = demo_io.path_of(demo_io.DemoSet("reach_target", "train", 3))
+    assert path.parent.name == RLBENCH_SIM_VERSION and path.is_file()
+    assert train_data.tasks() == sorted(TASKS)
+    assert len(train_data) == len(train_data.rows["position"]) == len(train_data.offset) - 1
+    assert set(train_data.rows["step"][train_data.rows["task"] == "reach_target"]) == {0}
+
+
+def test_the_weighted_1cm_cloud_gives_the_2cm_grid_of_the_raw_cloud(env_and_obs):
+    _, obs = env_and_obs
+    cloud = PointCloud(obs["point_cloud"], obs["point_colors"])
+    direct = voxelise(cloud)
+    fine = voxelise(cloud, keyframes.FINE_VOXELS)
+    via = keyframes.voxel_grid(fine.points.astype(np.float16).astype(np.float32), fine.rgb,
+                               fine.counts.astype(float))
+    np.testing.assert_array_equal(via.index, direct.index)
+    # a point on a 2 cm boundary can fall on either side at float32 rounding: a few voxels differ by one
+    assert via.counts.sum() == direct.counts.sum() and np.mean(via.counts != direct.counts) < 0.01
+    assert np.median(np.abs(via.points - direct.points)) < 5e-4  # float16 storage (m)
+    assert np.abs(via.rgb.astype(int) - direct.rgb.astype(int)).max() <= 1
+    with pytest.raises(ValueError, match="weights must be"):
+        voxelise(cloud, weights=-np.ones(len(cloud.points)))
+
+
+def test_augmentation_moves_cloud_and_keyframe_by_one_rigid_motion(train_data):
+    rng = np.random.default_rng(0)
+    pts, rgb, cnt = train_data.cloud(0)
+    pos, rot = train_data.rows["position"][0], train_data.rows["rotation"][0]
+    near = np.sort(np.linalg.norm(pts - pos, axis=1))[:20]
+    for _ in range(5):
+        p2, c2, n2, pos2, rot2 = keyframes.augment(pts, rgb, cnt, pos, rot, rng)
+        assert np.all(in_workspace(p2)) and in_workspace(pos2)
+        # distances from the keyframe to the cloud's nearest points are unchanged (up to float32)
+        np.testing.assert_allclose(np.sort(np.linalg.norm(p2 - pos2, axis=1))[:20], near, atol=1e-4)
+    # pointing down, yaw 20°: Euler (180°, 0°, 20°) → bins (0, 36, 40); a 45° yaw adds 9 bins
+    assert tuple(keyframes.transform_rotation(np.array([0, 36, 40]), 0.0)) == (0, 36, 40)
+    assert tuple(keyframes.transform_rotation(np.array([0, 36, 40]), 45.0)) == (0, 36, 49)
+    # the experts' Euler triplets are scipy's own (|pitch| ≤ 90°), so a zero yaw keeps every label
+    for bins in train_data.rows["rotation"]:
+        assert tuple(keyframes.transform_rotation(bins, 0.0)) == tuple(bins)
+    yaw, shift = keyframes.draw_transform(rng, np.array([0.5, 0.0, 0.3]))
+    assert abs(yaw) <= keyframes.MAX_YAW and np.all(np.abs(shift) <= keyframes.MAX_SHIFT)
+
+
+def test_batches_hold_the_targets_of_their_rows_without_augmentation(train_data):
+    batch = keyframes.make_batch(train_data, [0, 1], None)
+    assert batch["voxels"].shape == (2, 10, 50, 50, 50) and batch["proprio"].shape == (2, 2)
+    for b, i in enumerate([0, 1]):
+        ijk = np.unravel_index(batch["translation"][b], (50, 50, 50))
+        np.testing.assert_allclose(voxel_to_world(np.array(ijk)), train_data.rows["position"][i],
+                                   atol=VOXEL_SIZE / 2 + 1e-6)
+        assert batch["voxels"][b, 6].sum() > 100  # occupied voxels
+    assert np.all(batch["voxels"][:, 7:] >= 0) and BOUNDS.shape == (3, 2)
+
+
+# ---------------------------------------------------------------- pre-training
+
+
+def test_mini_pretraining_lowers_the_loss_and_exports_a_loadable_head(mini_run, train_data, tmp_path):
+    result, lines = mini_run
+    before = peract.evaluate_loss(peract.head_for(MINI, result.head.vocabulary), train_data, bf16=False)
+    after = peract.evaluate_loss(result.head, train_data, bf16=False)
+    assert after["total"] < before["total"], (before, after)
+    assert [p["step"] for p in result.loop.curve] == [3, 6]
+    assert {"val_translation", "val_rotation", "val_gripper", "val_collision"} <= set(result.loop.curve[0])
+    assert "reach" in result.head.vocabulary and "slide" in result.head.vocabulary
+    pt = peract.export(result, "peract-mini", out_dir=tmp_path)
+    loaded = peract.load_head("peract-mini", tmp_path)
+    assert state_dict_sha256(loaded) == state_dict_sha256(result.head)
+    assert loaded.vocabulary == result.head.vocabulary
+    data = pt.read_bytes()
+    pt.write_bytes(data[:-1] + bytes([data[-1] ^ 0xFF]))
+    with pytest.raises(ValueError, match="does not match the sha256"):
+        peract.load_head("peract-mini", tmp_path)
+    with pytest.raises(FileNotFoundError, match="make pretrain"):
+        peract.load_head("peract-absent", tmp_path)
+
+
+def test_peract_config_refuses_unknown_tasks_and_round_trips():
+    with pytest.raises(ValueError, match="not RLBench-style tasks"):
+        peract.PerActTrainConfig(tasks=("stack-block-pyramid-seq-seen-colors",))
+    cfg = dataclasses.replace(MINI, architecture=(("depth", 2),))
+    assert peract.PerActTrainConfig.from_dict(cfg.to_dict()) == cfg
+    assert peract.head_for(cfg, []).depth == 2
