@@ -89,3 +89,32 @@ def test_a_shared_decode_cache_gives_the_same_choices_and_softmaxes_each_array_o
     d = Decoder(greedy(), temps, cache=cache)
     d.choose("pick", pick.copy(), PICK_GRID)
     assert len(calls) == 5
+
+
+def test_the_authors_probability_division_is_its_own_distribution_and_cache_entry():
+    """softmax(softmax(z) / T) ≠ softmax(z / T): a decoder of the authors' variant and one of the
+    paper's calibrated model see different p̃ from the same logits, even through one cache."""
+    from uanb.calibration import apply_temperature, divide_probabilities
+    from uanb.evaluate import sparse
+    from uanb.evaluate.decoding import DecodeCache, Decoder
+    from uanb.geometry import Grid
+
+    rng = np.random.default_rng(0)
+    z = (3.0 * rng.standard_normal((12, 12, 12))).astype(np.float32)
+    grid = Grid(shape=(12, 12, 12))
+    paper = sparse(2.0, calibrated=True, search_size=6, search_step=1, name="paper")
+    authors = sparse(2.0, divide_probabilities=True, search_size=6, search_step=1, name="authors")
+    assert authors.divides_probabilities and authors.uses_fitted_temperatures
+    assert not paper.divides_probabilities
+    cache = DecodeCache()
+    temps = {"t": 2.0}
+    a = Decoder(paper, temps, keep=True, cache=cache).choose("t", z, grid)
+    b = Decoder(authors, temps, keep=True, cache=cache).choose("t", z, grid)
+    np.testing.assert_allclose(a.probs, apply_temperature(z, 2.0, event_ndim=3), rtol=1e-5)
+    np.testing.assert_allclose(b.probs, divide_probabilities(z, 2.0, event_ndim=3), rtol=1e-5)
+    # inputs of the second softmax lie in [0, 1/T]: the ratio of any two probabilities is at most e^(1/T)
+    assert b.probs.max() / b.probs.min() <= np.exp(0.5) * (1 + 1e-5)
+    assert a.greedy_index == b.greedy_index  # the argmax is the same
+    assert b.entropy > a.entropy
+    with pytest.raises(ValueError, match="needs the fitted temperatures"):
+        sparse(2.0, calibrated=False, divide_probabilities=True)

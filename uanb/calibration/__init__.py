@@ -3,7 +3,7 @@
 Public API (numpy arrays or torch tensors in; only numpy and scipy needed):
 
 - :func:`fit_temperature`, :class:`TemperatureFit`, :class:`TemperatureScaler`,
-  :func:`apply_temperature`, :func:`iter_row_chunks`, :func:`nll_profile`,
+  :func:`apply_temperature`, :func:`divide_probabilities`, :func:`iter_row_chunks`, :func:`nll_profile`,
   :class:`TemperatureBoundWarning`
 - :func:`expected_calibration_error`, :func:`maximum_calibration_error`,
   :func:`debiased_calibration_error`, :func:`negative_log_likelihood`, :func:`brier_score`,
@@ -31,6 +31,7 @@ from .temperature import (
     TemperatureFit,
     TemperatureScaler,
     apply_temperature,
+    divide_probabilities,
     fit_temperature,
     iter_row_chunks,
     nll_profile,
@@ -44,6 +45,7 @@ __all__ = [
     "TemperatureFit",
     "TemperatureScaler",
     "apply_temperature",
+    "divide_probabilities",
     "bootstrap_interval",
     "grouped_bootstrap_interval",
     "brier_score",

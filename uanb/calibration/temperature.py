@@ -323,6 +323,18 @@ def apply_temperature(logits: Any, temperature: float, event_ndim: int = 1) -> A
     return flat.reshape(shape)
 
 
+def divide_probabilities(logits: Any, temperature: float, event_ndim: int = 1) -> Any:
+    """softmax(softmax(logits) / T) over the trailing ``event_ndim`` axes: what the authors'
+    PerAct deployment code computed (it divides the *probabilities* by T, then applies a second
+    softmax), not the paper's calibrated model softmax(logits / T) (:func:`apply_temperature`).
+
+    The second softmax's inputs lie in [0, 1/T], so any two actions differ by at most a factor
+    e^{1/T}: over 125 000 voxels the result is almost uniform, and a neighbourhood sum over it
+    counts above-average voxels rather than weighing probability mass.
+    """
+    return apply_temperature(apply_temperature(logits, 1.0, event_ndim), temperature, event_ndim)
+
+
 # ----------------------------------------------------------------------------- the fit
 @dataclass
 class _Newton:

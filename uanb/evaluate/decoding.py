@@ -2,7 +2,8 @@
 
 A policy calls :meth:`Decoder.choose` once per action head, in its own order, because a later
 head may depend on an earlier choice (CLIPort's place map is computed around the chosen pick).
-For each head the decoder computes p̃ = softmax(logits / T_head) over the head's grid, picks an
+For each head the decoder computes p̃ = softmax(logits / T_head) over the head's grid (for the
+authors' deployed PerAct variant, softmax(softmax(logits) / T_head)), picks an
 index with the method's selector, and records the chosen cell's calibrated probability, the
 mass within τ of it (for neighbourhood methods) and the entropy H(p̃) in nats. A decoder made
 with ``keep=True`` also hands back, with each choice, the logits it was given and the calibrated
@@ -18,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from .._arrays import to_numpy
-from ..calibration import apply_temperature
+from ..calibration import apply_temperature, divide_probabilities
 from ..calibration.neighbourhood import mass_within
 from ..geometry import Grid
 from .methods import Method
@@ -58,11 +59,11 @@ class DecodeCache:
         from collections import OrderedDict
 
         self.size = int(size)
-        self._entries: OrderedDict[tuple[int, float], dict[str, Any]] = OrderedDict()
+        self._entries: OrderedDict[tuple[int, float, bool], dict[str, Any]] = OrderedDict()
 
-    def entry(self, logits: np.ndarray, temperature: float) -> dict[str, Any]:
-        """The entry of (``logits``, T): ``{"z": logits, ...}``, created empty when missing."""
-        key = (id(logits), float(temperature))
+    def entry(self, logits: np.ndarray, temperature: float, on_probabilities: bool = False) -> dict[str, Any]:
+        """The entry of (``logits``, T, where T applies): ``{"z": logits, ...}``, created empty when missing."""
+        key = (id(logits), float(temperature), bool(on_probabilities))
         found = self._entries.get(key)
         if found is not None and found["z"] is logits:
             self._entries.move_to_end(key)
@@ -95,18 +96,25 @@ class Decoder:
         return self.method.temperature_for(head, self.temperatures)
 
     def probabilities(self, head: str, logits: Any, grid: Grid) -> np.ndarray:
-        """p̃ = softmax(logits / T_head) over ``grid``, what the selector sees (no choice recorded)."""
-        return apply_temperature(_checked(head, logits, grid), self.temperature(head), event_ndim=grid.ndim)
+        """p̃ = softmax(logits / T_head) over ``grid`` (or softmax(softmax(logits) / T_head) for a
+        method that divides the probabilities), what the selector sees (no choice recorded)."""
+        return self._probabilities(_checked(head, logits, grid), self.temperature(head), grid)
+
+    def _probabilities(self, z: np.ndarray, t: float, grid: Grid) -> np.ndarray:
+        if self.method.divides_probabilities:
+            return divide_probabilities(z, t, event_ndim=grid.ndim)
+        return apply_temperature(z, t, event_ndim=grid.ndim)
 
     def choose(self, head: str, logits: Any, grid: Grid) -> HeadChoice:
         """Select an index of ``grid`` for ``head`` from its logits (shape = grid.shape)."""
         z = _checked(head, logits, grid)
         t = self.temperature(head)
-        e = self.cache.entry(z, t) if self.cache is not None else {"z": z}
+        divided = self.method.divides_probabilities
+        e = self.cache.entry(z, t, divided) if self.cache is not None else {"z": z}
         if "p" not in e:
-            e["p"] = p = apply_temperature(z, t, event_ndim=grid.ndim)
+            e["p"] = p = self._probabilities(z, t, grid)
             e["greedy"] = tuple(int(i) for i in np.unravel_index(int(np.argmax(p)), grid.shape))
-            e["entropy"] = entropy(z, t)
+            e["entropy"] = entropy(np.log(np.maximum(p, np.finfo(p.dtype).tiny)), 1.0) if divided else entropy(z, t)
             e["selected"] = {}
         p, greedy_index = e["p"], e["greedy"]
         index, mass = greedy_index, None

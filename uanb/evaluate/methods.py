@@ -18,7 +18,9 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 SELECTORS = ("greedy", "ua", "sparse", "gaussian")
-TEMPERATURE_MODES = ("one", "fitted")
+#: "one": softmax(z); "fitted": softmax(z / T), the paper's calibrated model; "fitted_on_probabilities":
+#: softmax(softmax(z) / T), what the authors' PerAct code deployed (:func:`uanb.calibration.divide_probabilities`)
+TEMPERATURE_MODES = ("one", "fitted", "fitted_on_probabilities")
 
 
 @dataclass(frozen=True)
@@ -63,7 +65,12 @@ class Method:
     @property
     def uses_fitted_temperatures(self) -> bool:
         """Whether the method applies the temperatures fitted on calibration demonstrations."""
-        return self.temperature == "fitted"
+        return self.temperature in ("fitted", "fitted_on_probabilities")
+
+    @property
+    def divides_probabilities(self) -> bool:
+        """Whether T divides the probabilities (then a second softmax) instead of the logits."""
+        return self.temperature == "fitted_on_probabilities"
 
     def temperature_for(self, head: str, fitted: Mapping[str, float]) -> float:
         """T for ``head``: its fitted temperature if the method uses them, else 1.
@@ -114,10 +121,14 @@ def ua(tau: float, calibrated: bool = True, heads: tuple[str, ...] | None = None
 
 
 def sparse(tau: float, calibrated: bool = True, heads: tuple[str, ...] | None = None,
-           name: str | None = None, **settings: Any) -> Method:
-    """The paper's Algorithm 2 (PerAct's sparse search) with its settings (alpha, k, ...)."""
+           name: str | None = None, divide_probabilities: bool = False, **settings: Any) -> Method:
+    """The paper's Algorithm 2 (PerAct's sparse search) with its settings (alpha, k, ...);
+    ``divide_probabilities``: the authors' deployed variant, softmax(softmax(z) / T)."""
     label = name or f"sparse_{'calibrated' if calibrated else 'uncalibrated'}"
-    return Method(label, "sparse", "fitted" if calibrated else "one", heads, float(tau), sparse=settings)
+    if divide_probabilities and not calibrated:
+        raise ValueError("dividing the probabilities by T needs the fitted temperatures (calibrated=True)")
+    mode = "fitted_on_probabilities" if divide_probabilities else ("fitted" if calibrated else "one")
+    return Method(label, "sparse", mode, heads, float(tau), sparse=settings)
 
 
 def gaussian(sigma: float, radius: int | None = None, calibrated: bool = True,

@@ -74,7 +74,8 @@ class StudyFamily:
     ``policy_factory(weights, bf16)`` returns a picklable zero-argument factory of the policy;
     ``reliability_radius`` is the neighbourhood event's radius in ``tau_unit``; ``metric`` is the
     summary column the τ sweep maximises (``"reward"``, or ``"success"`` for tasks scored by
-    success alone); ``tasks`` are the family's evaluation tasks.
+    success alone); ``tasks`` are the family's evaluation tasks; ``shared_temperature`` fits one
+    T for all heads of a task on the sum of their NLLs.
     """
 
     name: str
@@ -93,6 +94,10 @@ class StudyFamily:
     primary_variant: str  # the variant of the primary comparison (against greedy)
     tasks: tuple[str, ...] = ()
     metric: str = "reward"
+    #: one temperature for all heads per task (PerAct and RVT style), else one per head
+    shared_temperature: bool = False
+    #: the simulator version the family's tasks run on ("" → the Ravens-style simulator's)
+    sim_version: str = ""
 
     def __post_init__(self) -> None:
         if self.metric not in ("reward", "success"):
@@ -246,10 +251,11 @@ def spooled_seeds(policy: Any, task: str, split: str, n_demos: int, run_dir: Pat
 
 # -- 2. temperatures and reliability ----------------------------------------------------------
 
-def fit(data: Mapping[str, HeadData], first: int | None = None, **identity: Any) -> PolicyCalibration:
-    """A :class:`~uanb.calibration.PolicyCalibration` (one T per head) on the ``first``
-    demonstrations of ``data`` (all when None); ``identity``: its checkpoint_hash, task, n_demos
-    and seeds (blank when not given)."""
+def fit(data: Mapping[str, HeadData], first: int | None = None, shared: bool = False,
+        **identity: Any) -> PolicyCalibration:
+    """A :class:`~uanb.calibration.PolicyCalibration` (one T per head, or one ``shared`` by all
+    heads) on the ``first`` demonstrations of ``data`` (all when None); ``identity``: its
+    checkpoint_hash, task, n_demos and seeds (blank when not given)."""
     sliced = {}
     for h, d in data.items():
         d = d.first(first)
@@ -257,7 +263,7 @@ def fit(data: Mapping[str, HeadData], first: int | None = None, **identity: Any)
             raise ValueError(f"head {h!r}: no calibration rows among the first {first} demonstrations")
         sliced[h] = (d.logits, d.targets)
     defaults = {"checkpoint_hash": "", "task": "", "n_demos": -1 if first is None else int(first)}
-    return PolicyCalibration(**{**defaults, **identity}).fit(sliced)
+    return PolicyCalibration(**{**defaults, **identity}, shared=bool(shared)).fit(sliced)
 
 
 def reliability(d: HeadData, grid: Grid, temperature: float, radius: float
@@ -480,8 +486,8 @@ class Study:
                 if data is None:
                     data = self.calibration_data(task, pool)
                     seeds = spooled_seeds(self.policy, task, "calibration", pool, self.run_dir)
-                cal = fit(data, None if n >= pool else n, checkpoint_hash=checkpoint, task=task, n_demos=n,
-                          seeds=seeds[:n])
+                cal = fit(data, None if n >= pool else n, shared=self.family.shared_temperature,
+                          checkpoint_hash=checkpoint, task=task, n_demos=n, seeds=seeds[:n])
                 store.put(cal)
             out[n] = cal
         return out
@@ -534,7 +540,8 @@ class Study:
                         cal = cals[n]
                     else:
                         data = data or self.calibration_data(task, n_max)
-                        cal = fit({h: d.demos(k * n, n) for h, d in data.items()})
+                        cal = fit({h: d.demos(k * n, n) for h, d in data.items()},
+                                  shared=self.family.shared_temperature)
                     for h in self.family.heads:
                         t = cal.temperature(h)
                         nll = heldout_nll(held[h], t)
@@ -633,7 +640,8 @@ class Study:
         from .preregistration import make_plan
 
         seeds = splits.seeds(split, n_episodes)
-        return make_plan(self.policy.checkpoint_hash, SIM_VERSION, {t: temperatures.get(t, {}) for t in tasks},
+        return make_plan(self.policy.checkpoint_hash, self.family.sim_version or SIM_VERSION,
+                         {t: temperatures.get(t, {}) for t in tasks},
                          [m.to_dict() for m in self.family.final_methods(taus)], {t: seeds for t in tasks})
 
     def test(self, tasks: Sequence[str], n_episodes: int, taus: dict[str, float],

@@ -220,7 +220,10 @@ def authors_peract_probs(logits: Any, temperature: float) -> np.ndarray:
     *probabilities* p ∈ [0, 1] by T ≥ 1 leaves the second softmax's inputs in [0, 1/T], so any
     two actions differ by at most a factor e^{1/T}: over 10⁶ voxels it is almost flat.
     """
-    return softmax_grid(softmax_grid(logits, 1.0), temperature)
+    from ..calibration import divide_probabilities
+
+    z = np.asarray(logits, dtype=np.float64)
+    return divide_probabilities(z, temperature, event_ndim=z.ndim)
 
 
 def authors_example_logits(rng: np.random.Generator, shape: tuple[int, int, int] = (100, 100, 100)) -> np.ndarray:
