@@ -8,6 +8,7 @@ episodes of reach_target and slide_block_to_color_target (a few seconds on one c
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -234,15 +235,22 @@ def test_mini_pretraining_lowers_the_loss_and_exports_a_loadable_head(mini_run, 
     assert {"val_translation", "val_rotation", "val_gripper", "val_collision"} <= set(result.loop.curve[0])
     assert "reach" in result.head.vocabulary and "slide" in result.head.vocabulary
     pt = peract.export(result, "peract-mini", out_dir=tmp_path)
-    loaded = peract.load_head("peract-mini", tmp_path)
+    from uanb.heads.pretrained import load_peract, peract_policy
+
+    loaded = load_peract("peract-mini", tmp_path)
     assert state_dict_sha256(loaded) == state_dict_sha256(result.head)
     assert loaded.vocabulary == result.head.vocabulary
+    meta = json.loads((tmp_path / "peract-mini.json").read_text())
+    assert meta["config"] == MINI.to_dict() and meta["best_step"] in (3, 6)
+    assert meta["parameters"] == sum(p.numel() for p in loaded.parameters())
     data = pt.read_bytes()
     pt.write_bytes(data[:-1] + bytes([data[-1] ^ 0xFF]))
-    with pytest.raises(ValueError, match="does not match the sha256"):
-        peract.load_head("peract-mini", tmp_path)
+    with pytest.raises(ValueError, match="does not match its provenance"):
+        load_peract("peract-mini", tmp_path)
     with pytest.raises(FileNotFoundError, match="make pretrain"):
-        peract.load_head("peract-absent", tmp_path)
+        load_peract("peract-absent", tmp_path)
+    with pytest.raises(FileNotFoundError, match="make pretrain"):
+        peract_policy("peract-absent")
 
 
 def test_peract_config_refuses_unknown_tasks_and_round_trips():
@@ -251,3 +259,37 @@ def test_peract_config_refuses_unknown_tasks_and_round_trips():
     cfg = dataclasses.replace(MINI, architecture=(("depth", 2),))
     assert peract.PerActTrainConfig.from_dict(cfg.to_dict()) == cfg
     assert peract.head_for(cfg, []).depth == 2
+
+
+# ---------------------------------------------------------------- the study's configuration
+
+
+def test_study_variants_are_the_papers_sparse_search_the_exact_sum_and_the_authors_division():
+    from uanb.studies import peract as st
+
+    assert [m.name for m in st.PERACT.final_methods({v.name: 5.0 for v in st.VARIANTS})] == [
+        "greedy", "sparse_T1", "sparse_cal", "exact_T1", "exact_cal", "authors_division"]
+    cal = st.ua_method("sparse_cal", 5.0)
+    assert (cal.selector, cal.temperature, cal.heads, cal.tau) == ("sparse", "fitted", ("translation",), 0.05)
+    assert cal.sparse == {"alpha": None, "k": 4000, "search_size": 10, "search_step": 1}  # D = 20 cm, 2 cm stride
+    assert st.ua_method("sparse_T1", 3.0).temperature == "one"
+    exact = st.ua_method("exact_cal", 4.0)
+    assert (exact.selector, exact.metric, exact.tau) == ("ua", "l2", 0.04)
+    authors = st.ua_method("authors_division", 5.0)
+    assert authors.divides_probabilities and authors.selector == "sparse"
+    assert st.PERACT.shared_temperature and st.PERACT.metric == "success"
+    assert "reach_target" in st.SEPARATE_TASKS and "reach_target" not in st.PAPER_TASKS
+    assert set(st.PAPER_TASKS) | set(st.SEPARATE_TASKS) == set(st.TASKS)
+
+
+def test_a_shared_temperature_reports_each_heads_own_nll():
+    from uanb.calibration import PolicyCalibration
+
+    rng = np.random.default_rng(0)
+    z1, z2 = 4 * rng.standard_normal((40, 30)), 4 * rng.standard_normal((40, 5))
+    t1, t2 = z1.argmax(1), rng.integers(0, 5, 40)  # head 1 right and over-confident, head 2 noise
+    cal = PolicyCalibration("h", "t", 40, shared=True).fit({"a": (z1, t1), "b": (z2, t2)})
+    assert cal.temperature("a") == cal.temperature("b")
+    assert set(cal.diagnostics_) == {"shared", "a", "b"}
+    total = cal.diagnostics_["a"]["nll_after"] + cal.diagnostics_["b"]["nll_after"]
+    assert total == pytest.approx(cal.diagnostics_["shared"]["nll_after"], rel=1e-6)  # the sum it minimised

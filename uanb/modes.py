@@ -31,6 +31,18 @@ CLIPORT_STUDY: dict[str, dict[str, Any]] = {
               "test_chunk": 25},
 }
 
+#: The PerAct-style study's sizes per mode (demonstrations and episodes per task; τ in centimetres);
+#: ``tasks`` empty means every RLBench-style task of the kit. ``n_greedy``: sweep seeds per task on
+#: which greedy's validation success decides whether the head is a real policy.
+PERACT_STUDY: dict[str, dict[str, Any]] = {
+    "quick": {"run_dir": "runs/peract-quick", "tasks": ["reach_target", "slide_block_to_color_target"],
+              "n_calibration": 2, "calibration_sizes": [1, 2], "n_holdout": 1, "n_validation": 1, "n_greedy": 1,
+              "taus_cm": [5], "n_test": 1, "test_chunk": 1},
+    "paper": {"run_dir": "runs/peract", "tasks": [], "n_calibration": 25, "calibration_sizes": [5, 10, 25],
+              "n_holdout": 10, "n_validation": 20, "n_greedy": 50, "taus_cm": [2, 3, 4, 5, 6], "n_test": 100,
+              "test_chunk": 10},
+}
+
 #: Study settings that only the command-line run uses (the notebooks read what it stored).
 STUDY_RUN_ONLY: tuple[str, ...] = ("test_chunk",)
 

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from ..artifacts import to_jsonable, write_atomic
-from .temperature import TemperatureFit, apply_temperature, fit_temperature
+from .temperature import TemperatureFit, apply_temperature, fit_temperature, nll_profile
 
 
 @dataclass
@@ -66,7 +66,13 @@ class PolicyCalibration:
             pairs = [args(h) for h in names]
             fit = fit_temperature([lg for lg, _ in pairs], [tg for _, tg in pairs])
             self.temperatures_ = {h: fit.temperature for h in names}
+            # each head's own NLL at T = 1 and at the shared T (the fit minimised their sum)
             self.diagnostics_ = {"shared": _diagnostics(fit)}
+            for h, (lg, tg) in zip(names, pairs):
+                before, after = nll_profile(lg, tg, (1.0, fit.temperature))
+                self.diagnostics_[h] = {"nll_before": float(before), "nll_after": float(after),
+                                        "rows": int(fit.n_samples), "converged": bool(fit.converged),
+                                        "at_bound": bool(fit.at_bound), "shared": True}
         else:
             self.temperatures_, self.diagnostics_ = {}, {}
             for h in names:

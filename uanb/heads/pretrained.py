@@ -4,8 +4,9 @@ Weights live in ``uanb/heads/weights/<name>.pt`` (a plain state dict, loaded wit
 ``torch.load(..., weights_only=True)``) beside ``<name>.json``, their provenance: the training
 configuration, the demonstration seeds and counts, the simulator version, the code commit, the
 sha256 of the file and of the state dict, the losses, the training curve and the wall time.
-:func:`load_cliport` refuses a file whose sha256 or vocabulary does not match its provenance.
-Retraining them is :func:`uanb.train.cliport.pretrain` (``make pretrain``): training sits
+:func:`load_cliport` and :func:`load_peract` refuse a file whose sha256 does not match its
+provenance. Retraining them is :func:`uanb.train.cliport.pretrain` and
+:func:`uanb.train.peract.pretrain` (``make pretrain``): training sits
 above the heads, so this module never imports it.
 """
 
@@ -22,6 +23,7 @@ import torch
 from .cliport import CLIPortHead, CLIPortPolicy, state_dict_sha256
 
 DEFAULT_CLIPORT = "cliport-ravens6-1000"
+DEFAULT_PERACT = "peract-rlbench11"
 
 
 def weights_dir() -> Path:
@@ -71,3 +73,39 @@ def load_cliport(name: str = DEFAULT_CLIPORT,
 def cliport_policy(name: str = DEFAULT_CLIPORT, bf16: bool = True) -> CLIPortPolicy:
     """A :class:`CLIPortPolicy` over the committed weights (picklable via this module function)."""
     return CLIPortPolicy(load_cliport(name), bf16=bf16, name=f"CLIPort-style head ({name})")
+
+
+def _checked_file(name: str, directory: Path, info: dict[str, Any]) -> Path:
+    path = directory / info["file"]
+    if not path.is_file():
+        raise FileNotFoundError(f"weights file {path} is missing; retrain with `make pretrain ARGS='--name {name}'`")
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    if digest != info["file_sha256"]:
+        raise ValueError(f"{path}: sha256 {digest[:12]}… does not match its provenance "
+                         f"({info['file_sha256'][:12]}…); the file was changed or corrupted")
+    return path
+
+
+def load_peract(name: str = DEFAULT_PERACT, directory: str | os.PathLike[str] | None = None):
+    """The committed PerAct-style head (its provenance rebuilds the architecture and vocabulary),
+    after checking its file and state-dict sha256."""
+    from .peract import PerActHead
+
+    directory = _directory(directory)
+    info = provenance(name, directory)
+    path = _checked_file(name, directory, info)
+    head = PerActHead(vocabulary=info["vocabulary"], **info["architecture"])
+    head.load_state_dict(torch.load(path, map_location="cpu", weights_only=True))
+    if state_dict_sha256(head) != info["state_dict_sha256"]:
+        raise ValueError(f"{name}: loaded state dict hash differs from its provenance")
+    return head.eval()
+
+
+def peract_policy(name: str = DEFAULT_PERACT, bf16: bool = True):
+    """A :class:`~uanb.heads.peract.PerActPolicy` over the committed weights ``name``, or over
+    ``directory/name`` when ``name`` holds a folder (picklable via this function)."""
+    from .peract import PerActPolicy
+
+    where = Path(name)
+    directory = where.parent if str(where.parent) not in ("", ".") else None
+    return PerActPolicy(load_peract(where.name, directory), bf16=bf16, name=f"PerAct-style head ({where.name})")

@@ -227,21 +227,6 @@ def export(result: PerActTrainResult, name: str, out_dir: Path | None = None,
     return pt
 
 
-def load_head(name: str, weights: Path | None = None) -> PerActHead:
-    """The committed head ``name`` (its provenance rebuilds the architecture and vocabulary)."""
-    directory = weights or weights_dir()
-    meta_path, pt = directory / f"{name}.json", directory / f"{name}.pt"
-    if not meta_path.is_file() or not pt.is_file():
-        raise FileNotFoundError(f"weights {name!r} are missing under {directory}: train them with "
-                                f"`make pretrain ARGS=\"--name {name}\"`")
-    meta = json.loads(meta_path.read_text())
-    if file_sha256(pt) != meta["file_sha256"]:
-        raise ValueError(f"{pt} does not match the sha256 its provenance records")
-    head = PerActHead(vocabulary=meta["vocabulary"], **meta["architecture"])
-    head.load_state_dict(torch.load(pt, map_location="cpu", weights_only=True))
-    return head.eval()
-
-
 #: the configuration of each trained head, by the name of its weights
 CONFIGS: dict[str, PerActTrainConfig] = {
     # 100 demonstrations per task of all 11 tasks; batch 8 ≈ 1 CPU-second per step in bf16 on this
