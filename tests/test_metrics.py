@@ -118,3 +118,25 @@ def test_summary_reports_every_metric():
 def test_bad_pairs_raise_a_value_error_naming_the_problem(conf, correct, kwargs, message):
     with pytest.raises(ValueError, match=message):
         expected_calibration_error(np.asarray(conf, dtype=float), np.asarray(correct), **kwargs)
+
+
+def test_bca_interval_of_the_upward_biased_ece_sits_lower_than_the_percentile_one():
+    """A calibrated model with few samples: the plug-in ECE is biased upward, so its bootstrap
+    replicates mostly exceed it; BCa moves the interval down by that bias and holds the estimate."""
+    from uanb.calibration import expected_calibration_error, grouped_bootstrap_interval
+
+    rng = np.random.default_rng(1)
+    groups = np.repeat(np.arange(20), 5)
+    c = rng.uniform(0, 1, len(groups))
+    k = rng.uniform(0, 1, len(groups)) < c
+
+    def ece(cc, kk):
+        return expected_calibration_error(cc, kk, 15)
+
+    point = ece(c, k)
+    pct = grouped_bootstrap_interval(ece, groups, c, k, n_resamples=500)
+    bca = grouped_bootstrap_interval(ece, groups, c, k, n_resamples=500, method="bca")
+    assert bca[0] <= point <= bca[1]
+    assert sum(bca) < sum(pct)
+    with pytest.raises(ValueError, match="method must be"):
+        grouped_bootstrap_interval(ece, groups, c, k, method="normal")

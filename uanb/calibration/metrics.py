@@ -211,13 +211,23 @@ def grouped_bootstrap_interval(
     n_resamples: int = 2000,
     confidence_level: float = 0.95,
     seed: int = 0,
+    method: str = "percentile",
 ) -> tuple[float, float]:
-    """Percentile bootstrap interval of ``metric(*arrays)`` resampling whole groups.
+    """Bootstrap interval of ``metric(*arrays)`` resampling whole groups.
 
     Rows of one group (for example the steps of one demonstration, which share a scene) are
     drawn together: each resample draws as many groups as there are, with replacement, and
     evaluates ``metric`` on the concatenation of their rows. Seeded by ``seed``.
+
+    ``method``: ``"percentile"``, or ``"bca"`` (bias-corrected and accelerated, by
+    :func:`scipy.stats.bootstrap` over the group labels, with its jackknife over groups). A
+    statistic biased upward at small n, as the plug-in ECE is, has a percentile interval that
+    can lie wholly above the estimate; BCa shifts the interval by the bootstrap's own bias. If
+    BCa is undefined (every resample on one side of the estimate) the basic interval
+    2θ̂ − q is returned instead.
     """
+    if method not in ("percentile", "bca"):
+        raise ValueError(f"method must be 'percentile' or 'bca', got {method!r}")
     g = np.asarray(groups)
     cols = [np.asarray(a) for a in arrays]
     if any(len(a) != len(g) for a in cols):
@@ -226,6 +236,8 @@ def grouped_bootstrap_interval(
     if len(ids) < 2:
         raise ValueError("a grouped bootstrap needs at least two groups")
     members = [np.flatnonzero(inverse == k) for k in range(len(ids))]
+    if method == "bca":
+        return _grouped_bca(metric, members, cols, n_resamples, confidence_level, seed)
     rng = np.random.default_rng(seed)
     stats = np.empty(n_resamples)
     for b in range(n_resamples):
@@ -234,3 +246,27 @@ def grouped_bootstrap_interval(
     alpha = (1.0 - confidence_level) / 2
     lo, hi = np.quantile(stats, [alpha, 1.0 - alpha])
     return float(lo), float(hi)
+
+
+def _grouped_bca(metric: Callable[..., float], members: list[np.ndarray], cols: list[np.ndarray],
+                 n_resamples: int, confidence_level: float, seed: int) -> tuple[float, float]:
+    import warnings
+
+    from scipy import stats
+
+    def on_groups(labels: np.ndarray) -> float:
+        rows = np.concatenate([members[int(k)] for k in labels])
+        return metric(*(a[rows] for a in cols))
+
+    labels = np.arange(len(members))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", stats.DegenerateDataWarning)
+        res = stats.bootstrap((labels,), on_groups, vectorized=False, n_resamples=n_resamples,
+                              confidence_level=confidence_level, method="BCa", rng=np.random.default_rng(seed))
+    lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
+    if np.isfinite(lo) and np.isfinite(hi):
+        return lo, hi
+    alpha = (1.0 - confidence_level) / 2
+    q_lo, q_hi = np.quantile(res.bootstrap_distribution, [alpha, 1.0 - alpha])
+    theta = on_groups(labels)
+    return float(2 * theta - q_hi), float(2 * theta - q_lo)

@@ -204,10 +204,10 @@ class CommittedStudy(Study):
         return out
 
     def heldout_rows(self, tasks: Sequence[str], n_calibration: int, n_holdout: int) -> list[dict[str, Any]]:
-        """The committed held-out ECE, NLL and Brier rows (with bootstrap intervals) of ``tasks``."""
-        self._check("n_calibration", n_calibration)
-        self._check("n_holdout", n_holdout)
-        return [r for r in self.body["heldout_metrics"] if r["task"] in tasks]
+        """Held-out ECE, NLL and Brier (with bootstrap intervals) of ``tasks``, recomputed from the
+        committed held-out tables (:func:`~uanb.studies.pipeline.heldout_metrics`), as a live study does."""
+        return [{"task": t, "head": h, "temperature": label, **heldout_metrics(table)}
+                for (t, h, label), table in self.heldout_tables(tasks, n_calibration, n_holdout).items()]
 
     def size_study(self, tasks: Sequence[str], sizes: Sequence[int], n_holdout: int) -> list[dict[str, Any]]:
         self._check("calibration_sizes", list(sizes))

@@ -326,16 +326,20 @@ def heldout_table(d: HeadData, grid: Grid, temperature: float, radius: float) ->
 def heldout_metrics(table: Mapping[str, np.ndarray], n_resamples: int = 2000, seed: int = 0
                     ) -> dict[str, float]:
     """Mean NLL, mean Brier and the ECE (15 equal-width bins) of both events of a
-    :func:`heldout_table`, each with a 95 % percentile bootstrap interval over demonstrations
-    (their steps resampled together; None with fewer than two demonstrations)."""
+    :func:`heldout_table`, each with a 95 % bootstrap interval over demonstrations (their steps
+    resampled together; None with fewer than two demonstrations): percentile for NLL and Brier,
+    bias-corrected (BCa, floored at 0) for the ECE, whose plug-in estimate is biased upward
+    at these sizes (a percentile interval could lie wholly above it)."""
     from ..calibration import grouped_bootstrap_interval
 
     out: dict[str, Any] = {"rows": int(len(table["demo"])), "demos": int(len(np.unique(table["demo"])))}
 
-    def interval(metric: Callable[..., float], *arrays: np.ndarray) -> tuple[float, float] | None:
+    def interval(metric: Callable[..., float], *arrays: np.ndarray, method: str = "percentile"
+                 ) -> tuple[float, float] | None:
         if out["demos"] < 2:
             return None  # one demonstration: no interval
-        return grouped_bootstrap_interval(metric, table["demo"], *arrays, n_resamples=n_resamples, seed=seed)
+        return grouped_bootstrap_interval(metric, table["demo"], *arrays, n_resamples=n_resamples, seed=seed,
+                                          method=method)
 
     for name in ("nll", "brier"):
         out[name] = float(np.mean(table[name]))
@@ -347,7 +351,8 @@ def heldout_metrics(table: Mapping[str, np.ndarray], n_resamples: int = 2000, se
             return expected_calibration_error(cc, kk, n_bins=ECE_BINS)
 
         out[f"ece_{event}"] = ece(c, k)
-        out[f"ece_{event}_ci"] = interval(ece, c, k)
+        ci = interval(ece, c, k, method="bca")
+        out[f"ece_{event}_ci"] = None if ci is None else (max(0.0, ci[0]), max(0.0, ci[1]))
     return out
 
 
@@ -471,13 +476,15 @@ class Study:
         demonstrations (see :meth:`calibrations_of`)."""
         return {task: self.calibrations_of(task, pool, (n_demos,))[n_demos] for task in tasks}
 
-    def calibrations_of(self, task: str, pool: int, sizes: Sequence[int]) -> dict[int, PolicyCalibration]:
+    def calibrations_of(self, task: str, pool: int, sizes: Sequence[int],
+                        data: Mapping[str, HeadData] | None = None) -> dict[int, PolicyCalibration]:
         """{n: calibration of ``task`` on the first n of ``pool`` demonstrations} for each n of
         ``sizes``, read from ``calibration.json`` or fitted and stored there (the first n of a
-        larger pool are the same demonstrations, so a fit is keyed by its size alone)."""
+        larger pool are the same demonstrations, so a fit is keyed by its size alone); ``data``:
+        the pool's spooled logits when the caller holds them already."""
         store, checkpoint = self.calibration_store, self.policy.checkpoint_hash
         out: dict[int, PolicyCalibration] = {}
-        data, seeds = None, []
+        seeds: list[int] = []
         for n in sizes:
             if n > pool:
                 raise ValueError(f"cannot fit on {n} demonstrations of a pool of {pool}")
@@ -485,6 +492,7 @@ class Study:
             if cal is None:
                 if data is None:
                     data = self.calibration_data(task, pool)
+                if not seeds:
                     seeds = spooled_seeds(self.policy, task, "calibration", pool, self.run_dir)
                 cal = fit(data, None if n >= pool else n, shared=self.family.shared_temperature,
                           checkpoint_hash=checkpoint, task=task, n_demos=n, seeds=seeds[:n])
@@ -531,15 +539,14 @@ class Study:
         rows = []
         n_max = max(sizes)
         for task in tasks:
-            cals = self.calibrations_of(task, n_max, sizes)
+            data = self.calibration_data(task, n_max)  # the pool, read once for every size and subset
+            cals = self.calibrations_of(task, n_max, sizes, data)
             held = self.calibration_data(task, n_holdout, split="holdout")
-            data = None
             for n in sizes:
                 for k in range(max(1, min(subsets, n_max // n))):
                     if k == 0:
                         cal = cals[n]
                     else:
-                        data = data or self.calibration_data(task, n_max)
                         cal = fit({h: d.demos(k * n, n) for h, d in data.items()},
                                   shared=self.family.shared_temperature)
                     for h in self.family.heads:
