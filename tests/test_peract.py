@@ -293,3 +293,26 @@ def test_a_shared_temperature_reports_each_heads_own_nll():
     assert set(cal.diagnostics_) == {"shared", "a", "b"}
     total = cal.diagnostics_["a"]["nll_after"] + cal.diagnostics_["b"]["nll_after"]
     assert total == pytest.approx(cal.diagnostics_["shared"]["nll_after"], rel=1e-6)  # the sum it minimised
+
+
+def test_expert_diagnostics_compare_each_keyframe_with_the_experts_and_change_nothing(env_and_obs):
+    """The diagnostics ask the oracle for its next keyframe; the episode (actions, motions, success)
+    is the same with and without them, and the compact record keeps the errors."""
+    from uanb.evaluate.policy import run_episode
+    from uanb.evaluate.records import compact, expand
+
+    env, _ = env_and_obs
+    seed = 11_000 + 3
+    head = PerActHead(seed=5)
+    runs = [run_episode(env, PerActPolicy(head, expert_diagnostics=flag), greedy(), {}, "reach_target", seed)
+            for flag in (True, False)]
+    strip = [[{k: v for k, v in s.items() if k != "diagnostics"} for s in r["step_records"]] for r in runs]
+    assert strip[0] == strip[1] and runs[0]["success"] == runs[1]["success"]
+    diag = runs[0]["step_records"][0]["diagnostics"]
+    assert set(diag) == {"translation_error_m", "rotation_error_bins", "gripper_match", "collision_match"}
+    assert diag["translation_error_m"] >= 0 and 0 <= diag["rotation_error_bins"] <= 36
+    assert runs[0]["step_records"][0]["outcome"] in ("reached", "blocked", "unreachable", "timeout")
+    back = expand(json.loads(json.dumps(compact(runs[0]))))
+    assert back["step_records"][0]["diagnostics"]["rotation_error_bins"] == diag["rotation_error_bins"]
+    assert back["step_records"][0]["diagnostics"]["translation_error_m"] == pytest.approx(
+        diag["translation_error_m"], rel=1e-5)

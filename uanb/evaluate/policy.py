@@ -56,7 +56,7 @@ def run_episode(env: Any, policy: Policy, method: Method, temperatures: Mapping[
             "action": to_jsonable(action),
             "heads": [c.to_dict() for c in decoder.choices],
             "reward": float(reward),
-            "outcome": to_jsonable(info.get("outcome")),
+            "outcome": to_jsonable(info.get("outcome", info.get("motion"))),  # RLBench-style: the motion's status
             **({"diagnostics": diagnostics} if diagnostics is not None else {}),
         })
     if "success" not in info:

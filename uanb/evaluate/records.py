@@ -7,8 +7,10 @@ keeps what the kit's tables and figures read, and nothing that can be recomputed
 * the episode: task, seed, method, config id, checkpoint (first 16 hex digits), reward and
   success (exact), steps, truncated;
 * per step: outcome, reward (exact), the pick's offset from the nearest goal object's centre
-  (millimetres, 0.01 mm), and per head its chosen and greedy cell, confidence, entropy and
-  neighbourhood mass (6 significant digits);
+  (millimetres, 0.01 mm), any other diagnostics of the policy (``diag``; floats to 6
+  significant digits: e.g. the PerAct-style head's errors against the expert's keyframe), and
+  per head its chosen and greedy cell, confidence, entropy and neighbourhood mass (6
+  significant digits);
 * ``distractors``: whether the task has distractor objects.
 
 :func:`expand` turns a compact record back into the shape :func:`~uanb.evaluate.summarize` and
@@ -41,7 +43,10 @@ def compact(record: Mapping[str, Any], distractors: bool | None = None) -> dict[
     """The compact form of one engine record (see the module docstring)."""
     steps = []
     for s in record["step_records"]:
-        offset = (s.get("diagnostics") or {}).get("pick_offset_m")
+        diagnostics = s.get("diagnostics") or {}
+        offset = diagnostics.get("pick_offset_m")
+        extra = {k: (_round(v) if isinstance(v, float) else v) for k, v in sorted(diagnostics.items())
+                 if k not in ("pick_offset_m", "target")}
         steps.append({
             "outcome": s.get("outcome"),
             "reward": float(s.get("reward", 0.0)),
@@ -49,6 +54,7 @@ def compact(record: Mapping[str, Any], distractors: bool | None = None) -> dict[
             "heads": [{"head": h["head"], "index": list(h["index"]), "greedy": list(h["greedy_index"]),
                        "confidence": _round(h["confidence"]), "entropy": _round(h["entropy"]),
                        "mass": _round(h.get("neighbourhood_mass"))} for h in s.get("heads", [])],
+            **({"diag": extra} if extra else {}),
         })
     task = record["task"]
     return {"v": COMPACT_VERSION, "task": task, "seed": int(record["seed"]), "method": record["method"],
@@ -67,7 +73,8 @@ def expand(row: Mapping[str, Any]) -> dict[str, Any]:
     for s in row["step_records"]:
         offset = s.get("offset_mm")
         steps.append({"outcome": s["outcome"], "reward": s["reward"],
-                      "diagnostics": {"pick_offset_m": None if offset is None else offset / 1000.0},
+                      "diagnostics": {"pick_offset_m": None if offset is None else offset / 1000.0,
+                                      **s.get("diag", {})},
                       "heads": [{"head": h["head"], "index": h["index"], "greedy_index": h["greedy"],
                                  "confidence": h["confidence"], "entropy": h["entropy"],
                                  "neighbourhood_mass": h["mass"]} for h in s["heads"]]})

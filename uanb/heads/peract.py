@@ -219,7 +219,8 @@ class PerActPolicy:
     synthetic = False
 
     def __init__(self, head: PerActHead | None = None, seed: int = 0, bf16: bool = False,
-                 name: str = "PerAct-style head", memo: bool = True, memo_size: int = 32) -> None:
+                 name: str = "PerAct-style head", memo: bool = True, memo_size: int = 32,
+                 expert_diagnostics: bool = True) -> None:
         from collections import OrderedDict
 
         self.head = (head or PerActHead(seed=seed)).eval()
@@ -227,6 +228,7 @@ class PerActPolicy:
             param.requires_grad_(False)
         self.bf16, self.name = bool(bf16), name
         self.memo, self.memo_size = bool(memo), int(memo_size)
+        self.expert_diagnostics = bool(expert_diagnostics)
         self._memo: OrderedDict[bytes, dict[str, np.ndarray]] = OrderedDict()
         self._memo_episode: tuple[str, int] | None = None
 
@@ -284,8 +286,22 @@ class PerActPolicy:
                         bool(chosen["gripper"][0] == 1), bool(chosen["collision"][0] == 1))
 
     def diagnose(self, obs: Mapping[str, Any], action, env) -> dict[str, Any]:
-        """Nothing privileged is read while acting (the expert's plan must not be advanced)."""
-        return {}
+        """Analysis only (privileged): how the chosen keyframe differs from the expert's next one
+        (:meth:`~uanb.sim.rlbench.env.RLBenchEnv.oracle_action`, asked once per step, so the k-th
+        step is compared with the expert's k-th keyframe from the state the policy reached).
+        ``translation_error_m`` (Euclidean, metres), ``rotation_error_bins`` (the largest
+        circular bin distance over the three axes), ``gripper_match``, ``collision_match``.
+        Asking the oracle moves nothing in the scene; ``expert_diagnostics=False`` skips it."""
+        if not self.expert_diagnostics:
+            return {}
+        from ..sim.rlbench.keyframe import Keyframe
+
+        expert, chosen = Keyframe.parse(env.oracle_action()), Keyframe.parse(action)
+        off = np.abs(np.asarray(chosen.rotation) - np.asarray(expert.rotation)) % ROTATION_BINS
+        return {"translation_error_m": float(np.linalg.norm(np.subtract(chosen.position, expert.position))),
+                "rotation_error_bins": int(np.minimum(off, ROTATION_BINS - off).max()),
+                "gripper_match": bool(chosen.gripper_open == expert.gripper_open),
+                "collision_match": bool(chosen.avoid_collisions == expert.avoid_collisions)}
 
     def calibration_logits(self, obs: Mapping[str, Any], expert_action, env) -> dict[str, tuple[np.ndarray, int]]:
         """Every head's logits at the expert's state and the expert's flat index on its grid."""
