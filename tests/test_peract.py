@@ -316,3 +316,56 @@ def test_expert_diagnostics_compare_each_keyframe_with_the_experts_and_change_no
     assert back["step_records"][0]["diagnostics"]["rotation_error_bins"] == diag["rotation_error_bins"]
     assert back["step_records"][0]["diagnostics"]["translation_error_m"] == pytest.approx(
         diag["translation_error_m"], rel=1e-5)
+
+
+# ---------------------------------------------------------------- the study's analyses
+
+
+def _record(task, method, seed, success, steps):
+    return {"task": task, "method": method, "seed": seed, "success": success, "reward": float(success),
+            "step_records": steps}
+
+
+def _step(outcome="reached", err=0.0, rot=0, grip=True, coll=True, index=(10, 10, 10), greedy=(10, 10, 10),
+          entropy=1.0):
+    return {"outcome": outcome, "diagnostics": {"translation_error_m": err, "rotation_error_bins": rot,
+                                                "gripper_match": grip, "collision_match": coll},
+            "heads": [{"head": "translation", "index": list(index), "greedy_index": list(greedy),
+                       "entropy": entropy}]}
+
+
+def test_the_first_wrong_keyframe_of_a_failed_episode_is_named_by_its_kind():
+    from uanb.studies import peract_analysis as pa
+
+    records = [
+        _record("t", "greedy", 1, False, [_step(), _step(err=0.08), _step(rot=5)]),
+        _record("t", "greedy", 2, False, [_step(rot=3), _step(outcome="blocked")]),
+        _record("t", "greedy", 3, False, [_step(outcome="unreachable", err=0.3)]),
+        _record("t", "greedy", 4, False, [_step(grip=False)]),
+        _record("t", "greedy", 5, False, [_step(err=0.02)]),  # within the voxel tolerance
+        _record("t", "greedy", 6, True, [_step(err=0.5)]),  # successes are not failures
+    ]
+    rows = {r["seed"]: r for r in pa.failed_keyframes(records)}
+    assert (rows[1]["keyframe"], rows[1]["kind"], rows[1]["translation_error_m"]) == (1, "translation", 0.08)
+    assert (rows[2]["keyframe"], rows[2]["kind"]) == (0, "rotation")
+    assert rows[3]["kind"] == "motion" and rows[4]["kind"] == "gripper"
+    assert (rows[5]["keyframe"], rows[5]["kind"]) == (None, "no keyframe off") and 6 not in rows
+    table = pa.failure_table(records)[0]
+    assert (table["episodes"], table["failures"], table["translation"], table["motion"]) == (6, 5, 1, 1)
+
+
+def test_translation_shift_and_entropy_against_gain():
+    from uanb.studies import peract_analysis as pa
+
+    records = []
+    for k, task in enumerate(("a", "b", "c", "d")):
+        for seed in range(4):
+            records.append(_record(task, "greedy", seed, seed < 2, [_step(entropy=1.0 + k)]))
+            records.append(_record(task, "ua", seed, seed < 2 + (k >= 2), [_step(index=(10, 12, 10))]))
+    shift = pa.translation_shift(records)
+    np.testing.assert_allclose(shift[("a", "ua")], [0.04] * 4)
+    np.testing.assert_allclose(shift[("a", "greedy")], [0.0] * 4)
+    out = pa.entropy_against_gain(records, ("a", "b", "c", "d"), "ua", n_resamples=50)
+    assert [r["max_entropy"] for r in out["rows"]] == [1.0, 2.0, 3.0, 4.0]
+    assert [r["gain"] for r in out["rows"]] == [0.0, 0.0, 0.25, 0.25]
+    assert out["spearman"]["rho"] > 0.8

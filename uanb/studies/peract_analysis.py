@@ -1,0 +1,123 @@
+"""The PerAct-style study's own analyses: which keyframe of a failed episode went wrong and how,
+how far UA moves the translation, and the paper's claim 5 (gain against maximum entropy).
+
+They read engine or expanded compact records: each step's ``diagnostics`` hold the chosen
+keyframe's errors against the expert's next keyframe (:meth:`uanb.heads.peract.PerActPolicy.diagnose`),
+``outcome`` the motion's status, and ``heads`` each head's chosen and greedy cell and entropy.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from ..evaluate.statistics import spearman_with_interval
+from ..sim.rlbench.geometry import VOXEL_SIZE
+
+#: a keyframe's translation counts as wrong beyond this distance from the expert's (m): one
+#: voxel's half-diagonal (what snapping to the 2 cm grid alone can cost) plus 1 cm
+TRANSLATION_TOLERANCE = float(np.sqrt(3) * VOXEL_SIZE / 2 + 0.01)
+#: and its rotation beyond this many 5° bins on some axis
+ROTATION_TOLERANCE_BINS = 1
+FAILURE_KINDS = ("motion", "translation", "rotation", "gripper", "collision", "no keyframe off")
+
+
+def keyframe_fault(step: Mapping[str, Any]) -> str | None:
+    """What is wrong with one keyframe, in :data:`FAILURE_KINDS` order of precedence: its motion
+    ended early (blocked, unreachable, timeout), its translation or rotation is off the
+    expert's, or its gripper or collision choice differs; None when it matches the expert's."""
+    d = step.get("diagnostics") or {}
+    if step.get("outcome") in ("blocked", "unreachable", "timeout"):
+        return "motion"
+    if "translation_error_m" not in d:
+        return None
+    if d["translation_error_m"] > TRANSLATION_TOLERANCE:
+        return "translation"
+    if d["rotation_error_bins"] > ROTATION_TOLERANCE_BINS:
+        return "rotation"
+    if not d["gripper_match"]:
+        return "gripper"
+    if not d["collision_match"]:
+        return "collision"
+    return None
+
+
+def failed_keyframes(records: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Per failed episode: the first keyframe that went wrong (its index and kind; kind
+    ``"no keyframe off"`` when every keyframe was within tolerance of the expert's) and that
+    keyframe's translation error (m)."""
+    rows = []
+    for r in records:
+        if r["success"]:
+            continue
+        first, kind, err = None, "no keyframe off", None
+        for k, s in enumerate(r["step_records"]):
+            fault = keyframe_fault(s)
+            if fault is not None:
+                first, kind = k, fault
+                err = (s.get("diagnostics") or {}).get("translation_error_m")
+                break
+        rows.append({"task": r["task"], "method": r["method"], "seed": int(r["seed"]), "keyframe": first,
+                     "kind": kind, "translation_error_m": err})
+    return rows
+
+
+def failure_table(records: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Per (task, method): episodes, failures, and failures by the kind of their first wrong keyframe."""
+    out: dict[tuple[str, str], dict[str, Any]] = {}
+    for r in records:
+        row = out.setdefault((r["task"], r["method"]), {"task": r["task"], "method": r["method"], "episodes": 0,
+                                                          "failures": 0, **{k: 0 for k in FAILURE_KINDS}})
+        row["episodes"] += 1
+    for f in failed_keyframes(records):
+        row = out[(f["task"], f["method"])]
+        row["failures"] += 1
+        row[f["kind"]] += 1
+    return [out[k] for k in sorted(out)]
+
+
+def translation_shift(records: Sequence[Mapping[str, Any]], head: str = "translation"
+                      ) -> dict[tuple[str, str], np.ndarray]:
+    """{(task, method): per keyframe, how far the chosen voxel lies from the greedy argmax (m)}."""
+    out: dict[tuple[str, str], list[float]] = {}
+    for r in records:
+        for s in r["step_records"]:
+            for h in s.get("heads", []):
+                if h["head"] == head:
+                    d = np.subtract(h["index"], h.get("greedy_index", h.get("greedy")))
+                    out.setdefault((r["task"], r["method"]), []).append(float(np.linalg.norm(d) * VOXEL_SIZE))
+    return {k: np.array(v) for k, v in out.items()}
+
+
+def max_entropy(records: Sequence[Mapping[str, Any]], method: str = "greedy", head: str = "translation"
+                ) -> dict[str, float]:
+    """{task: the largest entropy (nats) of ``head`` over every keyframe of ``method``'s episodes}
+    (the paper's per-task maximum translation entropy; at T = 1 for greedy)."""
+    out: dict[str, float] = {}
+    for r in records:
+        if r["method"] != method:
+            continue
+        for s in r["step_records"]:
+            for h in s.get("heads", []):
+                if h["head"] == head:
+                    out[r["task"]] = max(out.get(r["task"], -np.inf), float(h["entropy"]))
+    return out
+
+
+def entropy_against_gain(records: Sequence[Mapping[str, Any]], tasks: Sequence[str], method: str,
+                         base: str = "greedy", n_resamples: int = 2000, seed: int = 0) -> dict[str, Any]:
+    """Claim 5: per task the maximum translation entropy (of ``base``'s episodes) and the gain
+    of ``method`` over ``base`` (mean success difference), and Spearman's ρ between them with a
+    bootstrap interval over tasks."""
+    entropy = max_entropy(records, base)
+    success: dict[tuple[str, str], list[float]] = {}
+    for r in records:
+        success.setdefault((r["task"], r["method"]), []).append(float(r["success"]))
+    rows = [{"task": t, "max_entropy": entropy[t],
+             "gain": float(np.mean(success[(t, method)]) - np.mean(success[(t, base)]))}
+            for t in tasks if t in entropy and (t, method) in success and (t, base) in success]
+    rho = spearman_with_interval([r["max_entropy"] for r in rows], [r["gain"] for r in rows],
+                                 n_resamples=n_resamples, seed=seed) if len(rows) >= 3 else None
+    return {"rows": rows, "spearman": rho}
