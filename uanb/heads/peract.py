@@ -23,8 +23,23 @@ until :mod:`uanb.train.peract` produces a checkpoint):
   three rotation heads of 72 bins (5°, periodic; :data:`~uanb.sim.rlbench.geometry.ROTATION_GRID`),
   a gripper head (closed 0 / open 1) and a collision-avoidance head (off 0 / on 1).
 
-Measurements: :func:`measure` (forward per keyframe at fp32 and bf16, one thread, and the
-parameter count); the numbers are in notebook 05 and the module :mod:`uanb.train.peract`.
+Measurements (development machine: 2 cores, CPU only, two evaluation workers busy on the same
+cores, so these are process CPU times, which contention does not inflate; one torch thread;
+:func:`measure` gives wall times):
+
+=======================================  ===========  =============
+one thread, CPU time                     fp32         bf16 autocast
+=======================================  ===========  =============
+forward, one keyframe                    ≈ 70 ms      ≈ 36 ms
+training step (forward, backward, Adam),
+batch 4                                  ≈ 0.90 s     ≈ 0.47 s
+=======================================  ===========  =============
+
+1,339,501 parameters (5.4 MB as float32; the family's budget is 8 MB). The Perceiver itself is
+cheap (cross-attention of 128 latents to 1000 tokens, four self-attention blocks: ≈ 5 ms of the
+forward pass in bf16); the full-resolution 3-D convolutions dominate, which is why the stem and
+the upsampled features have 8 channels: with 16 each a training step cost ≈ 0.83 s (bf16,
+batch 4), and the Perceiver-IO structure fits the budget without falling back to a 3-D U-Net.
 """
 
 from __future__ import annotations

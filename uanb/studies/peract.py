@@ -16,6 +16,11 @@ this module says what is PerAct's, as the paper and the authors' code ran it:
   the kit's **exact Algorithm 1** at T = 1 and calibrated; and the authors' deployed variant,
   Algorithm 2 on softmax(softmax(z) / T) (:func:`uanb.calibration.divide_probabilities`);
 * the primary comparison: sparse Algorithm 2, calibrated, against greedy.
+
+Selection cost per keyframe on the 50³ grid (process CPU time, one thread, synthetic logits
+with two blobs, sharp or broad; the head's bf16 forward pass is ≈ 36 ms): exact Algorithm 1
+0.7–0.9 ms at τ = 2 cm, 5.5 ms at 5 cm, 9 ms at 6 cm; sparse Algorithm 2 1.5–4.6 ms at any τ,
+on the paper's or the authors' divided probabilities; the softmax itself 0.3 ms.
 """
 
 from __future__ import annotations
