@@ -369,3 +369,27 @@ def test_translation_shift_and_entropy_against_gain():
     assert [r["max_entropy"] for r in out["rows"]] == [1.0, 2.0, 3.0, 4.0]
     assert [r["gain"] for r in out["rows"]] == [0.0, 0.0, 0.25, 0.25]
     assert out["spearman"]["rho"] > 0.8
+
+
+def test_training_resumes_bit_for_bit_from_the_committed_resume_parts(mini_run, tmp_path):
+    """Stopped after 4 steps (past the first evaluation), the run's state is written in parts under
+    10 MB each; a fresh run directory resumed from those parts alone ends with the uninterrupted
+    run's weights, and the parts are deleted once training ends."""
+    import shutil
+
+    from uanb.train.loop import RESUME_PARTS
+
+    result, _ = mini_run
+    resume = tmp_path / "resume"
+    for k in range(4):
+        peract.train(MINI, tmp_path / "a", progress=False, log=lambda _: None, stop_after_seconds=0,
+                     resume_dir=resume)
+    assert sorted(p.stem for p in resume.glob("*.pt")) == sorted(RESUME_PARTS)
+    assert all(p.stat().st_size < 10e6 for p in resume.glob("*.pt"))
+    shutil.rmtree(tmp_path / "a")
+    lines: list[str] = []
+    done = peract.train(MINI, tmp_path / "b", progress=False, log=lines.append, resume_dir=resume)
+    assert any("reading the resume state" in line for line in lines)
+    assert any("resumed at step 4" in line for line in lines)
+    assert state_dict_sha256(done.head) == state_dict_sha256(result.head)
+    assert not list(resume.glob("*.pt"))

@@ -61,28 +61,79 @@ class LoopResult:
         return self.stop_reason != "interrupted"
 
 
+#: the files a resume state is split into, each well under the repository's 10 MB per file
+RESUME_PARTS = ("model", "best", "exp_avg", "exp_avg_sq", "state")
+
+
+def write_resume_parts(state: Mapping[str, Any], dest: str | os.PathLike[str]) -> Path:
+    """Write a checkpoint ``state`` as :data:`RESUME_PARTS` files in ``dest`` (weights, best
+    weights, the two Adam moments, and the rest), each atomically; :func:`read_resume_parts`
+    puts them back together bit for bit."""
+    dest = Path(dest)
+    dest.mkdir(parents=True, exist_ok=True)
+    opt = state["optimizer"]
+    rest = {k: v for k, v in state.items() if k not in ("model", "optimizer", "best")}
+    rest["best"] = None if state["best"] is None else {k: v for k, v in state["best"].items() if k != "model"}
+    rest["optimizer"] = {"param_groups": opt["param_groups"],
+                         "state": {k: {n: t for n, t in v.items() if n not in ("exp_avg", "exp_avg_sq")}
+                                   for k, v in opt["state"].items()}}
+    parts = {"model": state["model"], "best": None if state["best"] is None else state["best"]["model"],
+             "exp_avg": {k: v["exp_avg"] for k, v in opt["state"].items()},
+             "exp_avg_sq": {k: v["exp_avg_sq"] for k, v in opt["state"].items()}, "state": rest}
+    for name, value in parts.items():
+        tmp = dest / f".{name}.pt.tmp"
+        torch.save(value, tmp)
+        os.replace(tmp, dest / f"{name}.pt")
+    return dest
+
+
+def read_resume_parts(src: str | os.PathLike[str]) -> dict[str, Any]:
+    """The checkpoint state that :func:`write_resume_parts` split into ``src``."""
+    src = Path(src)
+    load = {n: torch.load(src / f"{n}.pt", map_location="cpu", weights_only=False) for n in RESUME_PARTS}
+    state = dict(load["state"])
+    opt = state.pop("optimizer")
+    state["optimizer"] = {"param_groups": opt["param_groups"],
+                          "state": {k: {**v, "exp_avg": load["exp_avg"][k], "exp_avg_sq": load["exp_avg_sq"][k]}
+                                    for k, v in opt["state"].items()}}
+    state["model"] = load["model"]
+    if state["best"] is not None:
+        state["best"] = {**state["best"], "model": load["best"]}
+    return state
+
+
 def train_loop(config: Any, head: torch.nn.Module, run_dir: str | os.PathLike[str],
                sample: Callable[[np.random.Generator], Any],
                loss_terms: Callable[[torch.nn.Module, Any], Mapping[str, torch.Tensor]],
                validate: Callable[[torch.nn.Module], Mapping[str, float]],
-               log: Callable[[str], None] = print, stop_after_seconds: float | None = None) -> LoopResult:
+               log: Callable[[str], None] = print, stop_after_seconds: float | None = None,
+               resume_dir: str | os.PathLike[str] | None = None) -> LoopResult:
     """Train (or resume) ``head`` under ``config`` in ``run_dir`` (see the module docstring).
 
     ``config`` is a frozen dataclass with ``to_dict``/``from_dict`` and the fields steps, lr,
     lr_final, warmup, weight_decay, eval_every, bf16, seed, checkpoint_seconds, lr_schedule,
     patience, lr_decay. ``stop_after_seconds`` ends this call early (the checkpoint keeps the
-    state): the budget itself is ``config.steps`` and does not depend on it.
+    state): the budget itself is ``config.steps`` and does not depend on it. ``resume_dir``: the
+    state is also written there in parts at every evaluation and interruption
+    (:func:`write_resume_parts`, small enough to commit), and read from there when ``run_dir``
+    holds no checkpoint; the parts are deleted when training ends.
     """
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     ckpt_path = run_dir / "checkpoint.pt"
+    resume = Path(resume_dir) if resume_dir is not None else None
     head.train()
     opt = torch.optim.Adam(head.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     step, curve, best, elapsed = 0, [], None, 0.0
     plateau = {"decays": 0, "bad": 0, "stopped": False, "cpu": 0.0}
     window: list[tuple[float, ...]] = []
+    state = None
     if ckpt_path.is_file():
         state = torch.load(ckpt_path, map_location="cpu", weights_only=False)
+    elif resume is not None and all((resume / f"{n}.pt").is_file() for n in RESUME_PARTS):
+        state = read_resume_parts(resume)
+        log(f"reading the resume state in {resume}")
+    if state is not None:
         if type(config).from_dict(state["config"]) != config:
             new = config.to_dict()
             diff = ", ".join(f"{k}: {state['config'].get(k)!r} there, {new.get(k)!r} here"
@@ -97,12 +148,15 @@ def train_loop(config: Any, head: torch.nn.Module, run_dir: str | os.PathLike[st
         plateau = dict(state.get("plateau", plateau))
         log(f"resumed at step {step} ({elapsed / 60:.1f} min trained so far)")
 
-    def save() -> None:
+    def save(parts: bool = False) -> None:
         tmp = ckpt_path.with_suffix(".tmp")
-        torch.save({"config": config.to_dict(), "model": head.state_dict(), "optimizer": opt.state_dict(),
-                    "step": step, "curve": curve, "best": best, "elapsed": elapsed, "window": window,
-                    "plateau": plateau}, tmp)
+        state = {"config": config.to_dict(), "model": head.state_dict(), "optimizer": opt.state_dict(),
+                 "step": step, "curve": curve, "best": best, "elapsed": elapsed, "window": window,
+                 "plateau": plateau}
+        torch.save(state, tmp)
         os.replace(tmp, ckpt_path)
+        if parts and resume is not None:
+            write_resume_parts(state, resume)
 
     start = time.perf_counter()
     session_start, last_save = start, start
@@ -158,7 +212,7 @@ def train_loop(config: Any, head: torch.nn.Module, run_dir: str | os.PathLike[st
             log(f"step {step}/{config.steps}  train {w.sum():.3f} ({parts})  "
                 f"val {val['total']:.3f}  best@{best['step']}  {elapsed / 60:.1f} min")
             start = time.perf_counter()
-            save()
+            save(parts=True)
             last_save = start
         elif now - last_save > config.checkpoint_seconds:
             elapsed += now - start
@@ -168,7 +222,7 @@ def train_loop(config: Any, head: torch.nn.Module, run_dir: str | os.PathLike[st
         if stop_after_seconds is not None and time.perf_counter() - session_start > stop_after_seconds:
             elapsed += time.perf_counter() - start
             plateau["cpu"] += time.process_time() - cpu_start
-            save()
+            save(parts=True)
             log(f"stopped after {stop_after_seconds:.0f} s at step {step}; run again to resume")
             interrupted = True
             break
@@ -176,5 +230,8 @@ def train_loop(config: Any, head: torch.nn.Module, run_dir: str | os.PathLike[st
         head.load_state_dict(best["model"])
     head.eval()
     reason = "interrupted" if interrupted else ("plateau" if plateau["stopped"] else "budget")
+    if reason != "interrupted" and resume is not None and resume.is_dir():
+        for n in RESUME_PARTS:  # training has ended: the weights are exported, the resume state goes
+            (resume / f"{n}.pt").unlink(missing_ok=True)
     return LoopResult(head, best["step"] if best else 0, best["val"] if best else {}, curve, elapsed, reason,
                       plateau["cpu"])

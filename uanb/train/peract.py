@@ -171,8 +171,9 @@ def head_for(config: PerActTrainConfig, vocabulary: list[str]) -> PerActHead:
 
 def train(config: PerActTrainConfig, run_dir: str | os.PathLike[str], cache: Path | None = None,
           workers: int = 1, progress: bool = True, log: Callable[[str], None] = print,
-          stop_after_seconds: float | None = None) -> PerActTrainResult:
-    """Train (or resume) ``config`` in ``run_dir``; returns the best-validation weights.
+          stop_after_seconds: float | None = None, resume_dir: Path | None = None) -> PerActTrainResult:
+    """Train (or resume) ``config`` in ``run_dir``; returns the best-validation weights
+    (``resume_dir``: see :func:`uanb.train.loop.train_loop`).
 
     The head's vocabulary is every word of every description of the training episodes'
     variations (what the environment can say), so it is fixed by the training seeds.
@@ -195,7 +196,7 @@ def train(config: PerActTrainConfig, run_dir: str | os.PathLike[str], cache: Pat
         return {k: v.mean() for k, v in per_sample_losses(h, batch).items()}
 
     out = train_loop(config, head, run_dir, sample, terms, lambda h: evaluate_loss(h, val_data, config.bf16),
-                     log, stop_after_seconds)
+                     log, stop_after_seconds, resume_dir)
     return PerActTrainResult(out.head, out, config, train_records + val_records)
 
 
@@ -249,10 +250,12 @@ def config_for(name: str) -> PerActTrainConfig:
 def pretrain(name: str = DEFAULT_NAME, config: PerActTrainConfig | None = None,
              run_dir: str | os.PathLike[str] | None = None, workers: int = 2,
              stop_after_seconds: float | None = None, out_dir: Path | None = None) -> Path | None:
-    """Train (resuming from ``run_dir``) and export the weights; ``None`` if interrupted."""
+    """Train (resuming from ``run_dir``, or from the committed resume state ``runs/resume/<name>``)
+    and export the weights; ``None`` if interrupted."""
     config = config or config_for(name)
     run_dir = Path(run_dir) if run_dir else repo_root() / "runs" / "train" / name
-    result = train(config, run_dir, workers=workers, stop_after_seconds=stop_after_seconds)
+    result = train(config, run_dir, workers=workers, stop_after_seconds=stop_after_seconds,
+                   resume_dir=repo_root() / "runs" / "resume" / name)
     if not result.loop.curve or not result.loop.finished:
         return None
     return export(result, name, out_dir)
