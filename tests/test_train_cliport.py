@@ -433,10 +433,17 @@ def test_pretrain_subcommand_forwards_its_options(monkeypatch, tmp_path):
 
     calls = []
     monkeypatch.setattr(cliport, "pretrain", lambda **kw: calls.append(kw) or tmp_path / "x.pt")
-    code = cli.main(["pretrain", "--name", "n", "--run-dir", str(tmp_path), "--workers", "3",
+    code = cli.main(["pretrain", "--name", "cliport-ravens6", "--run-dir", str(tmp_path), "--workers", "3",
                      "--stop-after-seconds", "60"])
     assert code == 0
-    assert calls == [{"name": "n", "run_dir": tmp_path, "workers": 3, "stop_after_seconds": 60.0}]
+    assert calls == [{"name": "cliport-ravens6", "run_dir": tmp_path, "workers": 3, "stop_after_seconds": 60.0}]
+    calls.clear()
+    from uanb.train import peract
+
+    monkeypatch.setattr(peract, "pretrain", lambda **kw: calls.append(kw) or tmp_path / "p.pt")
+    assert cli.main(["pretrain", "--name", peract.DEFAULT_NAME]) == 0  # the name picks the family
+    assert calls == [{"name": peract.DEFAULT_NAME, "run_dir": None, "workers": 2, "stop_after_seconds": None}]
+    assert cli.main(["pretrain", "--name", "no-such-head"]) == 2
     calls.clear()
     monkeypatch.setattr(cliport, "pretrain", lambda **kw: calls.append(kw))
     assert cli.main(["pretrain"]) == 0
