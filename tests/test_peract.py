@@ -393,3 +393,18 @@ def test_training_resumes_bit_for_bit_from_the_committed_resume_parts(mini_run, 
     assert any("resumed at step 4" in line for line in lines)
     assert state_dict_sha256(done.head) == state_dict_sha256(result.head)
     assert not list(resume.glob("*.pt"))
+
+
+def test_the_real_policy_check_counts_tasks_above_the_bar_and_below_the_expert():
+    from uanb.studies import peract_analysis as pa
+
+    tasks = [f"t{k}" for k in range(7)]
+    greedy_records = [_record(t, "greedy", s, s < (10 + 5 * k), []) for k, t in enumerate(tasks) for s in range(50)]
+    expert = [{"task": t, "episodes": 50, "discarded": 0} for t in tasks]
+    out = pa.real_policy_check(greedy_records, expert, tasks)
+    assert [r["success"] for r in out["rows"]] == [0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8]
+    assert out["verdict"] == "real" and len(out["passing"]) == 7
+    out = pa.real_policy_check(greedy_records, expert, tasks[:5])  # five of PerAct's tasks only
+    assert out["verdict"] == "weak" and out["weak_tasks"] == tasks[:5]
+    worse = [{"task": t, "episodes": 50, "discarded": 45} for t in tasks]  # the expert at 0.1: not below it
+    assert pa.real_policy_check(greedy_records, worse, tasks)["passing"] == []

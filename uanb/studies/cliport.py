@@ -140,23 +140,6 @@ class CLIPortStudy(Study):
                  workers: int | None = None, bf16: bool = True, progress: bool = True) -> None:
         super().__init__(CLIPORT, run_dir, weights or _default_weights(), workers, bf16, progress)
 
-    def expert_rows(self, tasks: Sequence[str], n_seeds: int) -> list[dict[str, Any]]:
-        """The scripted expert's mean reward on the first ``n_seeds`` sweep seeds of each task
-        (the seeds greedy's validation reward is measured on; cached in the run directory)."""
-        import json
-
-        from ..sim.demos import expert_success
-        from ..sim.splits import SPLITS, VALIDATION_RANGES
-
-        cache = self.run_dir / f"expert-{n_seeds}.json"
-        done = {r["task"]: r for r in (json.loads(cache.read_text()) if cache.is_file() else [])}
-        missing = [t for t in tasks if t not in done]
-        if missing:
-            start = VALIDATION_RANGES["sweep"].start - SPLITS["validation"].start  # the sweep's seeds
-            done.update({r["task"]: r for r in expert_success(missing, "validation", n_seeds, start=start)})
-            save_json(cache, list(done.values()))
-        return [done[t] for t in tasks]
-
     def landings(self, task: str, n_seeds: int, temperatures: dict[str, float], taus_px: Sequence[float],
                  variant: str = "ua_pick_cal") -> list[dict[str, Any]]:
         """:func:`uanb.studies.cliport_analysis.pick_landings` at each τ on the first ``n_seeds``
@@ -182,27 +165,10 @@ class CommittedCLIPortStudy(CommittedStudy):
     """The CLIPort-style study read from its committed files, with the family's extra tables
     (the expert's validation reward, where the picks land) as the live run stored them."""
 
-    def _extra(self, name: str, **arguments: Any) -> Any:
-        entry = self.body.get("extras", {}).get(name)
-        if entry is None:
-            raise KeyError(f"the committed study holds no {name!r}; run the study live")
-        if json_dumps(entry["arguments"]) != json_dumps(arguments):
-            raise ValueError(f"the committed {name!r} used {entry['arguments']}, not {arguments}")
-        return entry["rows"]
-
-    def expert_rows(self, tasks: Sequence[str], n_seeds: int) -> list[dict[str, Any]]:
-        return [r for r in self._extra("expert_rows", n_seeds=n_seeds) if r["task"] in tasks]
-
     def landings(self, task: str, n_seeds: int, temperatures: dict[str, float], taus_px: Sequence[float],
                  variant: str = "ua_pick_cal") -> list[dict[str, Any]]:
         return self._extra("landings", task=task, n_seeds=n_seeds, taus_px=[float(t) for t in taus_px],
                            variant=variant)
-
-
-def json_dumps(value: Any) -> str:
-    import json
-
-    return json.dumps(value, sort_keys=True)
 
 
 def committed_extras(study: CLIPortStudy, tasks: Sequence[str], n_seeds: int, temperatures: dict[str, dict[str, float]],

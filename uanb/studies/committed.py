@@ -203,6 +203,18 @@ class CommittedStudy(Study):
                     out.setdefault((task, head, label), {})[name] = z[key]
         return out
 
+    def _extra(self, name: str, **arguments: Any) -> Any:
+        """The rows of the family's extra table ``name``, refused unless made with ``arguments``."""
+        entry = self.body.get("extras", {}).get(name)
+        if entry is None:
+            raise KeyError(f"the committed study holds no {name!r}; run the study live")
+        if json.dumps(entry["arguments"], sort_keys=True) != json.dumps(arguments, sort_keys=True):
+            raise ValueError(f"the committed {name!r} used {entry['arguments']}, not {arguments}")
+        return entry["rows"]
+
+    def expert_rows(self, tasks: Sequence[str], n_seeds: int) -> list[dict[str, Any]]:
+        return [r for r in self._extra("expert_rows", n_seeds=n_seeds) if r["task"] in tasks]
+
     def heldout_rows(self, tasks: Sequence[str], n_calibration: int, n_holdout: int) -> list[dict[str, Any]]:
         """Held-out ECE, NLL and Brier (with bootstrap intervals) of ``tasks``, recomputed from the
         committed held-out tables (:func:`~uanb.studies.pipeline.heldout_metrics`), as a live study does."""

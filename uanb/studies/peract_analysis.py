@@ -121,3 +121,37 @@ def entropy_against_gain(records: Sequence[Mapping[str, Any]], tasks: Sequence[s
     rho = spearman_with_interval([r["max_entropy"] for r in rows], [r["gain"] for r in rows],
                                  n_resamples=n_resamples, seed=seed) if len(rows) >= 3 else None
     return {"rows": rows, "spearman": rho}
+
+
+#: the issue's bar for a real policy: greedy validation success ≥ 0.2 on at least six of PerAct's
+#: tasks (≥ 50 episodes each), each below the expert's; below it, the study runs on the tasks at ≥ 0.1
+REAL_POLICY = {"success": 0.2, "tasks": 6, "episodes": 50, "weak_success": 0.1}
+
+
+def real_policy_check(greedy_records: Sequence[Mapping[str, Any]], expert_rows: Sequence[Mapping[str, Any]],
+                      paper_tasks: Sequence[str]) -> dict[str, Any]:
+    """Greedy's validation success per task (± binomial SE) beside the expert's on the same seeds,
+    and the verdict: ``real`` when at least :data:`REAL_POLICY` ["tasks"] of ``paper_tasks`` reach
+    the success bar on enough episodes, else ``weak``, with the tasks at the weak bar (on which
+    the study then runs)."""
+    from ..evaluate.summary import binomial_se
+
+    expert = {r["task"]: r for r in expert_rows}
+    by: dict[str, list[float]] = {}
+    for r in greedy_records:
+        if r["method"] == "greedy":
+            by.setdefault(r["task"], []).append(float(r["success"]))
+    rows = []
+    for task in sorted(by):
+        s = np.array(by[task])
+        e = expert.get(task, {})
+        expert_success = None if not e else 1.0 - e["discarded"] / e["episodes"]
+        rows.append({"task": task, "episodes": int(len(s)), "success": float(s.mean()), "success_se": binomial_se(s),
+                     "expert_success": expert_success, "paper_task": task in paper_tasks})
+    bar = REAL_POLICY
+    passing = [r["task"] for r in rows if r["paper_task"] and r["episodes"] >= bar["episodes"]
+               and r["success"] >= bar["success"]
+               and (r["expert_success"] is None or r["success"] < r["expert_success"])]
+    weak = [r["task"] for r in rows if r["paper_task"] and r["success"] >= bar["weak_success"]]
+    return {"rows": rows, "passing": passing, "verdict": "real" if len(passing) >= bar["tasks"] else "weak",
+            "weak_tasks": weak}

@@ -82,8 +82,9 @@ class Run:
         temps = self.temperatures()
         for t in self.tasks:
             print(f"  {t}: T = {temps[t]['translation']:.3f}", flush=True)
-        self.stage(f"greedy on {s['n_greedy']} sweep seeds per task (is the head a real policy?)")
+        self.stage(f"greedy and the expert on {s['n_greedy']} sweep seeds per task (is the head a real policy?)")
         self.study.greedy_episodes(self.tasks, s["n_greedy"], temps)
+        self.study.expert_rows(self.tasks, s["n_greedy"])
         self.stage(f"τ sweep on {s['n_validation']} sweep seeds per task, τ ∈ {s['taus_cm']} cm")
         taus, _ = self.study.sweep(self.tasks, s["n_validation"], temps, s["taus_cm"])
         print(f"  τ (cm): {taus}", flush=True)
@@ -101,8 +102,10 @@ class Run:
 
         self.frozen()
         self.stage("committed files")
+        extras = {"expert_rows": {"arguments": {"n_seeds": self.s["n_greedy"]},
+                                  "rows": self.study.expert_rows(self.tasks, self.s["n_greedy"])}}
         files = export(self.study, self.records_dir, st.RECORDS_PREFIX, self.tasks, self.tasks,
-                       {k: self.s[k] for k in EXPORTED_SETTINGS}, {})
+                       {k: self.s[k] for k in EXPORTED_SETTINGS}, extras)
         self.stage(f"committed files written: {', '.join(str(f) for k, f in files.items() if k != 'test')}")
 
     def frozen(self) -> tuple[dict[str, float], dict[str, dict[str, float]]]:

@@ -593,6 +593,21 @@ class Study:
         return [{"task": t, "head": h, "temperature": label, **heldout_metrics(table)}
                 for (t, h, label), table in self.heldout_tables(tasks, n_calibration, n_holdout).items()]
 
+    def expert_rows(self, tasks: Sequence[str], n_seeds: int) -> list[dict[str, Any]]:
+        """The scripted expert's mean reward and success on the first ``n_seeds`` sweep seeds of
+        each task (the seeds greedy's validation score is measured on; cached in the run directory)."""
+        from ..sim.demos import expert_success
+        from ..sim.splits import SPLITS, VALIDATION_RANGES
+
+        cache = self.run_dir / f"expert-{n_seeds}.json"
+        done = {r["task"]: r for r in (json.loads(cache.read_text()) if cache.is_file() else [])}
+        missing = [t for t in tasks if t not in done]
+        if missing:
+            start = VALIDATION_RANGES["sweep"].start - SPLITS["validation"].start  # the sweep's seeds
+            done.update({r["task"]: r for r in expert_success(missing, "validation", n_seeds, start=start)})
+            save_json(cache, list(done.values()))
+        return [done[t] for t in tasks]
+
     def validation_store(self) -> EpisodeStore:
         return EpisodeStore(self.run_dir / "validation.jsonl")
 
