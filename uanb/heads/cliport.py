@@ -67,6 +67,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from .frozen import FrozenHeadPolicy, state_dict_sha256  # noqa: F401 (state_dict_sha256: re-exported)
 from .language import TextEncoder, Tokenizer
 
 #: Ravens' input normalisation (transporter.py): colour in [0, 1], height in metres.
@@ -305,17 +306,7 @@ def _check_input(obs: torch.Tensor) -> None:
         raise ValueError(f"obs: expected a (B, 6, H, W) tensor, got shape {tuple(obs.shape)}")
 
 
-def state_dict_sha256(module: nn.Module) -> str:
-    """sha256 over the state dict: each entry's name, dtype, shape and raw bytes, in key order."""
-    digest = hashlib.sha256()
-    for name, t in sorted(module.state_dict().items()):
-        t = t.detach().cpu().contiguous()
-        digest.update(f"{name}|{t.dtype}|{tuple(t.shape)}|".encode())
-        digest.update(t.reshape(-1).view(torch.uint8).numpy().tobytes())
-    return digest.hexdigest()
-
-
-class CLIPortPolicy:
+class CLIPortPolicy(FrozenHeadPolicy):
     """The Policy and calibration interfaces over a :class:`CLIPortHead` (frozen, CPU).
 
     Pick is decoded first (``decoder.choose("pick", ...)``); the place map is then computed
@@ -330,38 +321,12 @@ class CLIPortPolicy:
     (7 MB each) and four times as many pick maps are kept, the least recently used dropped first.
     """
 
-    synthetic = False
-
     def __init__(self, head: CLIPortHead | None = None, seed: int = 0, bf16: bool = False,
                  name: str = "CLIPort-style head", memo: bool = True, memo_places: int = 12) -> None:
-        from collections import OrderedDict
-
-        self.head = (head or CLIPortHead(seed=seed)).eval()
-        for param in self.head.parameters():
-            param.requires_grad_(False)
-        self.bf16 = bool(bf16)
+        super().__init__(head or CLIPortHead(seed=seed), bf16, name, memo)
         if self.bf16:
             _warn_if_slow_bf16()
-        self.name = name
-        self.memo, self.memo_places = bool(memo), int(memo_places)
-        self._memo: OrderedDict[tuple, np.ndarray] = OrderedDict()
-        self._memo_episode: tuple[str, int] | None = None
-
-    @property
-    def inference(self) -> str:
-        """How the head is run, part of an episode's configuration id (bf16 changes the logits)."""
-        return "bf16" if self.bf16 else "fp32"
-
-    @property
-    def checkpoint_hash(self) -> str:
-        """sha256 of the head's state dict (recomputed, so loaded weights change it)."""
-        return state_dict_sha256(self.head)
-
-    def begin_episode(self, task: str, seed: int) -> None:
-        """A new (task, seed) empties the memo; another method on the same seed keeps it."""
-        if self._memo_episode != (task, int(seed)):
-            self._memo.clear()
-            self._memo_episode = (task, int(seed))
+        self.memo_places = int(memo_places)
 
     def _run(self, fn, *args) -> np.ndarray:
         with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.bf16):

@@ -65,7 +65,8 @@ from ..sim.rlbench.geometry import (
     world_to_voxel,
 )
 from ..sim.rlbench.voxels import N_FEATURES
-from .cliport import median_ms, state_dict_sha256
+from .cliport import median_ms
+from .frozen import FrozenHeadPolicy, state_dict_sha256  # noqa: F401 (state_dict_sha256: re-exported)
 from .language import TextEncoder, Tokenizer
 
 #: the heads in decoding order, with their grids (each decoded through the method's decoder)
@@ -220,7 +221,7 @@ def keyframe_targets(keyframe: Any, voxels: int = VOXELS) -> dict[str, int]:
             "gripper": int(kf.gripper_open), "collision": int(kf.avoid_collisions)}
 
 
-class PerActPolicy:
+class PerActPolicy(FrozenHeadPolicy):
     """The engine's Policy and calibration interfaces over a :class:`PerActHead` (frozen, CPU).
 
     Each keyframe runs the head once and decodes its six heads in :data:`HEADS` order through
@@ -231,34 +232,12 @@ class PerActPolicy:
     instruction) are reused, the same read-only arrays (the head is deterministic).
     """
 
-    synthetic = False
-
     def __init__(self, head: PerActHead | None = None, seed: int = 0, bf16: bool = False,
                  name: str = "PerAct-style head", memo: bool = True, memo_size: int = 32,
                  expert_diagnostics: bool = True) -> None:
-        from collections import OrderedDict
-
-        self.head = (head or PerActHead(seed=seed)).eval()
-        for param in self.head.parameters():
-            param.requires_grad_(False)
-        self.bf16, self.name = bool(bf16), name
-        self.memo, self.memo_size = bool(memo), int(memo_size)
+        super().__init__(head or PerActHead(seed=seed), bf16, name, memo)
+        self.memo_size = int(memo_size)
         self.expert_diagnostics = bool(expert_diagnostics)
-        self._memo: OrderedDict[bytes, dict[str, np.ndarray]] = OrderedDict()
-        self._memo_episode: tuple[str, int] | None = None
-
-    @property
-    def inference(self) -> str:
-        return "bf16" if self.bf16 else "fp32"
-
-    @property
-    def checkpoint_hash(self) -> str:
-        return state_dict_sha256(self.head)
-
-    def begin_episode(self, task: str, seed: int) -> None:
-        if self._memo_episode != (task, int(seed)):
-            self._memo.clear()
-            self._memo_episode = (task, int(seed))
 
     def inputs(self, obs: Mapping[str, Any], keyframe: int) -> tuple[np.ndarray, np.ndarray]:
         """(10, V, V, V) voxel features and (2,) proprioception of an observation."""

@@ -52,13 +52,7 @@ def load_cliport(name: str = DEFAULT_CLIPORT,
     """
     directory = _directory(directory)
     info = provenance(name, directory)
-    path = directory / info["file"]
-    if not path.is_file():
-        raise FileNotFoundError(f"weights file {path} is missing; retrain with `make pretrain`")
-    digest = hashlib.sha256(path.read_bytes()).hexdigest()
-    if digest != info["file_sha256"]:
-        raise ValueError(f"{path}: sha256 {digest[:12]}… does not match its provenance "
-                         f"({info['file_sha256'][:12]}…); the file was changed or corrupted")
+    path = _checked_file(name, directory, info)
     head = CLIPortHead(**info.get("architecture", {}))
     if list(head.tokenizer.vocab) != list(info["vocabulary"]):
         raise ValueError(f"{name}: the tokenizer's vocabulary differs from the one the weights were "

@@ -39,7 +39,7 @@ from ..artifacts import code_commit, repo_root, write_atomic
 from ..heads.cliport import COLOR_MEAN, COLOR_STD, HEIGHT_MEAN, HEIGHT_STD, TRAIN_TASKS, CLIPortHead, state_dict_sha256
 from . import augment
 from . import demos as demo_io
-from .loop import learning_rate, train_loop  # noqa: F401 (learning_rate: re-exported, the schedule of this head too)
+from .loop import check_config, learning_rate, train_loop  # noqa: F401 (learning_rate: re-exported, the schedule of this head too)
 
 
 @dataclass(frozen=True)
@@ -70,18 +70,7 @@ class TrainConfig:
     lr_decay: float = 0.3  # plateau: lr multiplier after each plateau
 
     def __post_init__(self) -> None:
-        from ..sim.demos import tries_for
-        from ..sim.splits import VALIDATION_RANGES
-
-        if self.lr_schedule not in ("cosine", "plateau"):
-            raise ValueError(f"lr_schedule must be 'cosine' or 'plateau', got {self.lr_schedule!r}")
-        if self.lr_schedule == "plateau" and not (self.patience >= 1 and 0 < self.lr_decay < 1):
-            raise ValueError("the plateau schedule needs patience >= 1 and 0 < lr_decay < 1")
-        reserved = VALIDATION_RANGES["checkpoint"]
-        if tries_for(self.val_demos_per_task) > len(reserved):
-            raise ValueError(f"{self.val_demos_per_task} validation demonstrations per task may need more seeds "
-                             f"than the {len(reserved)} reserved for checkpoint selection ({reserved.start}–"
-                             f"{reserved.stop - 1})")
+        check_config(self)
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)

@@ -41,6 +41,24 @@ def learning_rate(config: Any, step: int, decays: int = 0) -> float:
     return config.lr_final + 0.5 * (config.lr - config.lr_final) * (1 + math.cos(math.pi * min(1.0, frac)))
 
 
+def check_config(config: Any) -> None:
+    """Refuse a training configuration the loop cannot run: an unknown schedule, a plateau
+    schedule without patience or decay, or more validation demonstrations than the seeds
+    reserved for checkpoint selection can hold."""
+    from ..sim.demos import tries_for
+    from ..sim.splits import VALIDATION_RANGES
+
+    if config.lr_schedule not in ("cosine", "plateau"):
+        raise ValueError(f"lr_schedule must be 'cosine' or 'plateau', got {config.lr_schedule!r}")
+    if config.lr_schedule == "plateau" and not (config.patience >= 1 and 0 < config.lr_decay < 1):
+        raise ValueError("the plateau schedule needs patience >= 1 and 0 < lr_decay < 1")
+    reserved = VALIDATION_RANGES["checkpoint"]
+    if tries_for(config.val_demos_per_task) > len(reserved):
+        raise ValueError(f"{config.val_demos_per_task} validation demonstrations per task may need more seeds "
+                         f"than the {len(reserved)} reserved for checkpoint selection ({reserved.start}–"
+                         f"{reserved.stop - 1})")
+
+
 @dataclass
 class LoopResult:
     """What one call of :func:`train_loop` leaves: the best weights are loaded into ``head``."""

@@ -35,7 +35,7 @@ from ..sim.rlbench.registry import task_names
 from . import demos as demo_io
 from .cliport import file_sha256, weights_dir
 from .keyframes import MAX_SHIFT, MAX_YAW, Keyframes, make_batch
-from .loop import LoopResult, train_loop
+from .loop import LoopResult, check_config, train_loop
 
 #: every RLBench-style task of the kit (PerAct's tasks that the kit has, and reach_target)
 TRAIN_TASKS: tuple[str, ...] = tuple(task_names())
@@ -70,20 +70,10 @@ class PerActTrainConfig:
     architecture: tuple[tuple[str, int], ...] = ()  # PerActHead keyword overrides (name, value)
 
     def __post_init__(self) -> None:
-        from ..sim.demos import tries_for
-        from ..sim.splits import VALIDATION_RANGES
-
-        if self.lr_schedule not in ("cosine", "plateau"):
-            raise ValueError(f"lr_schedule must be 'cosine' or 'plateau', got {self.lr_schedule!r}")
-        if self.lr_schedule == "plateau" and not (self.patience >= 1 and 0 < self.lr_decay < 1):
-            raise ValueError("the plateau schedule needs patience >= 1 and 0 < lr_decay < 1")
+        check_config(self)
         unknown = sorted(set(self.tasks) - set(task_names()))
         if unknown:
             raise ValueError(f"not RLBench-style tasks: {unknown}; the kit has {', '.join(task_names())}")
-        reserved = VALIDATION_RANGES["checkpoint"]
-        if tries_for(self.val_demos_per_task) > len(reserved):
-            raise ValueError(f"{self.val_demos_per_task} validation demonstrations per task may need more seeds "
-                             f"than the {len(reserved)} reserved for checkpoint selection")
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
