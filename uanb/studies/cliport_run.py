@@ -23,9 +23,7 @@ does):
 
 from __future__ import annotations
 
-import argparse
 import os
-import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,8 +32,8 @@ from ..artifacts import repo_root
 from ..modes import CLIPORT_STUDY
 from ..sim.registry import PAPER_TASKS
 from . import cliport as st
+from .runner import STAGES, StudyRun, parser, run_stages
 
-STAGES = ("validate", "export", "preregister", "test", "all")
 RECORDS_PREFIX = st.RECORDS_PREFIX
 #: the task whose picks :func:`uanb.studies.cliport_analysis.pick_landings` follows (the τ = 5 px collapse)
 LANDING_TASK = "assembling-kits-seq-seen-colors"
@@ -92,14 +90,18 @@ def collect_all(run_dir: Path, tasks, n: int, split: str, weights: str | None, w
             print(f"  spooled {n} {split} demonstrations of {task}", flush=True)
 
 
-class Run:
+class Run(StudyRun):
     """One mode's study run: its settings, study object and clock."""
+
+    records_prefix = RECORDS_PREFIX
 
     def __init__(self, mode: str, run_dir: str | os.PathLike[str] | None, workers: int, weights: str | None,
                  records_dir: str | os.PathLike[str] | None) -> None:
         from ..sim import splits
 
+        super().__init__()
         self.mode, self.s = mode, MODES[mode]
+        self.n_test, self.test_chunk = self.s.n_test, self.s.test_chunk
         self.run_dir = Path(run_dir) if run_dir else repo_root() / self.s.run_dir
         self.records_dir = Path(records_dir) if records_dir else (
             repo_root() / "figures" / "paper" if mode == "paper" else self.run_dir / "records")
@@ -107,10 +109,6 @@ class Run:
         self.weights, self.workers = weights, workers
         self.study = st.CLIPortStudy(self.run_dir, weights=weights, workers=workers)
         self.tasks = list(PAPER_TASKS)
-        self.t0 = time.perf_counter()
-
-    def stage(self, name: str) -> None:
-        print(f"[{(time.perf_counter() - self.t0) / 60:6.1f} min] {name}", flush=True)
 
     def temperatures(self) -> dict[str, dict[str, float]]:
         collect_all(self.run_dir, self.tasks, self.s.n_cal, "calibration", self.weights, self.workers)
@@ -187,76 +185,21 @@ class Run:
         self.stage(f"pre-registration written: {out} (commit it before the test stage)")
         return out
 
-    def test(self, max_hours: float | None, preregistration: str | os.PathLike[str] | None = None) -> None:
-        from ..evaluate.records import write_compact
-        from ..sim import splits
-        from .committed import paths
-        from .pipeline import completed_seeds
-
-        taus, temps = self.frozen()
-        n_total, chunk = self.s.n_test, self.s.test_chunk
-        start = time.perf_counter()
-        names = [m.name for m in st.final_methods(taus)]
-        store = self.study.test_store()
-        done = len(completed_seeds(store, self.tasks, names, splits.seeds(self.split, n_total),
-                                   self.study.policy.checkpoint_hash)) if store.path.exists() else 0
-        n = done // chunk * chunk  # resume at the first chunk not complete
-        if n:
-            self.stage(f"test: {done} seeds per task already complete, resuming at seed {n}")
-        while n < n_total:
-            n = min(n_total, n + chunk)
-            records = self.study.test(self.tasks, n, taus, temps, split=self.split,
-                                      preregistration=preregistration)
-            path = write_compact(paths(self.records_dir, RECORDS_PREFIX)["test"], records)
-            self.stage(f"test: {n} seeds per task stored, {len(records)} records in {path}")
-            hours = (time.perf_counter() - start) / 3600
-            if max_hours is not None and hours >= max_hours and n < n_total:
-                self.stage(f"stopping after {hours:.2f} h (cap {max_hours:g} h); start again to resume")
-                return
-        self.stage("test: done")
-
 
 def run(mode: str = "paper", run_dir: str | os.PathLike[str] | None = None, workers: int = 2,
         weights: str | None = None, stage: str = "all", max_hours: float | None = None,
         records_dir: str | os.PathLike[str] | None = None,
         preregistration: str | os.PathLike[str] | None = None) -> None:
+    from .cliport_preregistration import CAPS_HOURS
+
     if stage not in STAGES:
         raise ValueError(f"unknown stage {stage!r}; stages: {', '.join(STAGES)}")
-    r = Run(mode, run_dir, workers, weights, records_dir)
-    if max_hours is None and r.split == "test":
-        from .cliport_preregistration import CAPS_HOURS
-
-        max_hours = CAPS_HOURS["chunk"]  # a chunk of at most two hours, then commit and start again
-    if stage == "export":
-        r.export()
-        return
-    if stage in ("validate", "all"):
-        r.validate()
-    if stage == "preregister" or (stage == "all" and r.split == "test"):
-        r.preregister(preregistration)
-        if stage == "all":
-            r.stage("stopping: commit the pre-registration, then run --stage test")
-            return
-    if stage in ("test", "all"):
-        r.test(max_hours, preregistration)
+    run_stages(Run(mode, run_dir, workers, weights, records_dir), stage, max_hours, CAPS_HOURS["chunk"],
+               preregistration)
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--mode", choices=sorted(MODES), default="paper")
-    parser.add_argument("--stage", choices=STAGES, default="all")
-    parser.add_argument("--run-dir", default=None,
-                        help="default: the mode's directory (runs/cliport, runs/cliport-quick)")
-    parser.add_argument("--records-dir", default=None,
-                        help="where the compact records go (default: figures/paper in paper mode, "
-                             "<run-dir>/records otherwise)")
-    parser.add_argument("--preregistration", default=None, help="default: the family's committed file")
-    parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--weights", default=None)
-    parser.add_argument("--max-hours", type=float, default=None,
-                        help="stop the test stage after the chunk that crosses this many hours (paper mode's "
-                             "default: 2, the pre-registered chunk cap)")
-    args = parser.parse_args(argv)
+    args = parser(__doc__.splitlines()[0], MODES, "runs/cliport, runs/cliport-quick").parse_args(argv)
     run(args.mode, args.run_dir, args.workers, args.weights, args.stage, args.max_hours, args.records_dir,
         args.preregistration)
     return 0

@@ -19,9 +19,7 @@ Stages, in order (each cached or resumable in the run directory):
 
 from __future__ import annotations
 
-import argparse
 import os
-import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -29,8 +27,8 @@ from ..artifacts import repo_root
 from ..modes import PERACT_STUDY
 from . import peract as st
 from .pipeline import save_json
+from .runner import STAGES, StudyRun, parser, run_stages
 
-STAGES = ("validate", "export", "preregister", "test", "all")
 EXPORTED_SETTINGS = ("n_calibration", "calibration_sizes", "n_holdout", "n_validation", "n_greedy", "taus_cm")
 
 
@@ -43,13 +41,16 @@ def _collect_task(args: tuple[str, str, int, str, str | None]) -> str:
     return task
 
 
-class Run:
+class Run(StudyRun):
     """One mode's PerAct-style study run: its settings, study object and clock."""
+
+    records_prefix = st.RECORDS_PREFIX
 
     def __init__(self, mode: str, run_dir: str | os.PathLike[str] | None, workers: int, weights: str | None,
                  records_dir: str | os.PathLike[str] | None) -> None:
         from ..sim import splits
 
+        super().__init__()
         if mode not in PERACT_STUDY:
             raise ValueError(f"unknown mode {mode!r}; valid modes: {', '.join(PERACT_STUDY)}")
         self.mode, self.s = mode, dict(PERACT_STUDY[mode])
@@ -61,10 +62,7 @@ class Run:
         self.study = st.PerActStudy(self.run_dir, weights=weights, workers=workers)
         self.tasks = list(self.s["tasks"] or st.TASKS)
         self.paper_tasks = [t for t in self.tasks if t in st.PAPER_TASKS]
-        self.t0 = time.perf_counter()
-
-    def stage(self, name: str) -> None:
-        print(f"[{(time.perf_counter() - self.t0) / 60:6.1f} min] {name}", flush=True)
+        self.n_test, self.test_chunk = int(self.s["n_test"]), int(self.s["test_chunk"])
 
     def collect_all(self, n: int, split: str) -> None:
         args = [(str(self.run_dir), t, n, split, self.weights) for t in self.tasks]
@@ -143,73 +141,21 @@ class Run:
         self.stage(f"pre-registration written: {out} (commit it before the test stage)")
         return out
 
-    def test(self, max_hours: float | None, preregistration: str | os.PathLike[str] | None = None) -> None:
-        from ..evaluate.records import write_compact
-        from ..sim import splits
-        from .committed import paths
-        from .pipeline import completed_seeds
-
-        taus, temps = self.frozen()
-        n_total, chunk = int(self.s["n_test"]), int(self.s["test_chunk"])
-        start = time.perf_counter()
-        names = [m.name for m in st.PERACT.final_methods(taus)]
-        store = self.study.test_store()
-        done = len(completed_seeds(store, self.tasks, names, splits.seeds(self.split, n_total),
-                                   self.study.policy.checkpoint_hash)) if store.path.exists() else 0
-        n = done // chunk * chunk
-        if n:
-            self.stage(f"test: {done} seeds per task already complete, resuming at seed {n}")
-        while n < n_total:
-            n = min(n_total, n + chunk)
-            records = self.study.test(self.tasks, n, taus, temps, split=self.split, preregistration=preregistration)
-            path = write_compact(paths(self.records_dir, st.RECORDS_PREFIX)["test"], records)
-            self.stage(f"test: {n} seeds per task stored, {len(records)} records in {path}")
-            hours = (time.perf_counter() - start) / 3600
-            if max_hours is not None and hours >= max_hours and n < n_total:
-                self.stage(f"stopping after {hours:.2f} h (cap {max_hours:g} h); start again to resume")
-                return
-        self.stage("test: done")
-
 
 def run(mode: str = "paper", run_dir: str | os.PathLike[str] | None = None, workers: int = 2,
         weights: str | None = None, stage: str = "all", max_hours: float | None = None,
         records_dir: str | os.PathLike[str] | None = None,
         preregistration: str | os.PathLike[str] | None = None) -> None:
+    from .peract_preregistration import CAPS_HOURS
+
     if stage not in STAGES:
         raise ValueError(f"unknown stage {stage!r}; stages: {', '.join(STAGES)}")
-    r = Run(mode, run_dir, workers, weights, records_dir)
-    if max_hours is None and r.split == "test":
-        from .peract_preregistration import CAPS_HOURS
-
-        max_hours = CAPS_HOURS["chunk"]
-    if stage == "export":
-        r.export()
-        return
-    if stage in ("validate", "all"):
-        r.validate()
-    if stage == "preregister" or (stage == "all" and r.split == "test"):
-        r.preregister(preregistration)
-        if stage == "all":
-            r.stage("stopping: commit the pre-registration, then run --stage test")
-            return
-    if stage in ("test", "all"):
-        r.test(max_hours, preregistration)
+    run_stages(Run(mode, run_dir, workers, weights, records_dir), stage, max_hours, CAPS_HOURS["chunk"],
+               preregistration)
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--mode", choices=sorted(PERACT_STUDY), default="paper")
-    parser.add_argument("--stage", choices=STAGES, default="all")
-    parser.add_argument("--run-dir", default=None,
-                        help="default: the mode's directory (runs/peract, runs/peract-quick)")
-    parser.add_argument("--records-dir", default=None,
-                        help="where the compact records go (default: figures/paper in paper mode, <run-dir>/records)")
-    parser.add_argument("--preregistration", default=None, help="default: the family's committed file")
-    parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--weights", default=None, help="weights name, or DIR/NAME (default: the committed head)")
-    parser.add_argument("--max-hours", type=float, default=None,
-                        help="stop the test stage after the chunk that crosses this many hours (paper default: 2)")
-    args = parser.parse_args(argv)
+    args = parser(__doc__.splitlines()[0], PERACT_STUDY, "runs/peract, runs/peract-quick").parse_args(argv)
     run(args.mode, args.run_dir, args.workers, args.weights, args.stage, args.max_hours, args.records_dir,
         args.preregistration)
     return 0
