@@ -408,3 +408,27 @@ def test_the_real_policy_check_counts_tasks_above_the_bar_and_below_the_expert()
     assert out["verdict"] == "weak" and out["weak_tasks"] == tasks[:5]
     worse = [{"task": t, "episodes": 50, "discarded": 45} for t in tasks]  # the expert at 0.1: not below it
     assert pa.real_policy_check(greedy_records, worse, tasks)["passing"] == []
+
+
+@pytest.mark.slow
+def test_the_quick_study_runs_every_stage_on_a_mini_head(mini_run, tmp_path):
+    """The PerAct-style runner end to end in quick mode (two tasks, one seed each) on the mini
+    head: shared temperatures, greedy and the expert, the τ sweep, the size study, the committed
+    files, and the test stage's compact records with the expert diagnostics."""
+    from uanb.evaluate.records import read_compact
+    from uanb.studies import peract_run
+
+    result, _ = mini_run
+    peract.export(result, "peract-mini", out_dir=tmp_path / "weights")
+    run_dir = tmp_path / "run"
+    peract_run.run("quick", run_dir, workers=1, weights=str(tmp_path / "weights" / "peract-mini"))
+    fits = json.loads((run_dir / "records" / "05_calibration.json").read_text())
+    assert {f["task"] for f in fits.values()} == set(TASKS)
+    assert all(len(set(f["temperatures"].values())) == 1 and f["shared"] for f in fits.values())
+    records = read_compact(run_dir / "records" / "05_test.jsonl.gz")
+    assert {r["method"] for r in records} == {"greedy", "sparse_T1", "sparse_cal", "exact_T1", "exact_cal",
+                                              "authors_division"}
+    assert {r["task"] for r in records} == set(TASKS) and all(r["seed"] >= 12_000 for r in records)
+    assert "translation_error_m" in records[0]["step_records"][0]["diagnostics"]
+    study = json.loads((run_dir / "records" / "05_study.json").read_text())
+    assert {r["task"] for r in study["extras"]["expert_rows"]["rows"]} == set(TASKS)

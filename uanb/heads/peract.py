@@ -19,7 +19,8 @@ until :mod:`uanb.train.peract` produces a checkpoint):
   convolution gives one logit per voxel: **one softmax over all 125 000 voxels**
   (:data:`uanb.sim.rlbench.geometry.TRANSLATION_GRID`).
 * Rotation, gripper, collision: as PerAct, from the fused voxel features pooled two ways —
-  the maximum over voxels and the mean weighted by the translation softmax — through an MLP:
+  the maximum over voxels and the mean weighted by the translation softmax — joined with the
+  mean decoded token, the proprioception and the sentence vector, through an MLP:
   three rotation heads of 72 bins (5°, periodic; :data:`~uanb.sim.rlbench.geometry.ROTATION_GRID`),
   a gripper head (closed 0 / open 1) and a collision-avoidance head (off 0 / on 1).
 
@@ -35,7 +36,7 @@ training step (forward, backward, Adam),
 batch 4                                  ≈ 0.90 s     ≈ 0.47 s
 =======================================  ===========  =============
 
-1,339,501 parameters (5.4 MB as float32; the family's budget is 8 MB). The Perceiver itself is
+1,356,397 parameters (5.4 MB as float32; the family's budget is 8 MB). The Perceiver itself is
 cheap (cross-attention of 128 latents to 1000 tokens, four self-attention blocks: ≈ 5 ms of the
 forward pass in bf16); the full-resolution 3-D convolutions dominate, which is why the stem and
 the upsampled features have 8 channels: with 16 each a training step cost ≈ 0.83 s (bf16,
@@ -147,7 +148,7 @@ class PerActHead(nn.Module):
             self.upsample = nn.ConvTranspose3d(dim, up, patch, stride=patch)
             self.fuse = nn.Sequential(nn.Conv3d(stem + up, up, 3, padding=1), nn.GELU())
             self.translation = nn.Conv3d(up, 1, 1)
-            width = 2 * up + dim
+            width = 2 * up + dim + PROPRIO + lang_dim
             self.mlp = nn.Sequential(nn.Linear(width, 256), nn.GELU(),
                                      nn.Linear(256, 3 * ROTATION_BINS + 2 + 2))
         numbers = [voxels, patch, dim, latents, depth, heads, stem, up, lang_dim]
@@ -190,7 +191,8 @@ class PerActHead(nn.Module):
         trans = self.translation(feats)[:, 0]
         weights = torch.softmax(trans.flatten(1).float(), dim=1).to(feats.dtype)
         flat = feats.flatten(2)
-        pooled = torch.cat([flat.amax(dim=2), torch.einsum("bcn,bn->bc", flat, weights), out.mean(dim=1)], dim=1)
+        pooled = torch.cat([flat.amax(dim=2), torch.einsum("bcn,bn->bc", flat, weights), out.mean(dim=1),
+                            proprio.to(out.dtype), lang.to(out.dtype)], dim=1)
         rest = self.mlp(pooled)
         r = 3 * ROTATION_BINS
         return {"translation": trans, "rotation": rest[:, :r].reshape(b, 3, ROTATION_BINS),

@@ -84,7 +84,8 @@ def make_task(name: str) -> Task:
     return factory(name)
 
 
-def _is_rlbench(name: str) -> bool:
+def is_rlbench(name: str) -> bool:
+    """Whether ``name`` is an RLBench-style task (snake_case, :mod:`uanb.sim.rlbench`)."""
     from .rlbench.registry import TASKS as RLBENCH_TASKS
 
     return name in RLBENCH_TASKS
@@ -96,7 +97,7 @@ def make(name: str, gui: bool = False, render: bool = True):
     Ravens-style names give a :class:`uanb.sim.env.TabletopEnv`; RLBench-style names a
     :class:`uanb.sim.rlbench.env.RLBenchEnv` (``render=False`` skips its observations).
     """
-    if _is_rlbench(name):
+    if is_rlbench(name):
         from .rlbench.registry import make as make_rlbench
 
         return make_rlbench(name, gui=gui, observe=render)

@@ -145,7 +145,8 @@ def real_policy_check(greedy_records: Sequence[Mapping[str, Any]], expert_rows: 
     for task in sorted(by):
         s = np.array(by[task])
         e = expert.get(task, {})
-        expert_success = None if not e else 1.0 - e["discarded"] / e["episodes"]
+        expert_success = None if not e else float(e["success"] if "success" in e
+                                                  else 1.0 - e["discarded"] / e["episodes"])
         rows.append({"task": task, "episodes": int(len(s)), "success": float(s.mean()), "success_se": binomial_se(s),
                      "expert_success": expert_success, "paper_task": task in paper_tasks})
     bar = REAL_POLICY

@@ -596,7 +596,8 @@ class Study:
     def expert_rows(self, tasks: Sequence[str], n_seeds: int) -> list[dict[str, Any]]:
         """The scripted expert's mean reward and success on the first ``n_seeds`` sweep seeds of
         each task (the seeds greedy's validation score is measured on; cached in the run directory)."""
-        from ..sim.demos import expert_success
+        from ..sim import demos, registry
+        from ..sim.rlbench import demos as rlbench_demos
         from ..sim.splits import SPLITS, VALIDATION_RANGES
 
         cache = self.run_dir / f"expert-{n_seeds}.json"
@@ -604,7 +605,10 @@ class Study:
         missing = [t for t in tasks if t not in done]
         if missing:
             start = VALIDATION_RANGES["sweep"].start - SPLITS["validation"].start  # the sweep's seeds
-            done.update({r["task"]: r for r in expert_success(missing, "validation", n_seeds, start=start)})
+            for family, run in ((False, demos.expert_success), (True, rlbench_demos.expert_success)):
+                names = [t for t in missing if registry.is_rlbench(t) == family]
+                if names:
+                    done.update({r["task"]: r for r in run(names, "validation", n_seeds, start=start)})
             save_json(cache, list(done.values()))
         return [done[t] for t in tasks]
 

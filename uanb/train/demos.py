@@ -53,9 +53,9 @@ def default_cache() -> Path:
 
 def is_rlbench(task: str) -> bool:
     """Whether ``task`` is an RLBench-style task (its sets are keyframes: :mod:`uanb.train.keyframes`)."""
-    from ..sim.rlbench.registry import TASKS
+    from ..sim.registry import is_rlbench as rlbench
 
-    return task in TASKS
+    return rlbench(task)
 
 
 def _sim_dir(cache: Path, task: str | None = None) -> Path:
