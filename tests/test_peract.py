@@ -17,7 +17,16 @@ torch = pytest.importorskip("torch")
 
 from uanb.evaluate import Decoder, greedy, sparse, ua  # noqa: E402
 from uanb.heads.cliport import state_dict_sha256  # noqa: E402
-from uanb.heads.peract import GRIDS, HEADS, PerActHead, PerActPolicy, keyframe_targets, split_heads  # noqa: E402
+from uanb.heads.peract import (  # noqa: E402
+    GRIDS,
+    HEADS,
+    PROPRIO,
+    PerActHead,
+    PerActPolicy,
+    keyframe_targets,
+    proprio_of,
+    split_heads,
+)
 from uanb.sim.rlbench.cameras import PointCloud  # noqa: E402
 from uanb.sim.rlbench.geometry import BOUNDS, VOXEL_SIZE, in_workspace, voxel_to_world  # noqa: E402
 from uanb.sim.rlbench.keyframe import Keyframe  # noqa: E402
@@ -56,7 +65,7 @@ def mini_run(tmp_path_factory):
 def _inputs(batch: int = 1, seed: int = 0):
     rng = np.random.default_rng(seed)
     x = torch.from_numpy(rng.uniform(0, 1, (batch, 10, 50, 50, 50)).astype(np.float32))
-    return x, torch.zeros(batch, 2), ["reach the red target"] * batch
+    return x, torch.zeros(batch, PROPRIO), ["reach the red target"] * batch
 
 
 # ---------------------------------------------------------------- the head
@@ -214,7 +223,7 @@ def test_augmentation_moves_cloud_and_keyframe_by_one_rigid_motion(train_data):
 
 def test_batches_hold_the_targets_of_their_rows_without_augmentation(train_data):
     batch = keyframes.make_batch(train_data, [0, 1], None)
-    assert batch["voxels"].shape == (2, 10, 50, 50, 50) and batch["proprio"].shape == (2, 2)
+    assert batch["voxels"].shape == (2, 10, 50, 50, 50) and batch["proprio"].shape == (2, PROPRIO)
     for b, i in enumerate([0, 1]):
         ijk = np.unravel_index(batch["translation"][b], (50, 50, 50))
         np.testing.assert_allclose(voxel_to_world(np.array(ijk)), train_data.rows["position"][i],
@@ -381,7 +390,7 @@ def test_training_resumes_bit_for_bit_from_the_committed_resume_parts(mini_run, 
 
     result, _ = mini_run
     resume = tmp_path / "resume"
-    for k in range(4):
+    for _ in range(4):
         peract.train(MINI, tmp_path / "a", progress=False, log=lambda _: None, stop_after_seconds=0,
                      resume_dir=resume)
     assert sorted(p.stem for p in resume.glob("*.pt")) == sorted(RESUME_PARTS)
@@ -432,3 +441,9 @@ def test_the_quick_study_runs_every_stage_on_a_mini_head(mini_run, tmp_path):
     assert "translation_error_m" in records[0]["step_records"][0]["diagnostics"]
     study = json.loads((run_dir / "records" / "05_study.json").read_text())
     assert {r["task"] for r in study["extras"]["expert_rows"]["rows"]} == set(TASKS)
+
+
+def test_proprioception_is_the_gripper_state_and_a_one_hot_keyframe_index():
+    p = proprio_of(True, 1)
+    assert p.shape == (PROPRIO,) == (26,) and p[0] == 1.0 and p[2] == 1.0 and p.sum() == 2.0
+    assert proprio_of(False, 0)[1] == 1.0 and proprio_of(False, 99)[-1] == 1.0  # past the end: the last slot

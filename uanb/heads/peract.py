@@ -6,7 +6,7 @@ until :mod:`uanb.train.peract` produces a checkpoint):
 * Input: the 50³ voxel grid of the fused point cloud at 2 cm with PerAct's ten channels per
   voxel (mean point xyz and mean colour in [0, 1], occupancy, the voxel's own normalised
   index; :meth:`uanb.sim.rlbench.voxels.VoxelGrid.features`), and a proprioceptive vector
-  (gripper open ∈ {0, 1}, keyframe index / 25), as PerAct's low-dimensional state.
+  (gripper open ∈ {0, 1}, the keyframe index one-hot over 25), as PerAct's low-dimensional state.
 * Language: :class:`uanb.heads.language.TextEncoder` (word embedding + bidirectional GRU,
   trained from scratch with the head; CLIP is not available offline). Its sentence vector
   FiLMs the patch tokens (x ← x·(1 + γ) + β) and joins them as one more token.
@@ -74,7 +74,7 @@ from .language import TextEncoder, Tokenizer
 HEADS: tuple[str, ...] = ("translation", "rot_x", "rot_y", "rot_z", "gripper", "collision")
 GRIDS = {"translation": TRANSLATION_GRID, "rot_x": ROTATION_GRID, "rot_y": ROTATION_GRID,
          "rot_z": ROTATION_GRID, "gripper": GRIPPER_GRID, "collision": COLLISION_GRID}
-PROPRIO = 2  # gripper open, keyframe index / EPISODE_LENGTH
+PROPRIO = 1 + EPISODE_LENGTH  # gripper open, and the keyframe index one-hot over the episode's 25
 PATCH = 5
 DIM = 128
 LATENTS = 128
@@ -200,8 +200,14 @@ class PerActHead(nn.Module):
 
 
 def proprio_of(gripper_open: bool, keyframe: int) -> np.ndarray:
-    """(2,) float32 proprioception: gripper open (1/0) and the keyframe index over the episode length."""
-    return np.array([float(bool(gripper_open)), float(keyframe) / EPISODE_LENGTH], dtype=np.float32)
+    """(26,) float32 proprioception: gripper open (1/0), then the keyframe index one-hot (indices
+    past the episode's last share its slot). One-hot, not k/25: keyframes 0 and 1 of a task often
+    differ only in what comes next (open before the grasp, closed after it), and a difference of
+    0.04 in one input is slow to learn."""
+    out = np.zeros(PROPRIO, dtype=np.float32)
+    out[0] = float(bool(gripper_open))
+    out[1 + min(max(int(keyframe), 0), EPISODE_LENGTH - 1)] = 1.0
+    return out
 
 
 def split_heads(out: Mapping[str, Any]) -> dict[str, Any]:

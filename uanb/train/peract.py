@@ -220,11 +220,16 @@ def export(result: PerActTrainResult, name: str, out_dir: Path | None = None,
 
 #: the configuration of each trained head, by the name of its weights
 CONFIGS: dict[str, PerActTrainConfig] = {
-    # 100 demonstrations per task of all 11 tasks; batch 8 ≈ 1 CPU-second per step in bf16 on this
-    # 2-core machine and ≈ 20 s per evaluation, so 12 000 steps stay within 4 CPU-hours; the
-    # learning rate drops ×0.3 after 2 evaluations without a new best, and training stops when
-    # it would fall below 1e-5
-    "peract-rlbench11": PerActTrainConfig(),
+    # 100 demonstrations per task of all 11 tasks (5191 training keyframes), PerAct's augmentation
+    # on every sample. Chosen on validation loss only, with pilots on three tasks (open_drawer,
+    # meat_off_grill, close_jar; 50 demonstrations each; 400 steps of batch 4): at lr 3e-4 the
+    # validation translation loss stayed at 10.0 nats, at 1e-3 it fell to 4.0 without augmentation
+    # and to 8.6 with it, so augmented training needs many steps; batch 4 gives twice the updates
+    # of batch 8 for the same CPU time. ≈ 0.55 CPU-seconds per step in bf16 on one thread of this
+    # 2-core machine and ≈ 25 s per evaluation: 20 000 steps are ≈ 3.2 CPU-hours, within the cap
+    # of 4. The learning rate drops ×0.3 after 2 evaluations (2000 steps) without a new best, and
+    # training stops when it would fall below 1e-5
+    "peract-rlbench11": PerActTrainConfig(steps=20_000, batch=4, lr=1e-3, warmup=200, eval_every=1000),
 }
 DEFAULT_NAME = "peract-rlbench11"
 
@@ -239,13 +244,20 @@ def config_for(name: str) -> PerActTrainConfig:
 
 def pretrain(name: str = DEFAULT_NAME, config: PerActTrainConfig | None = None,
              run_dir: str | os.PathLike[str] | None = None, workers: int = 2,
-             stop_after_seconds: float | None = None, out_dir: Path | None = None) -> Path | None:
+             stop_after_seconds: float | None = None, out_dir: Path | None = None,
+             threads: int = 1) -> Path | None:
     """Train (resuming from ``run_dir``, or from the committed resume state ``runs/resume/<name>``)
-    and export the weights; ``None`` if interrupted."""
+    and export the weights; ``None`` if interrupted. ``threads``: torch threads (one by default,
+    as the budget was measured; the CPU-hour cap counts every thread)."""
     config = config or config_for(name)
     run_dir = Path(run_dir) if run_dir else repo_root() / "runs" / "train" / name
-    result = train(config, run_dir, workers=workers, stop_after_seconds=stop_after_seconds,
-                   resume_dir=repo_root() / "runs" / "resume" / name)
+    previous = torch.get_num_threads()
+    torch.set_num_threads(int(threads))
+    try:
+        result = train(config, run_dir, workers=workers, stop_after_seconds=stop_after_seconds,
+                       resume_dir=repo_root() / "runs" / "resume" / name)
+    finally:
+        torch.set_num_threads(previous)
     if not result.loop.curve or not result.loop.finished:
         return None
     return export(result, name, out_dir)
