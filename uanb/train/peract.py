@@ -225,9 +225,10 @@ CONFIGS: dict[str, PerActTrainConfig] = {
     # meat_off_grill, close_jar; 50 demonstrations each; 400 steps of batch 4): at lr 3e-4 the
     # validation translation loss stayed at 10.0 nats, at 1e-3 it fell to 4.0 without augmentation
     # and to 8.6 with it, so augmented training needs many steps; batch 4 gives twice the updates
-    # of batch 8 for the same CPU time. ≈ 0.55 CPU-seconds per step in bf16 on one thread of this
-    # 2-core machine and ≈ 25 s per evaluation: 20 000 steps are ≈ 3.2 CPU-hours, within the cap
-    # of 4. The learning rate drops ×0.3 after 2 evaluations (2000 steps) without a new best, and
+    # of batch 8 for the same CPU time. The pilots took ≈ 0.6 CPU-seconds per step of batch 4 in
+    # bf16 on one thread of this 2-core machine, evaluations on 110 keyframes included; scaled to
+    # 544 validation keyframes per evaluation, 20 000 steps are estimated at ≈ 3.5 CPU-hours,
+    # within the cap of 4. The learning rate drops ×0.3 after 2 evaluations (2000 steps) without a new best, and
     # training stops when it would fall below 1e-5
     "peract-rlbench11": PerActTrainConfig(steps=20_000, batch=4, lr=1e-3, warmup=200, eval_every=1000),
 }
