@@ -25,7 +25,7 @@ until :mod:`uanb.train.peract` produces a checkpoint):
   a gripper head (closed 0 / open 1) and a collision-avoidance head (off 0 / on 1).
 
 Measurements (development machine: 2 cores, CPU only, two evaluation workers busy on the same
-cores, so these are process CPU times, which contention does not inflate; one torch thread;
+cores, so these are process CPU times, which contention inflates far less than wall time; one torch thread;
 :func:`measure` gives wall times):
 
 =======================================  ===========  =============

@@ -32,7 +32,7 @@ from ..artifacts import repo_root
 from ..modes import CLIPORT_STUDY
 from ..sim.registry import PAPER_TASKS
 from . import cliport as st
-from .runner import STAGES, StudyRun, parser, run_stages
+from .runner import StudyRun, parser, run_stages
 
 RECORDS_PREFIX = st.RECORDS_PREFIX
 #: the task whose picks :func:`uanb.studies.cliport_analysis.pick_landings` follows (the τ = 5 px collapse)
@@ -192,8 +192,6 @@ def run(mode: str = "paper", run_dir: str | os.PathLike[str] | None = None, work
         preregistration: str | os.PathLike[str] | None = None) -> None:
     from .cliport_preregistration import CAPS_HOURS
 
-    if stage not in STAGES:
-        raise ValueError(f"unknown stage {stage!r}; stages: {', '.join(STAGES)}")
     run_stages(Run(mode, run_dir, workers, weights, records_dir), stage, max_hours, CAPS_HOURS["chunk"],
                preregistration)
 

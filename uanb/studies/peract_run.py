@@ -27,7 +27,7 @@ from ..artifacts import repo_root
 from ..modes import PERACT_STUDY
 from . import peract as st
 from .pipeline import save_json
-from .runner import STAGES, StudyRun, parser, run_stages
+from .runner import StudyRun, parser, run_stages
 
 EXPORTED_SETTINGS = ("n_calibration", "calibration_sizes", "n_holdout", "n_validation", "n_greedy", "taus_cm")
 
@@ -148,8 +148,6 @@ def run(mode: str = "paper", run_dir: str | os.PathLike[str] | None = None, work
         preregistration: str | os.PathLike[str] | None = None) -> None:
     from .peract_preregistration import CAPS_HOURS
 
-    if stage not in STAGES:
-        raise ValueError(f"unknown stage {stage!r}; stages: {', '.join(STAGES)}")
     run_stages(Run(mode, run_dir, workers, weights, records_dir), stage, max_hours, CAPS_HOURS["chunk"],
                preregistration)
 
