@@ -1,0 +1,215 @@
+"""An RVT-style multi-view head at a CPU-friendly size.
+
+Structure (RVT: a multi-view transformer over orthographic virtual views, scaled down; weights
+are untrained until a checkpoint is trained by the kit):
+
+* Input: the five 128² virtual views of the point cloud (top, front, back, left, right;
+  :func:`uanb.sim.rlbench.views.render_views`) with seven channels per pixel (RGB, depth and
+  the pixel's point x, y, z, normalised over the workspace cube:
+  :meth:`~uanb.sim.rlbench.views.VirtualViews.features`), the proprioception of the
+  PerAct-style head (gripper open, the keyframe index one-hot over 25) and the instruction.
+* Language: :class:`uanb.heads.language.TextEncoder` (bidirectional GRU, trained from scratch;
+  CLIP is not available offline). Its sentence vector FiLMs the patch tokens and joins the
+  cross-view stage as one more token.
+* Encoder, per view: a 3 × 3 convolution (``stem`` channels) at 128², then ``patch``² patches
+  → 16 × 16 = 256 tokens of width ``dim`` with a learned position embedding per view and
+  pixel patch. ``view_depth`` attention blocks run **within each view**, then ``cross_depth``
+  blocks **across all five views** (1280 tokens and the language token), as RVT does.
+* Translation: each view's tokens are upsampled to 128² by a transposed convolution
+  (kernel = stride = ``patch``), joined with the view's stem features (skip), fused by a 3 × 3
+  convolution, and a 1 × 1 convolution gives one logit per pixel: **one heatmap per view with
+  its own softmax** (:data:`uanb.sim.rlbench.geometry.VIEW_GRID`). The 3-D point is recovered
+  from the five heatmaps by :mod:`uanb.selection.multiview`.
+* Rotation (3 × 72 bins of 5°), gripper (2) and collision avoidance (2): as RVT, from the fused
+  features pooled with each view's heatmap (the softmax-weighted mean per view) and by the
+  maximum per view, joined with the mean token, the proprioception and the sentence vector,
+  through an MLP.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from ..sim.rlbench.geometry import N_VIEWS, ROTATION_BINS, VIEW_SIZE
+from .cliport import median_ms
+from .language import TextEncoder, Tokenizer
+from .peract import PROPRIO, Block
+
+VIEW_FEATURES = 7  # rgb, depth, x, y, z per pixel
+PATCH = 8
+DIM = 128
+VIEW_DEPTH = 2
+CROSS_DEPTH = 2
+ATTENTION_HEADS = 4
+STEM = 16
+UP = 16
+LANG_DIM = 64
+
+
+class RVTHead(nn.Module):
+    """Six heads' logits for a batch of (5, 7, 128, 128) virtual views, proprioception and instructions.
+
+    Weights are drawn from ``seed`` inside :func:`torch.random.fork_rng` (the global torch RNG is
+    neither read nor changed). ``vocabulary``: the words the tokenizer knows (saved with the
+    weights). The architecture numbers are a buffer of the state dict, so they enter the
+    checkpoint hash.
+    """
+
+    def __init__(self, seed: int = 0, vocabulary: Sequence[str] = (), views: int = N_VIEWS,
+                 size: int = VIEW_SIZE, patch: int = PATCH, dim: int = DIM, view_depth: int = VIEW_DEPTH,
+                 cross_depth: int = CROSS_DEPTH, heads: int = ATTENTION_HEADS, stem: int = STEM, up: int = UP,
+                 lang_dim: int = LANG_DIM) -> None:
+        super().__init__()
+        if size % patch:
+            raise ValueError(f"view size ({size}) must be a multiple of the patch size ({patch})")
+        if dim % heads:
+            raise ValueError(f"dim ({dim}) must be a multiple of the attention heads ({heads})")
+        self.n_views, self.size, self.patch, self.dim = int(views), int(size), int(patch), int(dim)
+        self.view_depth, self.cross_depth, self.heads = int(view_depth), int(cross_depth), int(heads)
+        self.stem_ch, self.up_ch, self.lang_dim = int(stem), int(up), int(lang_dim)
+        self.vocabulary = list(vocabulary)
+        self.tokenizer = Tokenizer(sentences=[" ".join(self.vocabulary)])
+        tokens = (size // patch) ** 2
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(seed)
+            self.text = TextEncoder(len(self.tokenizer), dim=lang_dim, kind="bigru")
+            self.stem = nn.Sequential(nn.Conv2d(VIEW_FEATURES, stem, 3, padding=1), nn.GELU())
+            self.patchify = nn.Conv2d(stem, dim, patch, stride=patch)
+            self.position = nn.Parameter(torch.randn(1, views, tokens, dim) * 0.02)
+            self.proprio = nn.Linear(PROPRIO, dim)
+            self.film = nn.Linear(lang_dim, 2 * dim)
+            self.lang_token = nn.Linear(lang_dim, dim)
+            self.within = nn.ModuleList(Block(dim, heads) for _ in range(view_depth))
+            self.across = nn.ModuleList(Block(dim, heads) for _ in range(cross_depth))
+            self.upsample = nn.ConvTranspose2d(dim, up, patch, stride=patch)
+            self.fuse = nn.Sequential(nn.Conv2d(stem + up, up, 3, padding=1), nn.GELU())
+            self.translation = nn.Conv2d(up, 1, 1)
+            width = 2 * views * up + dim + PROPRIO + lang_dim
+            self.mlp = nn.Sequential(nn.Linear(width, 256), nn.GELU(),
+                                     nn.Linear(256, 3 * ROTATION_BINS + 2 + 2))
+        numbers = [views, size, patch, dim, view_depth, cross_depth, heads, stem, up, lang_dim]
+        self.register_buffer("config", torch.tensor(numbers, dtype=torch.int64))
+
+    def architecture(self) -> dict[str, Any]:
+        """The keyword arguments that rebuild this head's architecture (weights aside)."""
+        return {"views": self.n_views, "size": self.size, "patch": self.patch, "dim": self.dim,
+                "view_depth": self.view_depth, "cross_depth": self.cross_depth, "heads": self.heads,
+                "stem": self.stem_ch, "up": self.up_ch, "lang_dim": self.lang_dim}
+
+    def language(self, texts: Sequence[str]) -> torch.Tensor:
+        ids, lengths = self.tokenizer.batch(list(texts))
+        return self.text(ids.to(self.position.device), lengths)
+
+    def forward(self, views: torch.Tensor, proprio: torch.Tensor, texts: Sequence[str]) -> dict[str, torch.Tensor]:
+        """(B, 5, 7, S, S) views, (B, 26) proprioception and B instructions → logits per head:
+        ``translation`` (B, 5, S, S: one softmax per view), ``rotation`` (B, 3, 72),
+        ``gripper`` (B, 2), ``collision`` (B, 2)."""
+        nv, s = self.n_views, self.size
+        if views.ndim != 5 or tuple(views.shape[1:]) != (nv, VIEW_FEATURES, s, s):
+            raise ValueError(f"views: expected a (B, {nv}, {VIEW_FEATURES}, {s}, {s}) tensor, "
+                             f"got {tuple(views.shape)}")
+        b = views.shape[0]
+        if tuple(proprio.shape) != (b, PROPRIO) or len(texts) != b:
+            raise ValueError(f"proprio must be ({b}, {PROPRIO}) and texts {b} strings; got "
+                             f"{tuple(proprio.shape)} and {len(texts)}")
+        lang = self.language(texts)
+        skip = self.stem(views.reshape(b * nv, VIEW_FEATURES, s, s))  # (B·V, stem, S, S)
+        tokens = self.patchify(skip)  # (B·V, D, g, g)
+        g = tokens.shape[-1]
+        tokens = tokens.flatten(2).transpose(1, 2).reshape(b, nv, g * g, self.dim)
+        tokens = tokens + self.position + self.proprio(proprio)[:, None, None]
+        gamma, beta = self.film(lang).chunk(2, dim=-1)
+        tokens = tokens * (1 + gamma[:, None, None]) + beta[:, None, None]
+        x = tokens.reshape(b * nv, g * g, self.dim)
+        for block in self.within:  # attention within each view
+            x = block(x)
+        x = torch.cat([x.reshape(b, nv * g * g, self.dim), self.lang_token(lang)[:, None].to(x.dtype)], dim=1)
+        for block in self.across:  # attention across all views and the language token
+            x = block(x)
+        out = x[:, :-1]  # (B, V·g², D)
+        grid = out.reshape(b * nv, g, g, self.dim).permute(0, 3, 1, 2)
+        feats = self.fuse(torch.cat([skip, self.upsample(grid)], dim=1))  # (B·V, up, S, S)
+        trans = self.translation(feats)[:, 0].reshape(b, nv, s, s)
+        weights = torch.softmax(trans.flatten(2).float(), dim=2).to(feats.dtype)  # per view
+        flat = feats.reshape(b, nv, self.up_ch, s * s)
+        pooled = torch.cat([torch.einsum("bvcn,bvn->bvc", flat, weights).flatten(1),
+                            flat.amax(dim=3).flatten(1), out.mean(dim=1),
+                            proprio.to(out.dtype), lang.to(out.dtype)], dim=1)
+        rest = self.mlp(pooled)
+        r = 3 * ROTATION_BINS
+        return {"translation": trans, "rotation": rest[:, :r].reshape(b, 3, ROTATION_BINS),
+                "gripper": rest[:, r:r + 2], "collision": rest[:, r + 2:r + 4]}
+
+
+def gaussian_target(pixels: torch.Tensor, size: int, sigma: float = 1.5) -> torch.Tensor:
+    """RVT's soft translation target: per view, exp(−‖u − u*‖² / 2σ²) over the pixel centres,
+    normalised to sum 1. ``pixels`` (…, 2) are (row, col) in index space (pixel centres at
+    integers); σ in pixels (RVT: 1.5). Returns (…, size, size) float32."""
+    if not sigma > 0:
+        raise ValueError(f"sigma must be positive (pixels), got {sigma!r}")
+    idx = torch.arange(size, dtype=torch.float32)
+    rows = (idx - pixels[..., 0:1].float()) ** 2  # (…, S)
+    cols = (idx - pixels[..., 1:2].float()) ** 2
+    logits = -(rows[..., :, None] + cols[..., None, :]) / (2.0 * sigma * sigma)
+    return torch.softmax(logits.flatten(-2), dim=-1).reshape(*pixels.shape[:-1], size, size)
+
+
+def translation_loss(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """(B,) cross-entropy of each view's softmax against its target heatmap, mean over views:
+    −(1/V) Σ_v Σ_u t_v(u) log softmax(z_v)(u), in nats (RVT's translation loss)."""
+    b, nv = logits.shape[:2]
+    logp = F.log_softmax(logits.float().reshape(b, nv, -1), dim=-1)
+    return -(target.reshape(b, nv, -1) * logp).sum(-1).mean(-1)
+
+
+def measure(repeats: int = 5, warmup: int = 2, threads: int = 1, batch: int = 4,
+            **architecture: Any) -> dict[str, float]:
+    """Median milliseconds of one forward pass (one keyframe; fp32 and bf16 autocast) and of one
+    training step (forward, backward, Adam; ``batch`` samples), and the parameter count, with
+    ``threads`` torch threads (restored afterwards)."""
+    previous = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        rng = np.random.default_rng(0)
+        head = RVTHead(vocabulary=["stack", "the", "red", "blocks"], **architecture)
+        nv, s = head.n_views, head.size
+        x = torch.from_numpy(rng.uniform(0, 1, (batch, nv, VIEW_FEATURES, s, s)).astype(np.float32))
+        p = torch.zeros(batch, PROPRIO)
+        texts = ["stack the red blocks"] * batch
+        target = gaussian_target(torch.full((batch, nv, 2), s / 2.0), s)
+        out: dict[str, float] = {"parameters": float(sum(q.numel() for q in head.parameters()))}
+        opt = torch.optim.Adam(head.parameters(), lr=1e-4)
+        for bf16 in (False, True):
+            tag = "bf16" if bf16 else "fp32"
+            head.eval()
+
+            def forward() -> None:
+                with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+                    head(x[:1], p[:1], texts[:1])
+
+            out[f"forward_ms_{tag}"] = median_ms(forward, repeats, warmup)
+            head.train()
+
+            def step() -> None:
+                with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+                    o = head(x, p, texts)
+                loss = translation_loss(o["translation"], target).mean()
+                opt.zero_grad(set_to_none=True)
+                loss.backward()
+                opt.step()
+
+            out[f"train_step_ms_{tag}_batch{batch}"] = median_ms(step, max(2, repeats // 2), 1)
+        return out
+    finally:
+        torch.set_num_threads(previous)
+
+
+if __name__ == "__main__":
+    for name, value in measure().items():
+        print(f"{name}: {value:,.1f}")
