@@ -146,3 +146,77 @@ def test_no_point_inside_any_view_is_an_error_not_an_answer():
     sampler = ViewSampler.build(np.full((2, 3, 2), -5.0), (4, 4))
     with pytest.raises(ValueError, match="scores 0"):
         multiview_ua_select(np.ones((2, 4, 4)), sampler, 1.0, grid=Grid.of((3,)))
+
+
+# ---------------------------------------------------------------- decoding an RVT-style head
+
+def _softmax_views(z: np.ndarray, t: float) -> np.ndarray:
+    u = z / t
+    u = np.exp(u - u.max(axis=(1, 2), keepdims=True))
+    return u / u.sum(axis=(1, 2), keepdims=True)
+
+
+@pytest.fixture
+def multiview():
+    from uanb.selection import MultiViewGrid
+
+    rng = np.random.default_rng(5)
+    candidates = Grid.of((4, 4, 3), spacing=0.02, units="m")
+    sampler = ViewSampler.build(rng.uniform(0, 7, size=(3, *candidates.shape, 2)), (8, 8))
+    grid = MultiViewGrid(Grid.of((8, 8), spacing=0.01, units="m"), candidates, sampler)
+    logits = rng.normal(scale=3.0, size=(3, 8, 8)).astype(np.float32)
+    return grid, logits
+
+
+def test_the_decoder_recovers_and_selects_through_a_multiview_grid(multiview):
+    from uanb.evaluate import Decoder, gaussian, greedy, ua
+
+    grid, z = multiview
+    t = 2.5
+    p = _softmax_views(z.astype(np.float64), t)
+    chosen = Decoder(greedy()).choose("translation", z, grid)
+    assert chosen.index == chosen.greedy_index == recover_point(_softmax_views(z.astype(np.float64), 1.0),
+                                                                grid.sampler)
+    fitted = {"translation": t}
+    blur = Decoder(gaussian(0.03, radius=1), fitted).choose("translation", z, grid)
+    assert blur.index == multiview_gaussian_select(p, grid.sampler, sigma=3.0, radius=1)
+    exact = Decoder(ua(0.03), fitted).choose("translation", z, grid)
+    assert exact.index == multiview_ua_select(p, grid.sampler, 0.03, grid=grid.candidates)
+    assert exact.confidence == pytest.approx(grid.sampler.scores(p)[exact.index], rel=1e-5)
+    per_view = [-(pv * np.log(pv)).sum() for pv in p]
+    assert exact.entropy == pytest.approx(max(per_view), rel=1e-4)
+
+
+def test_a_selector_without_a_multiview_form_is_refused(multiview):
+    from uanb.evaluate import Decoder, sparse
+
+    grid, z = multiview
+    with pytest.raises(ValueError, match="no multi-view form"):
+        Decoder(sparse(0.03, calibrated=False)).choose("translation", z, grid)
+
+
+def test_zero_padding_on_a_periodic_axis_is_its_own_method():
+    """Mass split across the wrap of a rotation axis: wrapping keeps it together, zero padding halves it."""
+    from uanb.evaluate import Decoder, gaussian
+    from uanb.sim.rlbench.geometry import ROTATION_GRID
+
+    p = np.full(72, 1e-4)
+    p[[0, 71]] = 0.3
+    p[35], p[34], p[36] = 0.35, 0.01, 0.01
+    z = np.log(p / p.sum()).astype(np.float32)
+    wrap = Decoder(gaussian(15.0, radius=1, calibrated=False)).choose("rot_z", z, ROTATION_GRID)
+    zero = Decoder(gaussian(15.0, radius=1, calibrated=False, padding="zero")).choose("rot_z", z, ROTATION_GRID)
+    assert wrap.index in {(0,), (71,)} and zero.index == (35,)
+
+
+def test_padding_is_checked_and_leaves_old_method_ids_alone():
+    from uanb.evaluate import Method, gaussian
+
+    m = gaussian(3.0, radius=1)
+    assert "padding" not in m.to_dict() and Method.from_dict(m.to_dict()) == m
+    z = gaussian(3.0, radius=1, padding="zero")
+    assert z.to_dict()["padding"] == "zero" and Method.from_dict(z.to_dict()) == z and z.id != m.id
+    with pytest.raises(ValueError, match="padding must be one of"):
+        Method("x", "gaussian", sigma=1.0, padding="reflect")
+    with pytest.raises(ValueError, match="gaussian selector only"):
+        Method("x", "ua", tau=1.0, padding="zero")

@@ -12,6 +12,7 @@ probabilities its selector saw (references, never copies), so figures never re-r
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -22,6 +23,7 @@ from .._arrays import to_numpy
 from ..calibration import apply_temperature, divide_probabilities
 from ..calibration.neighbourhood import mass_within
 from ..geometry import Grid
+from ..selection.multiview import MultiViewGrid
 from .methods import Method
 
 
@@ -105,8 +107,11 @@ class Decoder:
             return divide_probabilities(z, t, event_ndim=grid.ndim)
         return apply_temperature(z, t, event_ndim=grid.ndim)
 
-    def choose(self, head: str, logits: Any, grid: Grid) -> HeadChoice:
-        """Select an index of ``grid`` for ``head`` from its logits (shape = grid.shape)."""
+    def choose(self, head: str, logits: Any, grid: Grid | MultiViewGrid) -> HeadChoice:
+        """Select an index of ``grid`` for ``head`` from its logits (shape = grid.shape); for a
+        :class:`~uanb.selection.multiview.MultiViewGrid`, an index of its candidate points."""
+        if isinstance(grid, MultiViewGrid):
+            return self._choose_multiview(head, logits, grid)
         z = _checked(head, logits, grid)
         t = self.temperature(head)
         divided = self.method.divides_probabilities
@@ -120,7 +125,8 @@ class Decoder:
         index, mass = greedy_index, None
         if self.method.applies_to(head):
             m = self.method
-            key = (grid, m.selector, m.tau, m.metric, m.closed, m.sigma, m.radius, tuple(sorted(m.sparse.items())))
+            key = (grid, m.selector, m.tau, m.metric, m.closed, m.sigma, m.radius, tuple(sorted(m.sparse.items())),
+                   m.padding)
             if key not in e["selected"]:
                 index = select(m, p, grid)
                 if m.tau is not None:
@@ -133,7 +139,49 @@ class Decoder:
         return choice
 
 
-def _checked(head: str, logits: Any, grid: Grid) -> np.ndarray:
+    def _choose_multiview(self, head: str, logits: Any, grid: MultiViewGrid) -> HeadChoice:
+        """RVT's translation: p̃_v = softmax(z_v / T) per view, the candidate points' scores
+        s(x) = mean_v p̃_v(u_v(x)), greedy argmax s; the method's selector in its multi-view
+        form (``gaussian``: blur each view, then recover; ``ua``: Algorithm 1 over s on the
+        candidate grid, τ in its units). ``confidence`` is s at the chosen point and ``entropy``
+        the largest of the views' entropies H(p̃_v) (nats)."""
+        from ..selection.multiview import multiview_gaussian_select
+
+        z = _checked(head, logits, grid)
+        t = self.temperature(head)
+        divided = self.method.divides_probabilities
+        e = self.cache.entry(z, t, divided) if self.cache is not None else {"z": z}
+        if "p" not in e:
+            e["p"] = p = self._probabilities(z, t, grid.view)
+            e["scores"] = scores = grid.sampler.scores(p)
+            e["greedy"] = tuple(int(i) for i in np.unravel_index(int(np.argmax(scores)), scores.shape))
+            logp = [np.log(np.maximum(pv, np.finfo(pv.dtype).tiny)) for pv in p]
+            e["entropy"] = max(entropy(lv, 1.0) if divided else entropy(zv, t) for lv, zv in zip(logp, z))
+            e["selected"] = {}
+        p, scores, index = e["p"], e["scores"], e["greedy"]
+        m = self.method
+        if m.applies_to(head):
+            key = ("multiview", m.selector, m.tau, m.metric, m.closed, m.sigma, m.radius, m.padding)
+            if key not in e["selected"]:
+                if m.selector == "gaussian":
+                    chosen = multiview_gaussian_select(p, grid.sampler, grid.view.cells(m.sigma, "sigma"),
+                                                       m.radius)
+                elif m.selector == "ua":
+                    from ..selection import ua_select
+
+                    chosen = ua_select(scores, m.tau, metric=m.metric, closed=m.closed, grid=grid.candidates)
+                else:
+                    raise ValueError(f"method {m.name!r}: the {m.selector!r} selector has no multi-view form "
+                                     f"(head {head!r}); use greedy, ua or gaussian")
+                e["selected"][key] = tuple(int(i) for i in chosen)
+            index = e["selected"][key]
+        kept = {"logits": z, "probs": p} if self.keep else {}
+        choice = HeadChoice(head, index, e["greedy"], t, float(scores[index]), e["entropy"], None, **kept)
+        self.choices.append(choice)
+        return choice
+
+
+def _checked(head: str, logits: Any, grid: Grid | MultiViewGrid) -> np.ndarray:
     """``logits`` as a numpy array, refused unless its shape is the grid's."""
     z = to_numpy(logits, f"logits of head {head!r}")
     if tuple(z.shape) != grid.shape:
@@ -159,6 +207,8 @@ def select(method: Method, probs: np.ndarray, grid: Grid) -> tuple[int, ...]:
     """
     from .. import selection
 
+    if method.padding == "zero":
+        grid = dataclasses.replace(grid, periodic=(False,) * grid.ndim)
     if method.selector == "ua":
         idx = selection.ua_select(probs, method.tau, metric=method.metric, closed=method.closed, grid=grid)
     elif method.selector == "sparse":

@@ -21,6 +21,10 @@ SELECTORS = ("greedy", "ua", "sparse", "gaussian")
 #: "one": softmax(z); "fitted": softmax(z / T), the paper's calibrated model; "fitted_on_probabilities":
 #: softmax(softmax(z) / T), what the authors' PerAct code deployed (:func:`uanb.calibration.divide_probabilities`)
 TEMPERATURE_MODES = ("one", "fitted", "fitted_on_probabilities")
+#: how a blur treats a grid's edges: "grid" wraps the axes the head's Grid calls periodic (the
+#: right choice for angles) and zero-pads the others; "zero" zero-pads every axis (what RVT's
+#: code did on its rotation axes)
+PADDINGS = ("grid", "zero")
 
 
 @dataclass(frozen=True)
@@ -28,7 +32,7 @@ class Method:
     """One way of deploying a policy. ``tau`` and ``sigma`` are in the head's grid units
     (the ``spacing`` of its :class:`uanb.geometry.Grid`: metres, pixels or degrees), for every
     selector; ``radius`` (Gaussian) and the ``sparse`` settings (``search_size``,
-    ``search_step``, ``k``) are counts of cells."""
+    ``search_step``, ``k``) are counts of cells. ``padding`` (Gaussian only): see :data:`PADDINGS`."""
 
     name: str
     selector: str = "greedy"
@@ -40,10 +44,15 @@ class Method:
     sigma: float | None = None
     radius: int | None = None
     sparse: dict[str, Any] = field(default_factory=dict)
+    padding: str = "grid"
 
     def __post_init__(self) -> None:
         if not self.name:
             raise ValueError("a method needs a name")
+        if self.padding not in PADDINGS:
+            raise ValueError(f"method {self.name!r}: padding must be one of {PADDINGS}, got {self.padding!r}")
+        if self.padding != "grid" and self.selector != "gaussian":
+            raise ValueError(f"method {self.name!r}: padding {self.padding!r} applies to the gaussian selector only")
         if self.selector not in SELECTORS:
             raise ValueError(f"method {self.name!r}: selector must be one of {SELECTORS}, got {self.selector!r}")
         if self.temperature not in TEMPERATURE_MODES:
@@ -90,9 +99,12 @@ class Method:
         return {k: float(v) for k, v in fitted.items()} if self.uses_fitted_temperatures else {}
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready description (``from_dict`` inverts it)."""
+        """JSON-ready description (``from_dict`` inverts it). ``padding`` appears only when it is
+        not the default, so the descriptions (and ids) of methods made before it existed hold."""
         d = asdict(self)
         d["heads"] = list(self.heads) if self.heads is not None else None
+        if d["padding"] == "grid":
+            del d["padding"]
         return d
 
     @classmethod
@@ -132,10 +144,12 @@ def sparse(tau: float, calibrated: bool = True, heads: tuple[str, ...] | None = 
 
 
 def gaussian(sigma: float, radius: int | None = None, calibrated: bool = True,
-             heads: tuple[str, ...] | None = None, name: str | None = None) -> Method:
-    """RVT's variant: blur each view / rotation axis with a Gaussian, then argmax."""
+             heads: tuple[str, ...] | None = None, name: str | None = None, padding: str = "grid") -> Method:
+    """RVT's variant: blur each view / rotation axis with a Gaussian, then argmax
+    (``padding="zero"``: zero padding on periodic axes too, as RVT's code had it)."""
     label = name or f"gaussian_{'calibrated' if calibrated else 'uncalibrated'}"
-    return Method(label, "gaussian", "fitted" if calibrated else "one", heads, sigma=float(sigma), radius=radius)
+    return Method(label, "gaussian", "fitted" if calibrated else "one", heads, sigma=float(sigma), radius=radius,
+                  padding=padding)
 
 
 def check_unique(methods: list[Method]) -> None:

@@ -10,9 +10,10 @@ scipy needed):
 - :func:`ua_sparse_select`, :func:`sparse_search`, :class:`SparseSearch` — Algorithm 2 as
   the authors ran it for PerAct; :func:`sparse_miss_example` builds a grid where it misses;
 - :func:`gaussian_blur`, :func:`gaussian_select`, :func:`gaussian_weights` — RVT's variant;
-- :class:`ViewSampler`, :func:`recover_point`, :func:`multiview_ua_select`,
-  :func:`multiview_gaussian_select` — RVT's 3-D recovery from per-view heatmaps (mean of the
-  views' interpolated values at each candidate point's projections) and UA over it;
+- :class:`ViewSampler`, :class:`MultiViewGrid`, :func:`recover_point`,
+  :func:`multiview_ua_select`, :func:`multiview_gaussian_select` — RVT's 3-D recovery from
+  per-view heatmaps (the mean of the views' interpolated values at each candidate point's
+  projections) and UA over it;
 - :func:`neighbourhood_offsets` — the neighbourhood as integer grid offsets;
 - :class:`NeighbourhoodCoversGridWarning` — τ spans the whole grid along the axes it reaches
   (defined in :mod:`uanb.geometry`); a τ / spacing overflowing float64 raises ValueError;
@@ -42,12 +43,13 @@ from ..geometry import NeighbourhoodCoversGridWarning
 from .exact import greedy, ua_select
 from .gaussian import gaussian_blur, gaussian_select, gaussian_weights
 from .kernel import neighbourhood_offsets
-from .multiview import ViewSampler, multiview_gaussian_select, multiview_ua_select, recover_point
+from .multiview import MultiViewGrid, ViewSampler, multiview_gaussian_select, multiview_ua_select, recover_point
 from .neighbourhood import METHODS, neighbourhood_sum
 from .sparse import SparseSearch, sparse_miss_example, sparse_search, ua_sparse_select
 
 __all__ = [
     "METHODS",
+    "MultiViewGrid",
     "NeighbourhoodCoversGridWarning",
     "SparseSearch",
     "ViewSampler",

@@ -171,3 +171,29 @@ def multiview_gaussian_select(heatmaps: Any, sampler: ViewSampler, sigma: float 
     σ = 3, radius 1, a 3 × 3 kernel with zero padding), then recover the point greedily."""
     blurred = gaussian_blur(heatmaps, sigma, radius, channel_axis=True)
     return recover_point(blurred, sampler)
+
+
+@dataclass(frozen=True)
+class MultiViewGrid:
+    """The translation action space of an RVT-style head: V heatmaps over ``view`` (each its
+    own softmax), read at the projections of the points of ``candidates`` by ``sampler``.
+
+    ``view`` is one view's pixel Grid (spacing in metres per pixel, so σ and τ are lengths),
+    ``candidates`` the Grid of candidate 3-D points (its spacing in metres) whose flat order is
+    the sampler's points order. ``shape`` is the heatmaps' (V, H, W).
+    """
+
+    view: Grid
+    candidates: Grid
+    sampler: ViewSampler
+
+    def __post_init__(self) -> None:
+        if self.view.ndim != 2 or self.view.shape != self.sampler.view_shape:
+            raise ValueError(f"view grid {self.view.shape} is not the sampler's view shape {self.sampler.view_shape}")
+        if self.candidates.shape != self.sampler.points_shape:
+            raise ValueError(f"candidate grid {self.candidates.shape} is not the sampler's points shape "
+                             f"{self.sampler.points_shape}")
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return (self.sampler.views, *self.view.shape)
