@@ -1,4 +1,9 @@
-"""The RVT-style multi-view head: shapes and errors, per-view softmax, RVT's Gaussian target."""
+"""The RVT-style multi-view head: shapes and errors, per-view softmax, RVT's Gaussian target, the
+view batches of the keyframe demonstrations and a mini pre-training run.
+
+Demonstrations are written under ``tmp_path`` (``UANB_DEMO_CACHE``): 3 train and 2 validation
+episodes of reach_target and slide_block_to_color_target (a few seconds on one core).
+"""
 
 from __future__ import annotations
 
@@ -10,6 +15,31 @@ torch = pytest.importorskip("torch")
 from uanb.heads.cliport import state_dict_sha256  # noqa: E402
 from uanb.heads.peract import PROPRIO  # noqa: E402
 from uanb.heads.rvt import VIEW_FEATURES, RVTHead, gaussian_target, translation_loss  # noqa: E402
+from uanb.sim.rlbench import views  # noqa: E402
+from uanb.train import keyframes, rvt  # noqa: E402
+from uanb.train.keyframe_heads import KeyframeTrainConfig  # noqa: E402
+
+TASKS = ("reach_target", "slide_block_to_color_target")
+MINI = KeyframeTrainConfig(tasks=TASKS, demos_per_task=3, val_demos_per_task=2, steps=4, batch=2,
+                           warmup=2, eval_every=2, lr=1e-3, checkpoint_seconds=1e9,
+                           architecture=(("view_depth", 1), ("cross_depth", 1)))
+
+
+@pytest.fixture(scope="module", autouse=True)
+def one_thread_and_tmp_demo_cache(tmp_path_factory):
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("UANB_DEMO_CACHE", str(tmp_path_factory.mktemp("demo-cache")))
+        yield
+    torch.set_num_threads(previous)
+
+
+@pytest.fixture(scope="module")
+def train_data():
+    from uanb.train.keyframe_heads import load_keyframes
+
+    return load_keyframes(MINI, "train", progress=False)[0]
 
 
 def _inputs(b: int, size: int = 32):
@@ -89,3 +119,41 @@ def test_translation_loss_is_the_per_view_cross_entropy_averaged_over_views():
     want = torch.stack([torch.nn.functional.cross_entropy(logits[b].reshape(5, -1), torch.from_numpy(cells[b]))
                         for b in range(2)])
     torch.testing.assert_close(translation_loss(logits, target), want)
+
+
+# ---------------------------------------------------------------- batches and pre-training
+
+
+def test_view_batches_target_the_keyframes_pixels_and_augment_cloud_and_target_together(train_data):
+    plain = keyframes.make_view_batch(train_data, [0, 1], None)
+    assert plain["views"].shape == (2, 5, 7, 128, 128) and plain["pixels"].shape == (2, 5, 2)
+    for b in range(2):
+        pos = train_data.rows["position"][b]
+        np.testing.assert_allclose(plain["pixels"][b], views.project(pos)[0] - 0.5, atol=1e-4)
+        pts, rgb, _ = train_data.cloud(b)
+        np.testing.assert_array_equal(plain["views"][b], keyframes.views_of_cloud(pts, rgb))
+    # the augmented batch is the plain one after the same rigid motion of the cloud and keyframe
+    moved = keyframes.make_view_batch(train_data, [0], np.random.default_rng(3))
+    pts, rgb, cnt = train_data.cloud(0)
+    p2, c2, _, pos2, rot2 = keyframes.augment(pts, rgb, cnt, train_data.rows["position"][0],
+                                              train_data.rows["rotation"][0], np.random.default_rng(3))
+    np.testing.assert_allclose(moved["pixels"][0], views.project(pos2)[0] - 0.5, atol=1e-4)
+    np.testing.assert_array_equal(moved["views"][0], keyframes.views_of_cloud(p2, c2))
+    assert tuple(moved["rotation"][0]) == tuple(rot2)
+
+
+def test_mini_pretraining_lowers_the_loss_and_exports_the_family(train_data, tmp_path):
+    from uanb.train import keyframe_heads
+
+    result = rvt.train(MINI, tmp_path / "run", progress=False, log=lambda _: None)
+    untrained = rvt.head_for(MINI, result.head.vocabulary)
+    before = keyframe_heads.evaluate_loss(rvt.FAMILY, untrained, train_data, MINI)
+    after = keyframe_heads.evaluate_loss(rvt.FAMILY, result.head, train_data, MINI)
+    assert after["total"] < before["total"], (before, after)
+    assert [p["step"] for p in result.loop.curve] == [2, 4]
+    keyframe_heads.export(result, "rvt-mini", out_dir=tmp_path)
+    import json
+
+    meta = json.loads((tmp_path / "rvt-mini.json").read_text())
+    assert meta["family"] == "rvt" and meta["architecture"]["cross_depth"] == 1
+    assert meta["parameters"] == sum(p.numel() for p in result.head.parameters())

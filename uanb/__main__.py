@@ -177,11 +177,11 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def cmd_pretrain(args: argparse.Namespace) -> int:
-    """Train (or resume) the head named ``args.name`` (a CLIPort- or PerAct-style configuration)
-    and export ``uanb/heads/weights/<name>.pt``."""
-    from uanb.train import cliport, peract
+    """Train (or resume) the head named ``args.name`` (a CLIPort-, PerAct- or RVT-style
+    configuration) and export ``uanb/heads/weights/<name>.pt``."""
+    from uanb.train import cliport, peract, rvt
 
-    families = {**{n: cliport for n in cliport.CONFIGS}, **{n: peract for n in peract.CONFIGS}}
+    families = {name: module for module in (cliport, peract, rvt) for name in module.CONFIGS}
     if args.name not in families:
         print(f"uanb pretrain: no configuration named {args.name!r}; known: {', '.join(families)}", flush=True)
         return 2
@@ -257,7 +257,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--name", default="cliport-ravens6-1000",
                    help="weights name: uanb/heads/weights/NAME.pt and NAME.json, trained with the "
                         "configuration of that name (uanb.train.cliport.CONFIGS, e.g. cliport-ravens6-1000, "
-                        "or uanb.train.peract.CONFIGS, e.g. peract-rlbench11)")
+                        "uanb.train.peract.CONFIGS, e.g. peract-rlbench11, or uanb.train.rvt.CONFIGS, "
+                        "e.g. rvt-rlbench11)")
     p.add_argument("--run-dir", type=Path, default=None, metavar="DIR",
                    help="checkpoint directory, resumed when present (default runs/train/NAME)")
     p.add_argument("--workers", type=int, default=2,

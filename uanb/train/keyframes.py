@@ -18,8 +18,9 @@ listed). Each kept keyframe stores what the heads need, before the keyframe is e
 :func:`augment` is PerAct's SE(3) augmentation (a random yaw about the workspace's vertical
 centre line within ±45° and a shift within ±12.5 cm per axis, applied to the cloud and to the
 keyframe alike; a draw that would move the keyframe out of the workspace is redrawn);
-:func:`make_batch` turns rows into the head's inputs and targets. Draws come from the generator
-passed in (no global RNG).
+:func:`make_batch` turns rows into the voxel head's inputs and targets, :func:`make_view_batch`
+into the multi-view head's (the five virtual views rendered from the augmented 1 cm cloud).
+Draws come from the generator passed in (no global RNG).
 """
 
 from __future__ import annotations
@@ -34,7 +35,16 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..sim.rlbench.cameras import PointCloud
-from ..sim.rlbench.geometry import BOUNDS, VOXELS, bins_to_euler, euler_to_bins, in_workspace, world_to_voxel
+from ..sim.rlbench.geometry import (
+    BOUNDS,
+    VIEW_SIZE,
+    VOXELS,
+    bins_to_euler,
+    euler_to_bins,
+    in_workspace,
+    world_to_voxel,
+)
+from ..sim.rlbench.views import project, render_views
 from ..sim.rlbench.voxels import VoxelGrid, voxelise
 from .demos import DemoSet
 
@@ -178,27 +188,68 @@ def augment(points: np.ndarray, rgb: np.ndarray, counts: np.ndarray, position: n
             transform_rotation(np.asarray(rotation), yaw))
 
 
-def make_batch(data: Keyframes, idx: Sequence[int], rng: np.random.Generator | None,
-               voxels: int = VOXELS, max_shift: float = MAX_SHIFT, max_yaw: float = MAX_YAW) -> dict[str, Any]:
-    """Rows ``idx`` as the head's inputs and targets, augmented when ``rng`` is given:
-    ``voxels`` (B, 10, V, V, V) float32, ``proprio`` (B, 2), ``instruction`` (B,) and the flat
-    targets ``translation`` (B,), ``rotation`` (B, 3), ``gripper`` (B,), ``collision`` (B,)."""
+def _augmented_row(data: Keyframes, i: int, rng: np.random.Generator | None, max_shift: float,
+                   max_yaw: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Row ``i``'s (points, rgb, counts, position, rotation bins), augmented when ``rng`` is given."""
+    pts, rgb, cnt = data.cloud(i)
+    pos, bins = data.rows["position"][i], data.rows["rotation"][i]
+    if rng is not None:
+        pts, rgb, cnt, pos, bins = augment(pts, rgb, cnt, pos, bins, rng, max_shift, max_yaw)
+    return pts, rgb, cnt, pos, bins
+
+
+def _small_heads(data: Keyframes, idx: list[int]) -> dict[str, Any]:
+    """The proprioception, instructions and the gripper and collision targets of rows ``idx``."""
     from ..heads.peract import proprio_of
 
+    r = data.rows
+    return {"proprio": np.stack([proprio_of(r["state_open"][i], r["step"][i]) for i in idx]),
+            "instruction": [str(r["instruction"][i]) for i in idx],
+            "gripper": r["gripper_open"][idx].astype(np.int64), "collision": r["collision"][idx].astype(np.int64)}
+
+
+def make_batch(data: Keyframes, idx: Sequence[int], rng: np.random.Generator | None,
+               voxels: int = VOXELS, max_shift: float = MAX_SHIFT, max_yaw: float = MAX_YAW) -> dict[str, Any]:
+    """Rows ``idx`` as the voxel head's inputs and targets, augmented when ``rng`` is given:
+    ``voxels`` (B, 10, V, V, V) float32, ``proprio`` (B, 26), ``instruction`` (B,) and the flat
+    targets ``translation`` (B,), ``rotation`` (B, 3), ``gripper`` (B,), ``collision`` (B,)."""
     idx = [int(i) for i in idx]
     x = np.empty((len(idx), 10, voxels, voxels, voxels), dtype=np.float32)
     trans, rot = np.empty(len(idx), dtype=np.int64), np.empty((len(idx), 3), dtype=np.int64)
-    r = data.rows
     for b, i in enumerate(idx):
-        pts, rgb, cnt = data.cloud(i)
-        pos, bins = r["position"][i], r["rotation"][i]
-        if rng is not None:
-            pts, rgb, cnt, pos, bins = augment(pts, rgb, cnt, pos, bins, rng, max_shift, max_yaw)
+        pts, rgb, cnt, pos, bins = _augmented_row(data, i, rng, max_shift, max_yaw)
         voxel_grid(pts, rgb, cnt, voxels).features(out=x[b])
         ijk = np.clip(world_to_voxel(pos, voxels), 0, voxels - 1)
         trans[b] = np.ravel_multi_index(tuple(int(v) for v in ijk), (voxels,) * 3)
         rot[b] = bins
-    proprio = np.stack([proprio_of(r["state_open"][i], r["step"][i]) for i in idx])
-    return {"voxels": x, "proprio": proprio, "instruction": [str(r["instruction"][i]) for i in idx],
-            "translation": trans, "rotation": rot,
-            "gripper": r["gripper_open"][idx].astype(np.int64), "collision": r["collision"][idx].astype(np.int64)}
+    return {"voxels": x, "translation": trans, "rotation": rot} | _small_heads(data, idx)
+
+
+def views_of_cloud(points: np.ndarray, rgb: np.ndarray, size: int = VIEW_SIZE) -> np.ndarray:
+    """(5, 7, S, S) float32 view features of a 1 cm cloud (the mean point and colour of each
+    occupied 1 cm voxel): what the multi-view head sees, in training and at deployment alike."""
+    return render_views(PointCloud(np.asarray(points, dtype=np.float32), np.asarray(rgb, dtype=np.uint8)),
+                        size).features()
+
+
+def view_pixels(position: np.ndarray, size: int = VIEW_SIZE) -> np.ndarray:
+    """(5, 2) continuous (row, col) of a world point in each view, in index space (pixel centres
+    at integers), the centre of the multi-view head's Gaussian target."""
+    return project(np.asarray(position, dtype=np.float64), size)[0] - 0.5
+
+
+def make_view_batch(data: Keyframes, idx: Sequence[int], rng: np.random.Generator | None,
+                    size: int = VIEW_SIZE, max_shift: float = MAX_SHIFT, max_yaw: float = MAX_YAW) -> dict[str, Any]:
+    """Rows ``idx`` as the multi-view head's inputs and targets, augmented when ``rng`` is given
+    (the same augmentation as :func:`make_batch`, applied before rendering): ``views``
+    (B, 5, 7, S, S) float32, ``pixels`` (B, 5, 2) the keyframe position's continuous pixel in
+    each view, ``rotation`` (B, 3), and the proprioception, instructions, gripper and collision."""
+    idx = [int(i) for i in idx]
+    x = np.empty((len(idx), 5, 7, size, size), dtype=np.float32)
+    pixels, rot = np.empty((len(idx), 5, 2)), np.empty((len(idx), 3), dtype=np.int64)
+    for b, i in enumerate(idx):
+        pts, rgb, _, pos, bins = _augmented_row(data, i, rng, max_shift, max_yaw)
+        x[b] = views_of_cloud(pts, rgb, size)
+        pixels[b] = view_pixels(pos, size)
+        rot[b] = bins
+    return {"views": x, "pixels": pixels.astype(np.float32), "rotation": rot} | _small_heads(data, idx)

@@ -1,0 +1,82 @@
+"""Pre-training the RVT-style multi-view head on the PerAct-style head's keyframe demonstrations.
+
+Loss per keyframe (RVT): translation — per view, the cross-entropy of the view's softmax
+against a Gaussian target heatmap (σ = 1.5 px) at the keyframe position's projection, averaged
+over the five views (:func:`uanb.heads.rvt.translation_loss`); rotation — the three axes'
+cross-entropies at the expert's Euler bins, summed; gripper and collision avoidance as the
+voxel head. The views are rendered from the 1 cm cloud after PerAct's SE(3) augmentation
+(:func:`uanb.train.keyframes.make_view_batch`). Configuration, data, loop and export are the
+keyframe heads' shared ones (:mod:`uanb.train.keyframe_heads`).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from ..heads.rvt import RVTHead, gaussian_target, translation_loss
+from . import keyframe_heads as shared
+from .keyframe_heads import KeyframeTrainConfig, KeyframeTrainResult
+from .keyframes import Keyframes, make_view_batch
+
+#: RVT's target width (pixels of the view)
+TARGET_SIGMA_PX = 1.5
+
+
+def per_sample_losses(head: RVTHead, batch: Mapping[str, Any]) -> dict[str, torch.Tensor]:
+    """(B,) losses (nats) per term: translation (per-view Gaussian-target cross-entropy, mean
+    over views), rotation (the three axes summed), gripper, collision."""
+    x, p = torch.from_numpy(batch["views"]), torch.from_numpy(batch["proprio"])
+    out = head(x, p, batch["instruction"])
+    b = x.shape[0]
+    target = gaussian_target(torch.from_numpy(np.asarray(batch["pixels"])), head.size, TARGET_SIGMA_PX)
+    rot = F.cross_entropy(out["rotation"].float().reshape(b * 3, -1),
+                          torch.as_tensor(batch["rotation"]).reshape(-1), reduction="none").reshape(b, 3).sum(1)
+    return {"translation": translation_loss(out["translation"], target), "rotation": rot,
+            "gripper": F.cross_entropy(out["gripper"].float(), torch.as_tensor(batch["gripper"]), reduction="none"),
+            "collision": F.cross_entropy(out["collision"].float(), torch.as_tensor(batch["collision"]),
+                                         reduction="none")}
+
+
+def head_for(config: KeyframeTrainConfig, vocabulary: list[str]) -> RVTHead:
+    """The untrained head ``config`` starts from (its seed, architecture and the words it knows)."""
+    return RVTHead(seed=config.head_seed, vocabulary=vocabulary, **dict(config.architecture))
+
+
+def _batch(data: Keyframes, idx: Sequence[int], rng: np.random.Generator | None, head: RVTHead,
+           config: KeyframeTrainConfig) -> dict[str, Any]:
+    return make_view_batch(data, idx, rng, head.size, config.max_shift, config.max_yaw)
+
+
+FAMILY = shared.KeyframeFamily("rvt", head_for, _batch, per_sample_losses)
+
+
+def train(config: KeyframeTrainConfig, run_dir: str | os.PathLike[str], cache: Path | None = None,
+          **kwargs: Any) -> KeyframeTrainResult:
+    """:func:`uanb.train.keyframe_heads.train` for the multi-view head."""
+    return shared.train(FAMILY, config, run_dir, cache, **kwargs)
+
+
+#: the configuration of each trained head, by the name of its weights. The budget is not yet
+#: fixed by pilots; this entry states the shape of the run (the PerAct-style head's data,
+#: 100 demonstrations per task of all 11 tasks, augmentation on) and is revised on validation
+#: loss before any head is trained for the study.
+CONFIGS: dict[str, KeyframeTrainConfig] = {
+    "rvt-rlbench11": KeyframeTrainConfig(steps=20_000, batch=4, lr=1e-3, warmup=200, eval_every=1000),
+}
+DEFAULT_NAME = "rvt-rlbench11"
+
+
+def config_for(name: str) -> KeyframeTrainConfig:
+    return shared.config_from(CONFIGS, name, "RVT-style")
+
+
+def pretrain(name: str = DEFAULT_NAME, config: KeyframeTrainConfig | None = None, **kwargs: Any) -> Path | None:
+    """Train and export the multi-view head ``name`` (:func:`uanb.train.keyframe_heads.pretrain`)."""
+    return shared.pretrain(FAMILY, name, config or config_for(name), **kwargs)
