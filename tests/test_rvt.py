@@ -157,3 +157,49 @@ def test_mini_pretraining_lowers_the_loss_and_exports_the_family(train_data, tmp
     meta = json.loads((tmp_path / "rvt-mini.json").read_text())
     assert meta["family"] == "rvt" and meta["architecture"]["cross_depth"] == 1
     assert meta["parameters"] == sum(p.numel() for p in result.head.parameters())
+
+
+# ---------------------------------------------------------------- the policy
+
+
+@pytest.fixture(scope="module")
+def env_and_obs():
+    import uanb.sim.rlbench as rlb
+
+    env = rlb.make("reach_target", observe=("cloud",))
+    obs, _ = env.reset(seed=rlb.seeds("validation", 1)[0])
+    yield env, obs
+    env.close()
+
+
+def test_the_translation_space_reads_every_voxel_centre_inside_every_view():
+    from uanb.heads.rvt import translation_space
+
+    space = translation_space()
+    assert space.shape == (5, 128, 128) and space.candidates.shape == (50, 50, 50)
+    assert np.allclose(space.sampler.weight.sum(-1), 1.0)  # no voxel centre falls outside a view
+    assert translation_space() is space  # built once
+
+
+def test_policy_decodes_the_translation_by_rvts_recovery(env_and_obs):
+    from uanb.evaluate import Decoder, gaussian, greedy
+    from uanb.heads.peract import HEADS
+    from uanb.heads.rvt import RVTPolicy, translation_space
+    from uanb.selection import recover_point
+    from uanb.sim.rlbench.geometry import in_workspace, voxel_to_world
+
+    env, obs = env_and_obs
+    policy = RVTPolicy(RVTHead(seed=3))
+    decoder = Decoder(greedy())
+    action = policy.act(obs, decoder, env)
+    assert [c.head for c in decoder.choices] == list(HEADS)
+    z = policy.logits(obs, env.steps)["translation"].astype(np.float64)
+    p = np.exp(z - z.max(axis=(1, 2), keepdims=True))
+    p /= p.sum(axis=(1, 2), keepdims=True)
+    ijk = recover_point(p, translation_space().sampler)
+    np.testing.assert_allclose(action.position, voxel_to_world(np.array(ijk)))
+    assert in_workspace(np.array(action.position))
+    assert policy.logits(obs, env.steps)["translation"] is policy.logits(obs, env.steps)["translation"]
+    blur = Decoder(gaussian(3 * 1.0 / 128, radius=1, calibrated=False, heads=("translation",)))
+    policy.act(obs, blur, env)
+    assert all(c.index == c.greedy_index for c in blur.choices if c.head != "translation")

@@ -251,16 +251,20 @@ class PerActPolicy(FrozenHeadPolicy):
         """(10, V, V, V) voxel features and (2,) proprioception of an observation."""
         return obs["voxels"].features(), proprio_of(obs["gripper_open"], keyframe)
 
+    def _memo_key(self, obs: Mapping[str, Any], keyframe: int) -> bytes:
+        """What identifies a state for the memo: the head's input, digested."""
+        grid = obs["voxels"]
+        digest = hashlib.blake2b(digest_size=16)
+        for a in (grid.index, grid.rgb, grid.points):
+            digest.update(np.ascontiguousarray(a).data)
+        digest.update(f"{bool(obs['gripper_open'])}|{int(keyframe)}|{obs['instruction']}".encode())
+        return digest.digest()
+
     def logits(self, obs: Mapping[str, Any], keyframe: int) -> dict[str, np.ndarray]:
         """The six heads' float32 logits for one observation (read-only when memoised)."""
         key = None
         if self.memo:
-            grid = obs["voxels"]
-            digest = hashlib.blake2b(digest_size=16)
-            for a in (grid.index, grid.rgb, grid.points):
-                digest.update(np.ascontiguousarray(a).data)
-            digest.update(f"{bool(obs['gripper_open'])}|{int(keyframe)}|{obs['instruction']}".encode())
-            key = digest.digest()
+            key = self._memo_key(obs, keyframe)
             if key in self._memo:
                 self._memo.move_to_end(key)
                 return self._memo[key]
@@ -277,12 +281,15 @@ class PerActPolicy(FrozenHeadPolicy):
                 self._memo.popitem(last=False)
         return heads
 
+    #: each head's action space, handed to the decoder (a subclass may change the translation's)
+    grids: Mapping[str, Any] = GRIDS
+
     def act(self, obs: Mapping[str, Any], decoder, env) -> Any:
         from ..sim.rlbench.keyframe import Keyframe
 
         heads = self.logits(obs, env.steps)
-        chosen = {h: decoder.choose(h, heads[h], GRIDS[h]).index for h in HEADS}
-        position = voxel_to_world(np.asarray(chosen["translation"]), self.head.voxels)
+        chosen = {h: decoder.choose(h, heads[h], self.grids[h]).index for h in HEADS}
+        position = voxel_to_world(np.asarray(chosen["translation"]), VOXELS)
         return Keyframe(tuple(float(v) for v in position),
                         (chosen["rot_x"][0], chosen["rot_y"][0], chosen["rot_z"][0]),
                         bool(chosen["gripper"][0] == 1), bool(chosen["collision"][0] == 1))

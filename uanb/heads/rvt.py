@@ -28,7 +28,9 @@ are untrained until a checkpoint is trained by the kit):
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import functools
+import hashlib
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -36,10 +38,13 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from ..sim.rlbench.geometry import N_VIEWS, ROTATION_BINS, VIEW_SIZE
+from ..geometry import Grid
+from ..selection.multiview import MultiViewGrid, ViewSampler
+from ..sim.rlbench.geometry import N_VIEWS, ROTATION_BINS, SIDE, TRANSLATION_GRID, VIEW_SIZE, voxel_to_world
 from .cliport import median_ms
 from .language import TextEncoder, Tokenizer
-from .peract import PROPRIO, Block
+from .peract import GRIDS as PERACT_GRIDS
+from .peract import PROPRIO, Block, PerActPolicy, proprio_of
 
 VIEW_FEATURES = 7  # rgb, depth, x, y, z per pixel
 PATCH = 8
@@ -166,6 +171,65 @@ def translation_loss(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor
     b, nv = logits.shape[:2]
     logp = F.log_softmax(logits.float().reshape(b, nv, -1), dim=-1)
     return -(target.reshape(b, nv, -1) * logp).sum(-1).mean(-1)
+
+
+@functools.lru_cache(maxsize=2)
+def translation_space(size: int = VIEW_SIZE) -> MultiViewGrid:
+    """The translation action space: five ``size``² heatmaps (pixels of SIDE / size metres)
+    read at the projections of the 50³ voxel centres of
+    :data:`~uanb.sim.rlbench.geometry.TRANSLATION_GRID` (2 cm; RVT used a res³ grid of the
+    cube with res = its view size, 220), so the chosen point is a voxel centre, the same
+    action set as the PerAct-style head's. Built once per size (RVT caches the same gather)."""
+    from ..sim.rlbench.views import project
+
+    centres = voxel_to_world(np.stack(np.indices(TRANSLATION_GRID.shape), axis=-1))
+    pixels = project(centres, size)[0] - 0.5  # fractional pixels → index space (centres at integers)
+    view = Grid(shape=(size, size), spacing=(SIDE / size,) * 2, units=("m", "m"))
+    return MultiViewGrid(view, TRANSLATION_GRID, ViewSampler.build(pixels, (size, size)))
+
+
+class RVTPolicy(PerActPolicy):
+    """The engine's Policy interface over an :class:`RVTHead` (frozen, CPU).
+
+    Per keyframe: the observed cloud reduced to its 1 cm voxel means (float16, as the training
+    rows store them), the five views rendered from it (:func:`uanb.train.keyframes.views_of_cloud`,
+    the same function training uses), one forward pass, and the six heads decoded in order
+    through the decoder — the translation on :func:`translation_space` (per-view softmax, RVT's
+    3-D recovery; the method's selector in its multi-view form), the rotations, gripper and
+    collision on their own grids. Memo and diagnostics as :class:`~uanb.heads.peract.PerActPolicy`.
+    """
+
+    def __init__(self, head: RVTHead | None = None, seed: int = 0, bf16: bool = False,
+                 name: str = "RVT-style head", memo: bool = True, memo_size: int = 32,
+                 expert_diagnostics: bool = True) -> None:
+        head = head or RVTHead(seed=seed)
+        super().__init__(head, seed, bf16, name, memo, memo_size, expert_diagnostics)
+        self.grids = dict(PERACT_GRIDS) | {"translation": translation_space(head.size)}
+
+    def inputs(self, obs: Mapping[str, Any], keyframe: int) -> tuple[np.ndarray, np.ndarray]:
+        """(5, 7, S, S) view features and (26,) proprioception of an observation."""
+        from ..sim.rlbench.cameras import PointCloud
+        from ..sim.rlbench.voxels import voxelise
+        from ..train.keyframes import FINE_VOXELS, views_of_cloud
+
+        fine = voxelise(PointCloud(obs["point_cloud"], obs["point_colors"]), FINE_VOXELS)
+        points = fine.points.astype(np.float16).astype(np.float32)
+        return views_of_cloud(points, fine.rgb, self.head.size), proprio_of(obs["gripper_open"], keyframe)
+
+    def _memo_key(self, obs: Mapping[str, Any], keyframe: int) -> bytes:
+        digest = hashlib.blake2b(digest_size=16)
+        for a in (obs["point_cloud"], obs["point_colors"]):
+            digest.update(np.ascontiguousarray(a).data)
+        digest.update(f"{bool(obs['gripper_open'])}|{int(keyframe)}|{obs['instruction']}".encode())
+        return digest.digest()
+
+    def calibration_logits(self, obs: Mapping[str, Any], expert_action, env) -> dict[str, tuple[np.ndarray, int]]:
+        raise NotImplementedError("the RVT-style head's calibration (a Gaussian target per view) is not built yet")
+
+
+def make_rvt_policy(**kwargs: Any) -> RVTPolicy:
+    """A picklable factory for the evaluation engine's workers."""
+    return RVTPolicy(**kwargs)
 
 
 def measure(repeats: int = 5, warmup: int = 2, threads: int = 1, batch: int = 4,
