@@ -203,3 +203,49 @@ def test_policy_decodes_the_translation_by_rvts_recovery(env_and_obs):
     blur = Decoder(gaussian(3 * 1.0 / 128, radius=1, calibrated=False, heads=("translation",)))
     policy.act(obs, blur, env)
     assert all(c.index == c.greedy_index for c in blur.choices if c.head != "translation")
+
+
+@pytest.mark.parametrize("target", ["gaussian", "one_hot"])
+def test_calibration_fits_one_temperature_with_rvts_per_view_targets(target, tmp_path):
+    """The engine's calibration step on two expert demonstrations: a per-view Gaussian (or one-hot)
+    target for the translation, its cross-entropies averaged over the views, one T shared with
+    the five small heads. (An untrained head's T runs to the search bound: only the mechanics
+    are checked here.)"""
+    import functools
+    import warnings
+
+    import uanb.sim.rlbench as rlb
+    from uanb.calibration import CalibrationStore
+    from uanb.evaluate.calibrate import calibrate
+    from uanb.heads.rvt import RVTPolicy
+
+    factory = functools.partial(RVTPolicy, RVTHead(seed=3), calibration_target=target)
+    store = CalibrationStore(tmp_path / "cal.json")
+    seeds = rlb.seeds("calibration", 2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        temps = calibrate(factory, ["reach_target"], seeds, store, lambda task: rlb.make(task, observe=("cloud",)),
+                          shared=True)
+    t = temps["reach_target"]
+    assert set(t) == {"translation", "rot_x", "rot_y", "rot_z", "gripper", "collision"} and len(set(t.values())) == 1
+    # the translation's NLL at T = 1, by hand: per keyframe the mean over views of −Σ q log softmax(z)
+    policy, env, nll = factory(), rlb.make("reach_target", observe=("cloud",)), []
+    try:
+        for seed in seeds:
+            obs, _ = env.reset(seed=seed)
+            policy.begin_episode("reach_target", seed)
+            z, q = policy.calibration_logits(obs, env.oracle_action(), env)["translation"]
+            logp = torch.log_softmax(torch.from_numpy(z).double().reshape(5, -1), -1).numpy()
+            if target == "gaussian":
+                assert q.shape == z.shape == (5, 128, 128)
+                np.testing.assert_allclose(q.sum((1, 2)), 1.0, rtol=1e-5)
+                nll.append(-(q.reshape(5, -1) * logp).sum(-1).mean())
+            else:
+                assert q.shape == (5,) and q.dtype.kind == "i"
+                nll.append(-logp[np.arange(5), q].mean())
+    finally:
+        env.close()
+    diagnostics = store.get(policy.checkpoint_hash, "reach_target", len(seeds)).diagnostics_
+    assert diagnostics["translation"]["nll_before"] == pytest.approx(float(np.mean(nll)), rel=1e-4)
+    with pytest.raises(ValueError, match="calibration_target"):
+        RVTPolicy(RVTHead(seed=3), calibration_target="soft")

@@ -265,3 +265,48 @@ def test_streamed_fit_of_a_million_class_memmap_equals_the_float64_fit(tmp_path)
     streamed = fit_temperature(np.load(tmp_path / "big.npy", mmap_mode="r"), labels)
     expected = reference_temperature(lambda t: reference_nll(np.asarray(mm, dtype=np.float64), labels, t))
     assert streamed.temperature == pytest.approx(expected, rel=1e-4)
+
+
+def test_softmax_groups_average_their_cross_entropies_per_sample():
+    """RVT's translation: five per-view softmaxes per sample, their NLLs averaged, sharing T with a
+    one-softmax head; the fit equals the same problem written out with the weights by hand."""
+    from uanb.calibration import fit_temperature, nll_profile
+
+    rng = np.random.default_rng(11)
+    n, views, k = 40, 5, 30
+
+    def draw(z, t):  # targets drawn from softmax(z / t): an over-confident head when t > 1
+        p = np.exp(z / t - (z / t).max(-1, keepdims=True))
+        c = np.cumsum(p / p.sum(-1, keepdims=True), -1)
+        return (c < rng.random(z.shape[:-1] + (1,))).sum(-1)
+
+    view_logits = rng.normal(scale=6.0, size=(n, views, k))
+    view_targets = draw(view_logits, 2.5)
+    other = rng.normal(scale=4.0, size=(n, 8))
+    other_targets = draw(other, 1.5)
+    fit = fit_temperature([view_logits, other], [view_targets, other_targets], event_ndim=[1, None])
+    assert fit.event_shapes == ((k,), (8,)) and fit.n_samples == n
+
+    def mean_nll(t):
+        def nll(z, y):
+            u = z / t
+            u = u - u.max(-1, keepdims=True)
+            return np.log(np.exp(u).sum(-1)) - np.take_along_axis(u, y[..., None], -1)[..., 0]
+        return float(nll(view_logits, view_targets).mean(-1).mean() + nll(other, other_targets).mean())
+
+    ts = np.linspace(0.3, 8.0, 4000)
+    best = ts[np.argmin([mean_nll(t) for t in ts])]
+    assert fit.temperature == pytest.approx(best, abs=5e-3)
+    assert fit.nll_after == pytest.approx(mean_nll(fit.temperature), rel=1e-9)
+    profile = nll_profile(view_logits, view_targets, (1.0, 2.0), event_ndim=1)
+    one = [float(np.mean([nll_profile(view_logits[:, v], view_targets[:, v], (t,))[0] for v in range(views)]))
+           for t in (1.0, 2.0)]
+    np.testing.assert_allclose(profile, one, rtol=1e-10)
+    # distributions shaped like the logits are accepted too; wrong target shapes are refused
+    q = np.eye(k)[view_targets]
+    assert fit_temperature(view_logits, q, event_ndim=1).temperature == pytest.approx(
+        fit_temperature(view_logits, view_targets, event_ndim=1).temperature, rel=1e-9)
+    with pytest.raises(ValueError, match="softmax groups"):
+        fit_temperature(view_logits, view_targets[:, :3], event_ndim=1)
+    with pytest.raises(ValueError, match="event_ndim must be a positive integer"):
+        fit_temperature(view_logits, view_targets, event_ndim=0)

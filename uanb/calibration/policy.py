@@ -50,9 +50,12 @@ class PolicyCalibration:
     def fitted(self) -> bool:
         return bool(self.temperatures_)
 
-    def fit(self, data: Mapping[str, Any]) -> "PolicyCalibration":
+    def fit(self, data: Mapping[str, Any], event_ndim: Mapping[str, int] | None = None) -> "PolicyCalibration":
         """Fit from ``{head: (logits, targets)}`` or ``{head: chunk source}`` (a re-iterable of
-        (logits, targets) pairs, see :func:`uanb.calibration.fit_temperature`)."""
+        (logits, targets) pairs, see :func:`uanb.calibration.fit_temperature`). ``event_ndim``:
+        per head, the trailing axes of one softmax where a head holds several per sample (RVT's
+        views); their cross-entropies are averaged per sample."""
+        ndim = dict(event_ndim or {})
         names = [h for h in data if self.heads is None or h in self.heads]
         if not names:
             raise ValueError(f"task {self.task!r}: no head to calibrate among {sorted(data)} "
@@ -64,19 +67,20 @@ class PolicyCalibration:
 
         if self.shared:
             pairs = [args(h) for h in names]
-            fit = fit_temperature([lg for lg, _ in pairs], [tg for _, tg in pairs])
+            fit = fit_temperature([lg for lg, _ in pairs], [tg for _, tg in pairs],
+                                  event_ndim=[ndim.get(h) for h in names])
             self.temperatures_ = {h: fit.temperature for h in names}
             # each head's own NLL at T = 1 and at the shared T (the fit minimised their sum)
             self.diagnostics_ = {"shared": _diagnostics(fit)}
             for h, (lg, tg) in zip(names, pairs):
-                before, after = nll_profile(lg, tg, (1.0, fit.temperature))
+                before, after = nll_profile(lg, tg, (1.0, fit.temperature), event_ndim=ndim.get(h))
                 self.diagnostics_[h] = {"nll_before": float(before), "nll_after": float(after),
                                         "rows": int(fit.n_samples), "converged": bool(fit.converged),
                                         "at_bound": bool(fit.at_bound), "shared": True}
         else:
             self.temperatures_, self.diagnostics_ = {}, {}
             for h in names:
-                fit = fit_temperature(*args(h))
+                fit = fit_temperature(*args(h), event_ndim=ndim.get(h))
                 self.temperatures_[h] = fit.temperature
                 self.diagnostics_[h] = _diagnostics(fit)
         return self

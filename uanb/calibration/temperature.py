@@ -17,6 +17,12 @@ Each pass streams the logits in chunks of at most ``chunk_elements`` values, com
 three per-row sums Σ e^{βu}, Σ u e^{βu}, Σ u² e^{βu} with u = z − max z, so a head of a few
 million cells never needs an N×K float64 copy. Logits may be arrays, memory-mapped arrays,
 torch tensors, or re-iterable sources of ``(logits, targets)`` chunks.
+
+A head may hold several softmaxes per sample (RVT's five views, each its own softmax over its
+pixels): with ``event_ndim`` = e the trailing e axes of a sample are one softmax and the axes
+before them index G groups; the sample's loss is the mean of its groups' cross-entropies,
+(1/G) Σ_g ℓ_g(β), as RVT's translation loss is, so the head weighs as one sample per sample
+when it shares T with other heads.
 """
 
 from __future__ import annotations
@@ -58,14 +64,20 @@ class _Chunk:
     logits: np.ndarray  # (n, K) float32 or float64, C-contiguous
     index_targets: np.ndarray | None  # (n,) int64, or None
     dist_targets: np.ndarray | None  # (n, K), or None
+    weight: float = 1.0  # 1 / G: each row is one of a sample's G softmax groups
 
 
 class _HeadSource:
     """One action head's calibration data, readable any number of times in row chunks."""
 
-    def __init__(self, logits: Any, targets: Any, head: int, chunk_elements: int) -> None:
+    def __init__(self, logits: Any, targets: Any, head: int, chunk_elements: int,
+                 event_ndim: int | None = None) -> None:
         self.head = head
         self.chunk_elements = chunk_elements
+        if event_ndim is not None and (isinstance(event_ndim, bool) or int(event_ndim) != event_ndim
+                                       or event_ndim < 1):
+            raise ValueError(f"head {head}: event_ndim must be a positive integer or None, got {event_ndim!r}")
+        self.event_ndim = None if event_ndim is None else int(event_ndim)
         self._factory: Callable[[], Iterator[tuple[Any, Any]]]
         self.event_shape: tuple[int, ...] | None = None
         if targets is None:
@@ -79,6 +91,12 @@ class _HeadSource:
                 )
             self.event_shape = tuple(arr.shape[1:])
             self._factory = lambda: iter(((arr, targets),))
+
+    @property
+    def softmax_shape(self) -> tuple[int, ...]:
+        """The shape of one softmax: a sample's trailing ``event_ndim`` axes (all of them by default)."""
+        shape = self.event_shape or ()
+        return shape[len(shape) - self.event_ndim:] if self.event_ndim is not None else shape
 
     def chunks(self) -> Iterator[_Chunk]:
         """Row chunks of (logits as (n, K), targets), validated for shape and range."""
@@ -100,12 +118,17 @@ class _HeadSource:
             if arr.dtype.kind not in "fiu":
                 raise ValueError(f"logits of head {self.head} must be real numbers, got {arr.dtype}")
             n = arr.shape[0]
-            k = int(np.prod(shape))
-            flat = arr.reshape(n, k)
-            idx, dist = _check_targets(targets, n, shape, self.head)
+            event, groups = shape, 1
+            if self.event_ndim is not None and self.event_ndim < len(shape):
+                event = shape[len(shape) - self.event_ndim:]
+                groups = int(np.prod(shape[:len(shape) - self.event_ndim]))
+                targets = _grouped_targets(targets, n, shape, groups, event, self.head)
+            k = int(np.prod(event))
+            flat = arr.reshape(n * groups, k)
+            idx, dist = _check_targets(targets, n * groups, event, self.head)
             rows = max(1, self.chunk_elements // max(k, 1))
-            for start in range(0, n, rows):
-                stop = min(n, start + rows)
+            for start in range(0, n * groups, rows):
+                stop = min(n * groups, start + rows)
                 part = flat[start:stop]
                 dtype = np.float64 if part.dtype == np.float64 else np.float32
                 part = np.ascontiguousarray(part, dtype=dtype)
@@ -113,7 +136,22 @@ class _HeadSource:
                     part,
                     None if idx is None else idx[start:stop],
                     None if dist is None else np.ascontiguousarray(dist[start:stop], dtype=dtype),
+                    1.0 / groups,
                 )
+
+
+def _grouped_targets(targets: Any, n: int, shape: tuple[int, ...], groups: int, event: tuple[int, ...],
+                     head: int) -> np.ndarray:
+    """Targets of n samples with ``groups`` softmaxes each, as n · groups rows: flat indices
+    within each group (n, *group_shape), or distributions shaped like the logits (n, *shape)."""
+    t = to_numpy(targets, "targets")
+    group_shape = shape[:len(shape) - len(event)]
+    if t.shape == (n, *group_shape):
+        return t.reshape(n * groups)
+    if t.shape == (n, *shape):
+        return t.reshape(n * groups, *event)
+    raise ValueError(f"head {head}: with {groups} softmax groups of shape {event} per sample, targets must "
+                     f"be flat indices {(n, *group_shape)} or distributions {(n, *shape)}; got {t.shape}")
 
 
 def _chunk_factory(source: Any, head: int) -> Callable[[], Iterator[tuple[Any, Any]]]:
@@ -245,11 +283,12 @@ def _loss_pass_unchecked(sources: Sequence[_HeadSource], beta: float, validate: 
                 )
             mean_u = s1 / s0
             # ℓ_i = Σq·(βm + log s0) − β Σqz; with z shifted by m the βm terms cancel.
-            loss += float(np.sum(mass * np.log(s0) - beta * tz))
-            grad += float(np.sum(mass * mean_u - tz))
-            hess += float(np.sum(mass * np.maximum(s2 / s0 - mean_u**2, 0.0)))
-            n_head += z.shape[0]
-        counts.append(n_head)
+            w8 = chunk.weight
+            loss += w8 * float(np.sum(mass * np.log(s0) - beta * tz))
+            grad += w8 * float(np.sum(mass * mean_u - tz))
+            hess += w8 * float(np.sum(mass * np.maximum(s2 / s0 - mean_u**2, 0.0)))
+            n_head += z.shape[0] * w8
+        counts.append(int(round(n_head)))
     return _PassResult(loss, grad, hess, counts)
 
 
@@ -399,6 +438,7 @@ def fit_temperature(
     rtol: float = 1e-7,
     max_iter: int = 60,
     chunk_elements: int = CHUNK_ELEMENTS,
+    event_ndim: int | Sequence[int | None] | None = None,
 ) -> TemperatureFit:
     """Fit one temperature T minimising the calibration set's mean NLL of softmax(logits / T).
 
@@ -421,6 +461,11 @@ def fit_temperature(
         inside ``bounds``.
     rtol
         Stop when the Newton step changes β by less than ``rtol · β``.
+    event_ndim
+        The trailing axes of one softmax (one per head when several share T; None: all of a
+        sample's axes). Fewer axes than a sample has make the leading ones softmax groups
+        whose cross-entropies are averaged per sample (RVT's five views: ``event_ndim=2`` on
+        logits of shape (N, 5, H, W)); index targets are then (N, 5) flat indices per view.
 
     If the minimum lies beyond the widest bounds searched (a perfectly separated calibration
     set: the NLL falls all the way to T → 0), T is that bound, ``at_bound=True``,
@@ -428,7 +473,7 @@ def fit_temperature(
     of dNLL/dT there. ``converged=True`` means T is a minimum inside the searched range.
     """
     widen = check_bool(widen, "widen")
-    sources = _make_sources(logits, targets, chunk_elements)
+    sources = _make_sources(logits, targets, chunk_elements, event_ndim)
     t_min, t_max = _check_bounds(bounds)
     first = _loss_pass(sources, 1.0, validate=True)
     n = _sample_count(first.n_samples)
@@ -481,7 +526,7 @@ def fit_temperature(
         iterations=iterations,
         converged=converged,
         at_bound=at_bound,
-        event_shapes=tuple(s.event_shape or () for s in sources),
+        event_shapes=tuple(s.softmax_shape for s in sources),
         bounds=searched,
     )
 
@@ -518,9 +563,10 @@ def nll_profile(
     temperatures: Sequence[float] = (1.0,),
     *,
     chunk_elements: int = CHUNK_ELEMENTS,
+    event_ndim: int | Sequence[int | None] | None = None,
 ) -> np.ndarray:
     """Mean NLL per sample of softmax(logits / T) at each T (same inputs as fit_temperature)."""
-    sources = _make_sources(logits, targets, chunk_elements)
+    sources = _make_sources(logits, targets, chunk_elements, event_ndim)
     out = []
     for i, t in enumerate(temperatures):
         if not t > 0 or not math.isfinite(t):
@@ -530,7 +576,8 @@ def nll_profile(
     return np.asarray(out)
 
 
-def _make_sources(logits: Any, targets: Any, chunk_elements: int) -> list[_HeadSource]:
+def _make_sources(logits: Any, targets: Any, chunk_elements: int,
+                  event_ndim: int | Sequence[int | None] | None = None) -> list[_HeadSource]:
     if chunk_elements < 1:
         raise ValueError(f"chunk_elements must be positive, got {chunk_elements}")
     heads_given = isinstance(logits, (list, tuple)) and (
@@ -544,8 +591,14 @@ def _make_sources(logits: Any, targets: Any, chunk_elements: int) -> list[_HeadS
             )
         if not logits:
             raise ValueError("the list of heads is empty")
-        return [_HeadSource(lg, tg, i, chunk_elements) for i, (lg, tg) in enumerate(zip(logits, tlist))]
-    return [_HeadSource(logits, targets, 0, chunk_elements)]
+        ndims = list(event_ndim) if isinstance(event_ndim, (list, tuple)) else [event_ndim] * len(logits)
+        if len(ndims) != len(logits):
+            raise ValueError(f"got {len(logits)} heads of logits but {len(ndims)} event_ndim values")
+        return [_HeadSource(lg, tg, i, chunk_elements, e)
+                for i, (lg, tg, e) in enumerate(zip(logits, tlist, ndims))]
+    if isinstance(event_ndim, (list, tuple)):
+        raise ValueError("event_ndim is a list, but the logits are one head")
+    return [_HeadSource(logits, targets, 0, chunk_elements, event_ndim)]
 
 
 def _looks_like_head_list(logits: Sequence[Any]) -> bool:

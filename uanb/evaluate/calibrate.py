@@ -31,8 +31,10 @@ class CalibratablePolicy(Protocol):
     def begin_episode(self, task: str, seed: int) -> None: ...
 
     def calibration_logits(self, obs: Mapping[str, Any], expert_action: Any, env: Any
-                           ) -> Mapping[str, tuple[Any, int]]:
-        """{head: (logits shaped like the head's grid, expert's flat index on that grid)}."""
+                           ) -> Mapping[str, tuple[Any, Any]]:
+        """{head: (logits shaped like the head's grid, expert's flat index on that grid, or a
+        target distribution shaped like the logits)}. A policy whose head holds several softmaxes
+        (RVT's views) names their trailing axes in ``calibration_event_ndim`` ({head: e})."""
 
 
 def collect_demonstrations(policy: CalibratablePolicy, env: Any, task: str, seeds: Sequence[int],
@@ -41,30 +43,44 @@ def collect_demonstrations(policy: CalibratablePolicy, env: Any, task: str, seed
     each head's logits of the successful demonstrations; count demos tried, kept and steps."""
     from ..sim.demos import expert_episodes
 
-    def logits(obs: Mapping[str, Any], action: Any, env: Any) -> dict[str, tuple[np.ndarray, int]]:
-        return {h: (np.asarray(lg, dtype=np.float32), int(i))
-                for h, (lg, i) in policy.calibration_logits(obs, action, env).items()}
+    def logits(obs: Mapping[str, Any], action: Any, env: Any) -> dict[str, tuple[np.ndarray, Any]]:
+        return {h: (np.asarray(lg, dtype=np.float32), _target(t))
+                for h, (lg, t) in policy.calibration_logits(obs, action, env).items()}
 
     files: dict[str, list[Path]] = {}
-    targets: dict[str, list[int]] = {}
+    targets: dict[str, list[Any]] = {}
     steps = 0
     run = expert_episodes(task, seeds=seeds, env=env, record=logits,
                           begin=lambda seed: policy.begin_episode(task, seed))
     for episode in run:
         for step, s in enumerate(episode.steps):
-            for head, (values, index) in s.record.items():
+            for head, (values, target) in s.record.items():
                 path = spool / f"{head}-{episode.seed}-{step}.npy"
                 np.save(path, values[None])
+                if isinstance(target, np.ndarray):  # per-group indices or a distribution: spooled beside
+                    target_path = spool / f"{head}-{episode.seed}-{step}-target.npy"
+                    np.save(target_path, target[None])
+                    target = target_path
                 files.setdefault(head, []).append(path)
-                targets.setdefault(head, []).append(index)
+                targets.setdefault(head, []).append(target)
             steps += 1
     return files, targets, {"demos": run.tried, "kept": len(run.kept), "steps": steps}
 
 
-def _chunks(paths: list[Path], targets: list[int]) -> Callable[[], Any]:
+def _target(t: Any) -> int | np.ndarray:
+    """An expert's flat index (an integer), flat indices per softmax group (an integer array),
+    or a target distribution (a float32 array)."""
+    if isinstance(t, (int, np.integer)):
+        return int(t)
+    a = np.asarray(t)
+    return a.astype(np.int64) if a.dtype.kind in "iu" else a.astype(np.float32)
+
+
+def _chunks(paths: list[Path], targets: list[Any]) -> Callable[[], Any]:
     def source():
         for path, t in zip(paths, targets):
-            yield np.load(path, mmap_mode="r"), np.array([t])
+            target = np.load(t, mmap_mode="r") if isinstance(t, Path) else np.array([t])
+            yield np.load(path, mmap_mode="r"), target
     return source
 
 
@@ -90,7 +106,8 @@ def calibrate(policy_factory: Callable[[], CalibratablePolicy], tasks: Sequence[
                 if not files:
                     raise RuntimeError(f"task {task!r}: no successful expert demonstration among "
                                        f"{len(seeds)} calibration seeds")
-                calibration.fit({h: _chunks(files[h], targets[h]) for h in files})
+                calibration.fit({h: _chunks(files[h], targets[h]) for h in files},
+                                event_ndim=getattr(policy, "calibration_event_ndim", None))
                 calibration.diagnostics_["demonstrations"] = counts
         finally:
             close = getattr(env, "close", None)

@@ -55,6 +55,8 @@ ATTENTION_HEADS = 4
 STEM = 16
 UP = 16
 LANG_DIM = 64
+#: RVT's translation target: a Gaussian of this width (pixels of the view) at the expert's pixel
+TARGET_SIGMA_PX = 1.5
 
 
 class RVTHead(nn.Module):
@@ -201,10 +203,13 @@ class RVTPolicy(PerActPolicy):
 
     def __init__(self, head: RVTHead | None = None, seed: int = 0, bf16: bool = False,
                  name: str = "RVT-style head", memo: bool = True, memo_size: int = 32,
-                 expert_diagnostics: bool = True) -> None:
+                 expert_diagnostics: bool = True, calibration_target: str = "gaussian") -> None:
+        if calibration_target not in ("gaussian", "one_hot"):
+            raise ValueError(f"calibration_target must be 'gaussian' or 'one_hot', got {calibration_target!r}")
         head = head or RVTHead(seed=seed)
         super().__init__(head, seed, bf16, name, memo, memo_size, expert_diagnostics)
         self.grids = dict(PERACT_GRIDS) | {"translation": translation_space(head.size)}
+        self.calibration_target = calibration_target
 
     def inputs(self, obs: Mapping[str, Any], keyframe: int) -> tuple[np.ndarray, np.ndarray]:
         """(5, 7, S, S) view features and (26,) proprioception of an observation."""
@@ -223,8 +228,28 @@ class RVTPolicy(PerActPolicy):
         digest.update(f"{bool(obs['gripper_open'])}|{int(keyframe)}|{obs['instruction']}".encode())
         return digest.digest()
 
-    def calibration_logits(self, obs: Mapping[str, Any], expert_action, env) -> dict[str, tuple[np.ndarray, int]]:
-        raise NotImplementedError("the RVT-style head's calibration (a Gaussian target per view) is not built yet")
+    #: the translation head holds one softmax per view: its cross-entropies are averaged per keyframe
+    calibration_event_ndim = {"translation": 2}
+
+    def calibration_logits(self, obs: Mapping[str, Any], expert_action, env) -> dict[str, tuple[np.ndarray, Any]]:
+        """Every head's logits at the expert's state and its target: the translation's is, per
+        view, RVT's Gaussian heatmap (σ = :data:`TARGET_SIGMA_PX`) at the expert position's pixel
+        (``calibration_target="gaussian"``, as the authors calibrated), or the flat index of the
+        pixel holding it (``"one_hot"``); the other heads' are the expert's flat indices."""
+        from ..sim.rlbench.keyframe import Keyframe
+        from ..train.keyframes import view_pixels
+        from .peract import keyframe_targets
+
+        heads = self.logits(obs, env.steps)
+        targets: dict[str, Any] = keyframe_targets(expert_action)
+        pixels = view_pixels(np.asarray(Keyframe.parse(expert_action).position), self.head.size)
+        if self.calibration_target == "gaussian":
+            targets["translation"] = gaussian_target(torch.from_numpy(pixels), self.head.size,
+                                                     TARGET_SIGMA_PX).numpy()
+        else:
+            cell = np.clip(np.floor(pixels + 0.5).astype(np.int64), 0, self.head.size - 1)
+            targets["translation"] = cell[:, 0] * self.head.size + cell[:, 1]
+        return {h: (heads[h], targets[h]) for h in heads}
 
 
 def make_rvt_policy(**kwargs: Any) -> RVTPolicy:

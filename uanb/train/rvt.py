@@ -20,13 +20,10 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from ..heads.rvt import RVTHead, gaussian_target, translation_loss
+from ..heads.rvt import TARGET_SIGMA_PX, RVTHead, gaussian_target, translation_loss
 from . import keyframe_heads as shared
 from .keyframe_heads import KeyframeTrainConfig, KeyframeTrainResult
 from .keyframes import Keyframes, make_view_batch
-
-#: RVT's target width (pixels of the view)
-TARGET_SIGMA_PX = 1.5
 
 
 def per_sample_losses(head: RVTHead, batch: Mapping[str, Any]) -> dict[str, torch.Tensor]:
