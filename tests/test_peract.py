@@ -447,3 +447,45 @@ def test_proprioception_is_the_gripper_state_and_a_one_hot_keyframe_index():
     p = proprio_of(True, 1)
     assert p.shape == (PROPRIO,) == (26,) and p[0] == 1.0 and p[2] == 1.0 and p.sum() == 2.0
     assert proprio_of(False, 0)[1] == 1.0 and proprio_of(False, 99)[-1] == 1.0  # past the end: the last slot
+
+
+def test_the_studys_environments_observe_the_voxels_and_skip_the_views():
+    import pickle
+
+    import uanb.sim.rlbench as rlb
+    from uanb.studies.peract import PERACT
+
+    factory = pickle.loads(pickle.dumps(PERACT.env_factory))  # workers receive it pickled
+    lean, full = factory("reach_target"), rlb.make("reach_target")
+    try:
+        seed = rlb.seeds("validation", 1)[0]
+        a, _ = lean.reset(seed=seed)
+        b, _ = full.reset(seed=seed)
+        assert "views" not in a and "views" in b
+        for key in ("index", "rgb", "points", "counts"):
+            np.testing.assert_array_equal(getattr(a["voxels"], key), getattr(b["voxels"], key))
+    finally:
+        lean.close(), full.close()
+
+
+def test_diagnostics_survive_an_expert_with_no_keyframe_from_the_state_reached(env_and_obs):
+    """A knocked-off object can send the expert's plan outside the workspace: the step is
+    recorded without the comparison instead of ending the episode."""
+    env, obs = env_and_obs
+    policy = PerActPolicy(PerActHead(seed=3))
+    action = policy.act(obs, Decoder(greedy()), env)
+
+    class LostExpert:
+        def oracle_action(self):
+            return Keyframe((-0.06, 0.05, 0.16), (0, 36, 0), True, False)
+
+    try:
+        Keyframe.parse(LostExpert().oracle_action())
+        outside_is_refused = False
+    except ValueError:
+        outside_is_refused = True
+    assert outside_is_refused
+    assert policy.diagnose(obs, action, LostExpert()) == {"expert_valid": False}
+    from uanb.studies.peract_analysis import keyframe_fault
+
+    assert keyframe_fault({"outcome": "reached", "diagnostics": {"expert_valid": False}}) is None

@@ -300,12 +300,19 @@ class PerActPolicy(FrozenHeadPolicy):
         step is compared with the expert's k-th keyframe from the state the policy reached).
         ``translation_error_m`` (Euclidean, metres), ``rotation_error_bins`` (the largest
         circular bin distance over the three axes), ``gripper_match``, ``collision_match``.
-        Asking the oracle moves nothing in the scene; ``expert_diagnostics=False`` skips it."""
+        Asking the oracle moves nothing in the scene; ``expert_diagnostics=False`` skips it. When
+        the expert has no valid keyframe from the state reached (its plan points outside the
+        workspace: an object was knocked out of it), the result is ``{"expert_valid": False}``
+        and the episode goes on: diagnostics never end an episode."""
         if not self.expert_diagnostics:
             return {}
         from ..sim.rlbench.keyframe import Keyframe
 
-        expert, chosen = Keyframe.parse(env.oracle_action()), Keyframe.parse(action)
+        chosen = Keyframe.parse(action)
+        try:
+            expert = Keyframe.parse(env.oracle_action())
+        except ValueError:
+            return {"expert_valid": False}
         off = np.abs(np.asarray(chosen.rotation) - np.asarray(expert.rotation)) % ROTATION_BINS
         return {"translation_error_m": float(np.linalg.norm(np.subtract(chosen.position, expert.position))),
                 "rotation_error_bins": int(np.minimum(off, ROTATION_BINS - off).max()),

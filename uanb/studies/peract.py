@@ -36,6 +36,7 @@ from ..heads.peract import GRIDS, HEADS
 from ..sim.rlbench.geometry import VOXEL_SIZE
 from ..sim.rlbench.physics import RLBENCH_SIM_VERSION
 from ..sim.rlbench.registry import PERACT_TASKS, task_names
+from ..sim.rlbench.registry import make as make_rlbench
 from .pipeline import Study, StudyFamily, Variant
 from .pipeline import default_run_dir as _family_run_dir
 
@@ -102,6 +103,8 @@ PERACT = StudyFamily(
     metric="success",
     shared_temperature=True,
     sim_version=RLBENCH_SIM_VERSION,
+    # the voxel head reads the voxel grid only: the RVT views (≈ 13 % of a keyframe's cost) are skipped
+    env_factory=partial(make_rlbench, observe=("voxels",)),
 )
 
 

@@ -98,6 +98,14 @@ class StudyFamily:
     shared_temperature: bool = False
     #: the simulator version the family's tasks run on ("" → the Ravens-style simulator's)
     sim_version: str = ""
+    #: a picklable ``env_factory(task)`` making environments that observe only what the policy
+    #: reads (None: ``uanb.sim.make``, every observation); it changes no record, only the cost
+    env_factory: Callable[[str], Any] | None = None
+
+    @property
+    def engine_options(self) -> dict[str, Any]:
+        """The keyword arguments :func:`uanb.evaluate.evaluate` gets from the family."""
+        return {"env_factory": self.env_factory} if self.env_factory is not None else {}
 
     def __post_init__(self) -> None:
         if self.metric not in ("reward", "success"):
@@ -211,17 +219,22 @@ def collect(policy: Any, family: StudyFamily, task: str, n_demos: int, split: st
         demo: list[int] = []
         tries = (splits.validation_seeds("holdout", tries_for(n_demos)) if split == "holdout"
                  else seed_budget(split, n_demos))
+        env = family.env_factory(task) if family.env_factory is not None else None
         run = expert_episodes(task, seeds=tries, n=n_demos, record=policy.calibration_logits,
-                              begin=lambda seed: policy.begin_episode(task, seed))
-        for episode in run:
-            for s in (step.record for step in episode.steps):
-                for h in heads:
-                    rows[h].append(np.asarray(s[h][0], dtype=family.spool_dtypes[h]))
-                    targets[h].append(int(s[h][1]))
-                demo.append(len(run.kept) - 1)
-            del episode  # its full-precision maps, before the expert plays the next seed
-            if progress:
-                print(f"\r{task}: {len(run.kept)}/{n_demos} calibration demonstrations", end="", flush=True)
+                              begin=lambda seed: policy.begin_episode(task, seed), env=env)
+        try:
+            for episode in run:
+                for s in (step.record for step in episode.steps):
+                    for h in heads:
+                        rows[h].append(np.asarray(s[h][0], dtype=family.spool_dtypes[h]))
+                        targets[h].append(int(s[h][1]))
+                    demo.append(len(run.kept) - 1)
+                del episode  # its full-precision maps, before the expert plays the next seed
+                if progress:
+                    print(f"\r{task}: {len(run.kept)}/{n_demos} calibration demonstrations", end="", flush=True)
+        finally:
+            if env is not None:
+                env.close()
         if progress:
             print(flush=True)
         # every file is written under a private name and renamed into place, so a killed run or
@@ -401,7 +414,7 @@ def sweep(family: StudyFamily, factory: Callable[[], Any], tasks: Sequence[str],
     methods = [greedy()] + [replace(family.ua_method(v.name, t), name=sweep_method(v.name, t))
                             for v in family.swept_variants for t in taus]
     records = evaluate(factory, list(tasks), methods, list(seeds), store, temperatures=temperatures,
-                       workers=workers, progress=progress)
+                       workers=workers, progress=progress, **family.engine_options)
     rows = summarize(records, bootstrap=False)
     return choose_taus(family, rows, taus), rows
 
@@ -637,7 +650,7 @@ class Study:
 
         return evaluate(self.factory, list(tasks), [greedy()], splits.validation_seeds("sweep", n_seeds),
                         self.validation_store(), temperatures=temperatures, workers=self.workers,
-                        progress=self.progress)
+                        progress=self.progress, **self.family.engine_options)
 
     def size_gain(self, tasks: Sequence[str], sizes: Sequence[int], n_seeds: int, tau: float,
                   variant: str | None = None) -> list[dict[str, Any]]:
@@ -653,7 +666,7 @@ class Study:
             method = replace(self.family.ua_method(variant, tau), name=size_gain_method(variant, tau, n))
             records = evaluate(self.factory, list(tasks), [greedy(), method], seeds,
                                self.validation_store(), temperatures=temps, workers=self.workers,
-                               progress=self.progress)
+                               progress=self.progress, **self.family.engine_options)
             rows += gain_rows(n, records)
         return rows
 
@@ -697,4 +710,5 @@ class Study:
             if not seeds:
                 raise RuntimeError(f"no complete test seed in {self.test_store().path}; run the test step first")
         return evaluate(self.factory, list(tasks), methods, seeds, self.test_store(),
-                        temperatures=temperatures, workers=self.workers, progress=self.progress)
+                        temperatures=temperatures, workers=self.workers, progress=self.progress,
+                        **self.family.engine_options)
