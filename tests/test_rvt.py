@@ -249,3 +249,50 @@ def test_calibration_fits_one_temperature_with_rvts_per_view_targets(target, tmp
     assert diagnostics["translation"]["nll_before"] == pytest.approx(float(np.mean(nll)), rel=1e-4)
     with pytest.raises(ValueError, match="calibration_target"):
         RVTPolicy(RVTHead(seed=3), calibration_target="soft")
+
+
+# ---------------------------------------------------------------- the study pipeline on a multi-view head
+
+
+def test_the_pipeline_spools_fits_and_scores_a_multiview_head_per_view(tmp_path):
+    """Calibration stages on one expert demonstration of reach_target: Gaussian targets spooled
+    beside the logits, one T shared by the six heads with the views' cross-entropies averaged,
+    and reliability / held-out rows per view (five per keyframe)."""
+    import warnings
+
+    from uanb.evaluate import ua
+    from uanb.heads.peract import HEADS
+    from uanb.heads.rvt import RVTPolicy, translation_space
+    from uanb.sim.rlbench.geometry import ROTATION_GRID
+    from uanb.studies import pipeline
+
+    policy = RVTPolicy(RVTHead(seed=3))
+    family = pipeline.StudyFamily(
+        name="rvt-test", heads=HEADS, grids=policy.grids,
+        spool_dtypes={h: ("float16" if h == "translation" else "float32") for h in HEADS},
+        variants=(pipeline.Variant("exact_cal", True, ("translation",)),), taus=(0.05,), tau_unit="m",
+        ua_method=lambda v, t: ua(t, heads=("translation",), name=v), policy_factory=lambda w, b: RVTPolicy,
+        default_weights="", preregistration=tmp_path / "p.json", reliability_radius=0.0078125,
+        tau_to_grid=float, primary_variant="exact_cal", metric="success", shared_temperature=True)
+    assert family.event_ndim == {"translation": 2}
+    data = pipeline.collect(policy, family, "reach_target", 1, "calibration", tmp_path, progress=False)
+    trans = data["translation"]
+    n = len(trans.demo)
+    assert trans.logits.shape == (n, 5, 128, 128) and trans.targets.shape == (n, 5, 128, 128)
+    assert trans.targets.dtype == np.float16 and data["rot_z"].targets.shape == (n,)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # an untrained head's T runs to the search bound
+        cal = pipeline.fit(data, shared=True, event_ndim=family.event_ndim)
+    t = cal.temperature("translation")
+    assert len(set(cal.temperatures_.values())) == 1
+    table = pipeline.heldout_table(trans, translation_space(), t, 0.0078125)
+    assert len(table["demo"]) == 5 * n and np.all(table["demo"] == 0)
+    z = np.asarray(trans.logits[0, 2], dtype=np.float64) / t
+    log_p = z - z.max() - np.log(np.exp(z - z.max()).sum())
+    q = trans.targets[0, 2].astype(np.float64)
+    assert table["nll"][2] == pytest.approx(-(q / q.sum() * log_p).sum(), rel=1e-9)
+    assert pipeline.heldout_nll(trans, t, translation_space()) == pytest.approx(table["nll"].mean())
+    assert cal.diagnostics_["translation"]["nll_after"] == pytest.approx(table["nll"].mean(), rel=2e-3)
+    rel = pipeline.reliability(trans, translation_space(), t, 0.0078125)
+    assert len(rel["exact"][0]) == len(rel["neighbourhood"][0]) == 5 * n
+    assert len(pipeline.reliability(data["rot_z"], ROTATION_GRID, t, 5.0)["exact"][0]) == n

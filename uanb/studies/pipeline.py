@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -43,6 +43,7 @@ from ..calibration import (
 )
 from ..evaluate import EpisodeStore, Method, evaluate, greedy, summarize
 from ..geometry import Grid
+from ..selection.multiview import MultiViewGrid
 
 ECE_BINS = 15
 #: disjoint calibration subsets per size in the calibration-set-size study (as many as the pool holds, at most this)
@@ -101,6 +102,11 @@ class StudyFamily:
     #: a picklable ``env_factory(task)`` making environments that observe only what the policy
     #: reads (None: ``uanb.sim.make``, every observation); it changes no record, only the cost
     env_factory: Callable[[str], Any] | None = None
+
+    @property
+    def event_ndim(self) -> dict[str, int]:
+        """Per head holding one softmax per view (a :class:`MultiViewGrid`): its softmax axes (2)."""
+        return {h: 2 for h, g in self.grids.items() if isinstance(g, MultiViewGrid)}
 
     @property
     def engine_options(self) -> dict[str, Any]:
@@ -181,7 +187,9 @@ def save_json(path: Path, payload: Any) -> Path:
 
 @dataclass
 class HeadData:
-    """One head's spooled logits (memmap) and the expert's flat indices, with the demo of each row."""
+    """One head's spooled logits (memmap) and its targets, with the demo of each row: the expert's
+    flat indices (N,), or target distributions shaped like the logits (a memmap of float16, e.g.
+    RVT's per-view Gaussian heatmaps)."""
 
     logits: np.ndarray
     targets: np.ndarray
@@ -227,7 +235,9 @@ def collect(policy: Any, family: StudyFamily, task: str, n_demos: int, split: st
                 for s in (step.record for step in episode.steps):
                     for h in heads:
                         rows[h].append(np.asarray(s[h][0], dtype=family.spool_dtypes[h]))
-                        targets[h].append(int(s[h][1]))
+                        target = s[h][1]
+                        targets[h].append(np.asarray(target, dtype=np.float16) if isinstance(target, np.ndarray)
+                                          else int(target))
                     demo.append(len(run.kept) - 1)
                 del episode  # its full-precision maps, before the expert plays the next seed
                 if progress:
@@ -248,12 +258,26 @@ def collect(policy: Any, family: StudyFamily, task: str, n_demos: int, split: st
             spool.flush()
             del spool
             os.replace(out / f"{h}{private}.npy", out / f"{h}.npy")
-        np.savez(out / f"targets{private}.npz", **{h: np.array(targets[h]) for h in heads}, demo=np.array(demo))
+        index_targets = {}
+        for h in heads:
+            if targets[h] and isinstance(targets[h][0], np.ndarray):  # distributions: a memmap beside the logits
+                spool = np.lib.format.open_memmap(out / f"{h}-targets{private}.npy", mode="w+", dtype=np.float16,
+                                                  shape=(len(targets[h]), *targets[h][0].shape))
+                for i, q in enumerate(targets[h]):
+                    spool[i] = q
+                spool.flush()
+                del spool
+                os.replace(out / f"{h}-targets{private}.npy", out / f"{h}-targets.npy")
+            else:
+                index_targets[h] = np.array(targets[h])
+        np.savez(out / f"targets{private}.npz", **index_targets, demo=np.array(demo))
         os.replace(out / f"targets{private}.npz", out / "targets.npz")
         write_atomic(out / "meta.json", json.dumps({"task": task, "split": split, "seeds": run.kept,
                                                    "discarded": run.discarded, "rows": len(demo)}) + "\n")
     t = np.load(out / "targets.npz")
-    return {h: HeadData(np.load(out / f"{h}.npy", mmap_mode="r"), t[h], t["demo"]) for h in heads}
+    return {h: HeadData(np.load(out / f"{h}.npy", mmap_mode="r"),
+                        t[h] if h in t.files else np.load(out / f"{h}-targets.npy", mmap_mode="r"), t["demo"])
+            for h in heads}
 
 
 def spooled_seeds(policy: Any, task: str, split: str, n_demos: int, run_dir: Path) -> list[int]:
@@ -265,42 +289,76 @@ def spooled_seeds(policy: Any, task: str, split: str, n_demos: int, run_dir: Pat
 # -- 2. temperatures and reliability ----------------------------------------------------------
 
 def fit(data: Mapping[str, HeadData], first: int | None = None, shared: bool = False,
-        **identity: Any) -> PolicyCalibration:
+        event_ndim: Mapping[str, int] | None = None, **identity: Any) -> PolicyCalibration:
     """A :class:`~uanb.calibration.PolicyCalibration` (one T per head, or one ``shared`` by all
-    heads) on the ``first`` demonstrations of ``data`` (all when None); ``identity``: its
-    checkpoint_hash, task, n_demos and seeds (blank when not given)."""
+    heads) on the ``first`` demonstrations of ``data`` (all when None); ``event_ndim``: the
+    softmax axes of heads with one softmax per view (:attr:`StudyFamily.event_ndim`);
+    ``identity``: its checkpoint_hash, task, n_demos and seeds (blank when not given)."""
     sliced = {}
     for h, d in data.items():
         d = d.first(first)
         if len(d.targets) == 0:
             raise ValueError(f"head {h!r}: no calibration rows among the first {first} demonstrations")
-        sliced[h] = (d.logits, d.targets)
+        sliced[h] = (d.logits, _fit_targets(d.targets))
     defaults = {"checkpoint_hash": "", "task": "", "n_demos": -1 if first is None else int(first)}
-    return PolicyCalibration(**{**defaults, **identity}, shared=bool(shared)).fit(sliced)
+    return PolicyCalibration(**{**defaults, **identity}, shared=bool(shared)).fit(sliced, event_ndim=event_ndim)
 
 
-def reliability(d: HeadData, grid: Grid, temperature: float, radius: float
+def _fit_targets(targets: np.ndarray) -> Any:
+    """Index targets as they are; spooled float16 distributions as a chunk-ready float32 copy,
+    renormalised per softmax (float16 rounding moves a sum by up to ≈ 1e-3)."""
+    if targets.dtype.kind in "iu":
+        return targets
+    q = np.asarray(targets, dtype=np.float32)
+    return q / q.sum(axis=(-2, -1), keepdims=True)
+
+
+def _softmax_rows(d: HeadData, grid: Grid | MultiViewGrid
+                  ) -> Iterator[tuple[int, np.ndarray, int, np.ndarray | None, Grid]]:
+    """Each softmax of each row of ``d``: (row, its logits, the expert's flat index on its grid,
+    its target distribution or None, its grid). One per row for a plain head; one per view for
+    a :class:`MultiViewGrid` head, whose expert cell per view is the mode of its target."""
+    for i in range(len(d.targets)):
+        if not isinstance(grid, MultiViewGrid):
+            yield i, np.asarray(d.logits[i]), int(d.targets[i]), None, grid
+            continue
+        z = np.asarray(d.logits[i])
+        t = np.asarray(d.targets[i])
+        for v in range(z.shape[0]):
+            if t.dtype.kind in "iu":
+                yield i, z[v], int(t[v]), None, grid.view
+            else:
+                q = t[v].astype(np.float64)
+                yield i, z[v], int(np.argmax(q)), q / q.sum(), grid.view
+
+
+def reliability(d: HeadData, grid: Grid | MultiViewGrid, temperature: float, radius: float
                 ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """(confidence, correct) pairs at ``temperature``: the exact cell, and the neighbourhood event
     (the expert within the closed L∞ box of half-width ``radius``, grid units, of the argmax; its
-    confidence is the calibrated mass in that box)."""
+    confidence is the calibrated mass in that box). A multi-view head gives one pair per view."""
     exact_c, exact_k, nb_c, nb_k = [], [], [], []
-    for i in range(len(d.targets)):
-        p = apply_temperature(np.asarray(d.logits[i], dtype=np.float32), temperature, event_ndim=grid.ndim)
-        expert = np.array(np.unravel_index(int(d.targets[i]), grid.shape))[None]
+    for _, logits, target, _, g in _softmax_rows(d, grid):
+        p = apply_temperature(np.asarray(logits, dtype=np.float32), temperature, event_ndim=g.ndim)
+        expert = np.array(np.unravel_index(target, g.shape))[None]
         c, k = top_label_pairs(p[None], expert)
         exact_c.append(c[0]), exact_k.append(k[0])
-        c, k = neighbourhood_pairs(p[None], expert, radius, spacing=grid.spacing,
-                                   metric="linf", periodic=grid.periodic, closed=True)
+        c, k = neighbourhood_pairs(p[None], expert, radius, spacing=g.spacing,
+                                   metric="linf", periodic=g.periodic, closed=True)
         nb_c.append(c[0]), nb_k.append(k[0])
     return {"exact": (np.array(exact_c), np.array(exact_k)),
             "neighbourhood": (np.array(nb_c), np.array(nb_k))}
 
 
-def heldout_nll(d: HeadData, temperature: float) -> float:
+def heldout_nll(d: HeadData, temperature: float, grid: Grid | MultiViewGrid | None = None) -> float:
     """Mean NLL (nats) of the expert's index under softmax(logits / T), over every row of ``d``
     (:func:`~uanb.calibration.nll_profile`, fed one row at a time in float64: the spool is float16 /
-    float32 and the core sums in its chunks' precision, so widening keeps the held-out NLL exact)."""
+    float32 and the core sums in its chunks' precision, so widening keeps the held-out NLL exact).
+    For a multi-view ``grid``: the mean over rows of the mean over views of each view's
+    cross-entropy against its target (what the shared T minimised)."""
+    if isinstance(grid, MultiViewGrid):
+        return float(np.mean(heldout_table(d, grid, temperature, None)["nll"]))
+
     def rows():
         for i in range(len(d.targets)):
             yield np.asarray(d.logits[i:i + 1], dtype=np.float64), d.targets[i:i + 1]
@@ -308,32 +366,36 @@ def heldout_nll(d: HeadData, temperature: float) -> float:
     return float(nll_profile(rows, None, [temperature])[0])
 
 
-def heldout_table(d: HeadData, grid: Grid, temperature: float, radius: float) -> dict[str, np.ndarray]:
-    """Per row of held-out data at ``temperature``: the demonstration, the full-grid NLL
-    −log p̃(expert) (nats), the full-grid Brier score Σ_a (p̃(a) − 1[a = expert])² = Σ p̃² − 2 p̃(expert) + 1,
-    and the (confidence, correct) pairs of the exact cell and of the neighbourhood event
-    (as :func:`reliability`, ``radius`` in grid units); one float64 softmax per row. Small
-    enough to commit."""
-    n = len(d.targets)
-    nll, brier = np.empty(n), np.empty(n)
-    exact_c, exact_k, nb_c, nb_k = np.empty(n), np.empty(n, dtype=bool), np.empty(n), np.empty(n, dtype=bool)
-    for i in range(n):
-        z = np.asarray(d.logits[i], dtype=np.float64) / float(temperature)
+def heldout_table(d: HeadData, grid: Grid | MultiViewGrid, temperature: float, radius: float | None
+                  ) -> dict[str, np.ndarray]:
+    """Per softmax of held-out data at ``temperature`` (one per row; one per view of a row for a
+    multi-view head): the demonstration, the full-grid NLL −log p̃(expert) (nats; −Σ q log p̃
+    against a target distribution q), the full-grid Brier score Σ_a (p̃(a) − 1[a = expert])² =
+    Σ p̃² − 2 p̃(expert) + 1, and the (confidence, correct) pairs of the exact cell and of the
+    neighbourhood event (as :func:`reliability`, ``radius`` in grid units; skipped when None);
+    one float64 softmax per row. Small enough to commit."""
+    demo, nll, brier, exact_c, exact_k, nb_c, nb_k = [], [], [], [], [], [], []
+    for i, logits, t, q, g in _softmax_rows(d, grid):
+        z = np.asarray(logits, dtype=np.float64) / float(temperature)
         z -= z.max()
         log_p = z - np.log(np.exp(z).sum())
         p = np.exp(log_p)
-        t = int(d.targets[i])
-        nll[i] = -log_p.reshape(-1)[t]
-        brier[i] = float(np.dot(p.reshape(-1), p.reshape(-1))) - 2.0 * p.reshape(-1)[t] + 1.0
-        expert = np.array(np.unravel_index(t, grid.shape))[None]
+        demo.append(d.demo[i])
+        nll.append(-log_p.reshape(-1)[t] if q is None else -float(np.dot(q.reshape(-1), log_p.reshape(-1))))
+        brier.append(float(np.dot(p.reshape(-1), p.reshape(-1))) - 2.0 * p.reshape(-1)[t] + 1.0)
+        if radius is None:
+            continue
+        expert = np.array(np.unravel_index(t, g.shape))[None]
         c, k = top_label_pairs(p[None], expert)
-        exact_c[i], exact_k[i] = c[0], k[0]
-        c, k = neighbourhood_pairs(p[None], expert, radius, spacing=grid.spacing, metric="linf",
-                                   periodic=grid.periodic, closed=True)
-        nb_c[i], nb_k[i] = c[0], k[0]
-    return {"demo": np.asarray(d.demo, dtype=np.int32), "nll": nll, "brier": brier,
-            "exact_confidence": exact_c, "exact_correct": exact_k,
-            "neighbourhood_confidence": nb_c, "neighbourhood_correct": nb_k}
+        exact_c.append(c[0]), exact_k.append(k[0])
+        c, k = neighbourhood_pairs(p[None], expert, radius, spacing=g.spacing, metric="linf",
+                                   periodic=g.periodic, closed=True)
+        nb_c.append(c[0]), nb_k.append(k[0])
+    return {"demo": np.asarray(demo, dtype=np.int32), "nll": np.asarray(nll, dtype=np.float64),
+            "brier": np.asarray(brier, dtype=np.float64),
+            "exact_confidence": np.asarray(exact_c, dtype=np.float64), "exact_correct": np.asarray(exact_k, dtype=bool),
+            "neighbourhood_confidence": np.asarray(nb_c, dtype=np.float64),
+            "neighbourhood_correct": np.asarray(nb_k, dtype=bool)}
 
 
 def heldout_metrics(table: Mapping[str, np.ndarray], n_resamples: int = 2000, seed: int = 0
@@ -508,7 +570,8 @@ class Study:
                 if not seeds:
                     seeds = spooled_seeds(self.policy, task, "calibration", pool, self.run_dir)
                 cal = fit(data, None if n >= pool else n, shared=self.family.shared_temperature,
-                          checkpoint_hash=checkpoint, task=task, n_demos=n, seeds=seeds[:n])
+                          event_ndim=self.family.event_ndim, checkpoint_hash=checkpoint, task=task, n_demos=n,
+                          seeds=seeds[:n])
                 store.put(cal)
             out[n] = cal
         return out
@@ -561,10 +624,10 @@ class Study:
                         cal = cals[n]
                     else:
                         cal = fit({h: d.demos(k * n, n) for h, d in data.items()},
-                                  shared=self.family.shared_temperature)
+                                  shared=self.family.shared_temperature, event_ndim=self.family.event_ndim)
                     for h in self.family.heads:
                         t = cal.temperature(h)
-                        nll = heldout_nll(held[h], t)
+                        nll = heldout_nll(held[h], t, self.family.grids[h])
                         rel = reliability(held[h], self.family.grids[h], t, self.family.tau_to_grid(radius))
                         for event, (c, kk) in rel.items():
                             rows.append({"task": task, "head": h, "n_demos": int(n), "subset": k, "T": t,
