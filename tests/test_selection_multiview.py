@@ -220,3 +220,23 @@ def test_padding_is_checked_and_leaves_old_method_ids_alone():
         Method("x", "gaussian", sigma=1.0, padding="reflect")
     with pytest.raises(ValueError, match="gaussian selector only"):
         Method("x", "ua", tau=1.0, padding="zero")
+
+
+def test_sigma_in_cells_is_the_same_blur_on_every_head(multiview):
+    """RVT's σ = 3 means three pixels on a view and three bins on a rotation axis."""
+    from uanb.evaluate import Decoder, gaussian
+    from uanb.sim.rlbench.geometry import ROTATION_GRID
+
+    grid, z = multiview
+    rng = np.random.default_rng(9)
+    rot = rng.normal(scale=2.0, size=72).astype(np.float32)
+    cells = gaussian(3.0, radius=1, calibrated=False, sigma_unit="cells", padding="zero")
+    by_units = {"rot": gaussian(15.0, radius=1, calibrated=False, padding="zero"),
+                "view": gaussian(0.03, radius=1, calibrated=False)}
+    assert Decoder(cells).choose("rot_x", rot, ROTATION_GRID).index == \
+        Decoder(by_units["rot"]).choose("rot_x", rot, ROTATION_GRID).index
+    assert Decoder(cells).choose("translation", z, grid).index == \
+        Decoder(by_units["view"]).choose("translation", z, grid).index
+    assert cells.to_dict()["sigma_unit"] == "cells" and "sigma_unit" not in by_units["rot"].to_dict()
+    with pytest.raises(ValueError, match="sigma_unit"):
+        gaussian(3.0, sigma_unit="pixels")

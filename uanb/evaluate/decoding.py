@@ -126,7 +126,7 @@ class Decoder:
         if self.method.applies_to(head):
             m = self.method
             key = (grid, m.selector, m.tau, m.metric, m.closed, m.sigma, m.radius, tuple(sorted(m.sparse.items())),
-                   m.padding)
+                   m.padding, m.sigma_unit)
             if key not in e["selected"]:
                 index = select(m, p, grid)
                 if m.tau is not None:
@@ -161,11 +161,11 @@ class Decoder:
         p, scores, index = e["p"], e["scores"], e["greedy"]
         m = self.method
         if m.applies_to(head):
-            key = ("multiview", m.selector, m.tau, m.metric, m.closed, m.sigma, m.radius, m.padding)
+            key = ("multiview", m.selector, m.tau, m.metric, m.closed, m.sigma, m.radius, m.padding, m.sigma_unit)
             if key not in e["selected"]:
                 if m.selector == "gaussian":
-                    chosen = multiview_gaussian_select(p, grid.sampler, grid.view.cells(m.sigma, "sigma"),
-                                                       m.radius)
+                    sigma = m.sigma if m.sigma_unit == "cells" else grid.view.cells(m.sigma, "sigma")
+                    chosen = multiview_gaussian_select(p, grid.sampler, sigma, m.radius)
                 elif m.selector == "ua":
                     from ..selection import ua_select
 
@@ -213,6 +213,8 @@ def select(method: Method, probs: np.ndarray, grid: Grid) -> tuple[int, ...]:
         idx = selection.ua_select(probs, method.tau, metric=method.metric, closed=method.closed, grid=grid)
     elif method.selector == "sparse":
         idx = selection.ua_sparse_select(probs, method.tau, grid=grid, **method.sparse)
+    elif method.selector == "gaussian" and method.sigma_unit == "cells":
+        idx = selection.gaussian_select(probs, method.sigma, radius=method.radius, periodic=grid.periodic)
     elif method.selector == "gaussian":
         idx = selection.gaussian_select(probs, method.sigma, radius=method.radius, grid=grid)
     else:

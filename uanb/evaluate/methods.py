@@ -25,6 +25,9 @@ TEMPERATURE_MODES = ("one", "fitted", "fitted_on_probabilities")
 #: right choice for angles) and zero-pads the others; "zero" zero-pads every axis (what RVT's
 #: code did on its rotation axes)
 PADDINGS = ("grid", "zero")
+#: what σ is measured in: "grid", the head grid's units (metres, pixels, degrees); "cells", a
+#: count of cells on every head (RVT's σ = 3 on its views and its rotation bins alike)
+SIGMA_UNITS = ("grid", "cells")
 
 
 @dataclass(frozen=True)
@@ -32,7 +35,8 @@ class Method:
     """One way of deploying a policy. ``tau`` and ``sigma`` are in the head's grid units
     (the ``spacing`` of its :class:`uanb.geometry.Grid`: metres, pixels or degrees), for every
     selector; ``radius`` (Gaussian) and the ``sparse`` settings (``search_size``,
-    ``search_step``, ``k``) are counts of cells. ``padding`` (Gaussian only): see :data:`PADDINGS`."""
+    ``search_step``, ``k``) are counts of cells. ``padding`` and ``sigma_unit`` (Gaussian only):
+    see :data:`PADDINGS` and :data:`SIGMA_UNITS`."""
 
     name: str
     selector: str = "greedy"
@@ -45,6 +49,7 @@ class Method:
     radius: int | None = None
     sparse: dict[str, Any] = field(default_factory=dict)
     padding: str = "grid"
+    sigma_unit: str = "grid"
 
     def __post_init__(self) -> None:
         if not self.name:
@@ -53,6 +58,11 @@ class Method:
             raise ValueError(f"method {self.name!r}: padding must be one of {PADDINGS}, got {self.padding!r}")
         if self.padding != "grid" and self.selector != "gaussian":
             raise ValueError(f"method {self.name!r}: padding {self.padding!r} applies to the gaussian selector only")
+        if self.sigma_unit not in SIGMA_UNITS:
+            raise ValueError(f"method {self.name!r}: sigma_unit must be one of {SIGMA_UNITS}, got {self.sigma_unit!r}")
+        if self.sigma_unit != "grid" and self.selector != "gaussian":
+            raise ValueError(f"method {self.name!r}: sigma_unit {self.sigma_unit!r} applies to the gaussian "
+                             f"selector only")
         if self.selector not in SELECTORS:
             raise ValueError(f"method {self.name!r}: selector must be one of {SELECTORS}, got {self.selector!r}")
         if self.temperature not in TEMPERATURE_MODES:
@@ -99,12 +109,14 @@ class Method:
         return {k: float(v) for k, v in fitted.items()} if self.uses_fitted_temperatures else {}
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready description (``from_dict`` inverts it). ``padding`` appears only when it is
-        not the default, so the descriptions (and ids) of methods made before it existed hold."""
+        """JSON-ready description (``from_dict`` inverts it). ``padding`` and ``sigma_unit`` appear
+        only when they are not the default, so the descriptions (and ids) of methods made before
+        they existed hold."""
         d = asdict(self)
         d["heads"] = list(self.heads) if self.heads is not None else None
-        if d["padding"] == "grid":
-            del d["padding"]
+        for key in ("padding", "sigma_unit"):
+            if d[key] == "grid":
+                del d[key]
         return d
 
     @classmethod
@@ -144,12 +156,14 @@ def sparse(tau: float, calibrated: bool = True, heads: tuple[str, ...] | None = 
 
 
 def gaussian(sigma: float, radius: int | None = None, calibrated: bool = True,
-             heads: tuple[str, ...] | None = None, name: str | None = None, padding: str = "grid") -> Method:
+             heads: tuple[str, ...] | None = None, name: str | None = None, padding: str = "grid",
+             sigma_unit: str = "grid") -> Method:
     """RVT's variant: blur each view / rotation axis with a Gaussian, then argmax
-    (``padding="zero"``: zero padding on periodic axes too, as RVT's code had it)."""
+    (``padding="zero"``: zero padding on periodic axes too, as RVT's code had it;
+    ``sigma_unit="cells"``: σ counts cells on every head, as RVT's σ = 3 did)."""
     label = name or f"gaussian_{'calibrated' if calibrated else 'uncalibrated'}"
     return Method(label, "gaussian", "fitted" if calibrated else "one", heads, sigma=float(sigma), radius=radius,
-                  padding=padding)
+                  padding=padding, sigma_unit=sigma_unit)
 
 
 def check_unique(methods: list[Method]) -> None:
