@@ -157,6 +157,13 @@ def test_mini_pretraining_lowers_the_loss_and_exports_the_family(train_data, tmp
     meta = json.loads((tmp_path / "rvt-mini.json").read_text())
     assert meta["family"] == "rvt" and meta["architecture"]["cross_depth"] == 1
     assert meta["parameters"] == sum(p.numel() for p in result.head.parameters())
+    from uanb.heads.pretrained import load_peract, load_rvt, rvt_policy
+
+    assert state_dict_sha256(load_rvt("rvt-mini", tmp_path)) == state_dict_sha256(result.head)
+    policy = rvt_policy(str(tmp_path / "rvt-mini"), bf16=False, calibration_target="one_hot")
+    assert policy.checkpoint_hash == state_dict_sha256(result.head) and policy.calibration_target == "one_hot"
+    with pytest.raises(ValueError, match="rvt-style weights, not peract-style"):
+        load_peract("rvt-mini", tmp_path)
 
 
 # ---------------------------------------------------------------- the policy

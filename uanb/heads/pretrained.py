@@ -4,10 +4,10 @@ Weights live in ``uanb/heads/weights/<name>.pt`` (a plain state dict, loaded wit
 ``torch.load(..., weights_only=True)``) beside ``<name>.json``, their provenance: the training
 configuration, the demonstration seeds and counts, the simulator version, the code commit, the
 sha256 of the file and of the state dict, the losses, the training curve and the wall time.
-:func:`load_cliport` and :func:`load_peract` refuse a file whose sha256 does not match its
-provenance. Retraining them is :func:`uanb.train.cliport.pretrain` and
-:func:`uanb.train.peract.pretrain` (``make pretrain``): training sits
-above the heads, so this module never imports it.
+:func:`load_cliport`, :func:`load_peract` and :func:`load_rvt` refuse a file whose sha256 does
+not match its provenance. Retraining them is :func:`uanb.train.cliport.pretrain`,
+:func:`uanb.train.peract.pretrain` and :func:`uanb.train.rvt.pretrain` (``make pretrain``):
+training sits above the heads, so this module never imports it.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ from .cliport import CLIPortHead, CLIPortPolicy, state_dict_sha256
 
 DEFAULT_CLIPORT = "cliport-ravens6-1000"
 DEFAULT_PERACT = "peract-rlbench11"
+DEFAULT_RVT = "rvt-rlbench11"
 
 
 def weights_dir() -> Path:
@@ -80,19 +81,33 @@ def _checked_file(name: str, directory: Path, info: dict[str, Any]) -> Path:
     return path
 
 
+def _load_keyframe_head(cls: type, name: str, directory: str | os.PathLike[str] | None, family: str):
+    """A keyframe head of ``cls`` rebuilt from its provenance (architecture, vocabulary), after
+    checking its family and its file and state-dict sha256."""
+    directory = _directory(directory)
+    info = provenance(name, directory)
+    if info.get("family", family) != family:
+        raise ValueError(f"{name}: these are {info['family']}-style weights, not {family}-style ones")
+    path = _checked_file(name, directory, info)
+    head = cls(vocabulary=info["vocabulary"], **info["architecture"])
+    head.load_state_dict(torch.load(path, map_location="cpu", weights_only=True))
+    if state_dict_sha256(head) != info["state_dict_sha256"]:
+        raise ValueError(f"{name}: loaded state dict hash differs from its provenance")
+    return head.eval()
+
+
+def _split(name: str) -> tuple[str, Path | None]:
+    """``name`` or ``directory/name`` → (name, directory or None for the committed folder)."""
+    where = Path(name)
+    return where.name, (where.parent if str(where.parent) not in ("", ".") else None)
+
+
 def load_peract(name: str = DEFAULT_PERACT, directory: str | os.PathLike[str] | None = None):
     """The committed PerAct-style head (its provenance rebuilds the architecture and vocabulary),
     after checking its file and state-dict sha256."""
     from .peract import PerActHead
 
-    directory = _directory(directory)
-    info = provenance(name, directory)
-    path = _checked_file(name, directory, info)
-    head = PerActHead(vocabulary=info["vocabulary"], **info["architecture"])
-    head.load_state_dict(torch.load(path, map_location="cpu", weights_only=True))
-    if state_dict_sha256(head) != info["state_dict_sha256"]:
-        raise ValueError(f"{name}: loaded state dict hash differs from its provenance")
-    return head.eval()
+    return _load_keyframe_head(PerActHead, name, directory, "peract")
 
 
 def peract_policy(name: str = DEFAULT_PERACT, bf16: bool = True):
@@ -100,6 +115,22 @@ def peract_policy(name: str = DEFAULT_PERACT, bf16: bool = True):
     ``directory/name`` when ``name`` holds a folder (picklable via this function)."""
     from .peract import PerActPolicy
 
-    where = Path(name)
-    directory = where.parent if str(where.parent) not in ("", ".") else None
-    return PerActPolicy(load_peract(where.name, directory), bf16=bf16, name=f"PerAct-style head ({where.name})")
+    base, directory = _split(name)
+    return PerActPolicy(load_peract(base, directory), bf16=bf16, name=f"PerAct-style head ({base})")
+
+
+def load_rvt(name: str = DEFAULT_RVT, directory: str | os.PathLike[str] | None = None):
+    """The committed RVT-style head, checked as :func:`load_peract` checks its head."""
+    from .rvt import RVTHead
+
+    return _load_keyframe_head(RVTHead, name, directory, "rvt")
+
+
+def rvt_policy(name: str = DEFAULT_RVT, bf16: bool = True, calibration_target: str = "gaussian"):
+    """An :class:`~uanb.heads.rvt.RVTPolicy` over the committed weights ``name`` (or
+    ``directory/name``), picklable via this function."""
+    from .rvt import RVTPolicy
+
+    base, directory = _split(name)
+    return RVTPolicy(load_rvt(base, directory), bf16=bf16, name=f"RVT-style head ({base})",
+                     calibration_target=calibration_target)
