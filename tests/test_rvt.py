@@ -303,3 +303,26 @@ def test_the_pipeline_spools_fits_and_scores_a_multiview_head_per_view(tmp_path)
     rel = pipeline.reliability(trans, translation_space(), t, 0.0078125)
     assert len(rel["exact"][0]) == len(rel["neighbourhood"][0]) == 5 * n
     assert len(pipeline.reliability(data["rot_z"], ROTATION_GRID, t, 5.0)["exact"][0]) == n
+
+
+def test_the_study_arms_are_rvts_fixed_blur_with_both_paddings_and_the_exact_3d_sum():
+    from uanb.evaluate import Decoder
+    from uanb.sim.rlbench.geometry import ROTATION_GRID
+    from uanb.studies import rvt as st
+
+    methods = {m.name: m for m in st.RVT.final_methods(st.RVT.final_taus({"exact_cal": 4.0}))}
+    assert list(methods) == ["greedy", "gaussian_T1", "gaussian_cal", "gaussian_cal_circular", "exact_cal"]
+    zero, circular = methods["gaussian_cal"], methods["gaussian_cal_circular"]
+    assert (zero.sigma, zero.radius, zero.sigma_unit, zero.padding) == (3.0, 1, "cells", "zero")
+    assert circular.padding == "grid" and zero.heads == circular.heads == st.BLURRED_HEADS
+    assert methods["gaussian_T1"].temperature == "one" and zero.temperature == "fitted"
+    assert methods["exact_cal"].tau == pytest.approx(0.04) and methods["exact_cal"].heads == ("translation",)
+    assert st.RVT.primary_variant == "gaussian_cal" and not st.RVT.variant("gaussian_cal").swept
+    # mass split across the wrap of a rotation axis: only the circular arm keeps it together
+    p = np.full(72, 1e-4)
+    p[[0, 71]], p[35], p[[34, 36]] = 0.3, 0.35, 0.01
+    z = np.log(p / p.sum()).astype(np.float32)
+    t = {"rot_z": 1.0}
+    assert Decoder(zero, t).choose("rot_z", z, ROTATION_GRID).index == (35,)
+    assert Decoder(circular, t).choose("rot_z", z, ROTATION_GRID).index in {(0,), (71,)}
+    assert st.AUTHORS_WINDOW_CM == pytest.approx(0.78125)

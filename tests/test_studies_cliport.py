@@ -44,11 +44,13 @@ def test_six_methods_with_the_authors_window_as_a_fixed_arm():
     assert 1 in st.TAUS_PX and 5 in st.TAUS_PX and min(st.TAUS_PX) < 2 < max(st.TAUS_PX)
 
 
-def test_a_family_refuses_a_fixed_primary_variant_and_repeated_names():
+def test_a_family_refuses_an_unknown_primary_variant_and_repeated_names():
     from dataclasses import replace
 
-    with pytest.raises(ValueError, match="must be swept"):
-        replace(st.CLIPORT, primary_variant="authors_window")
+    with pytest.raises(ValueError, match="unknown variant"):
+        replace(st.CLIPORT, primary_variant="ua_everything")
+    # a fixed arm may be the primary one (RVT's own blur is)
+    assert replace(st.CLIPORT, primary_variant="authors_window").primary_variant == "authors_window"
     with pytest.raises(ValueError, match="repeat"):
         replace(st.CLIPORT, variants=st.VARIANTS + st.VARIANTS[:1])
 

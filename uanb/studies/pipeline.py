@@ -119,8 +119,7 @@ class StudyFamily:
         missing = [h for h in self.heads if h not in self.grids or h not in self.spool_dtypes]
         if missing:
             raise ValueError(f"family {self.name!r}: heads {missing} need a grid and a spool dtype")
-        if not self.variant(self.primary_variant).swept:
-            raise ValueError(f"family {self.name!r}: the primary variant {self.primary_variant!r} must be swept")
+        self.variant(self.primary_variant)  # it must exist (it may be a fixed arm: RVT's own blur)
         names = [v.name for v in self.variants]
         if len(set(names)) != len(names):
             raise ValueError(f"family {self.name!r}: variant names repeat: {names}")

@@ -1,0 +1,119 @@
+"""The RVT-style head's study: its configuration of the family-agnostic pipeline.
+
+What is RVT's, as the paper and the authors' code ran it:
+
+* six heads: ``translation`` (five 128² views, one softmax each, spooled as float16; the 3-D
+  point recovered at the 50³ voxel centres), ``rot_x``, ``rot_y``, ``rot_z`` (72 bins of 5°),
+  ``gripper`` and ``collision``;
+* **one temperature per task shared by all six heads**, fitted on 25 calibration
+  demonstrations, the translation's loss taken per view against RVT's Gaussian target heatmap
+  (σ = 1.5 px) and averaged over the views;
+* the authors' deployed UA (a fixed arm, never swept): each view's probabilities blurred with a
+  3 × 3 Gaussian of σ = 3 px — on RVT's 220² views of ≈ 4.5 mm a nearly uniform ±4.5 mm
+  window, on the kit's 128² views of 7.8125 mm the nearest equivalent is the same 3 × 3 kernel,
+  a ±7.8 mm window — then the usual 3-D recovery; each rotation axis blurred with width 3 and
+  **zero padding** as their code did (``gaussian_T1``, ``gaussian_cal``), and the same with
+  **circular padding**, the correct choice for angles (``gaussian_cal_circular``);
+* the kit's exact UA in 3-D (``exact_cal``): Algorithm 1 over the recovered per-point scores
+  within τ (Euclidean, centimetres), swept over :data:`TAUS_CM` on validation seeds;
+* the primary comparison: the authors' Gaussian variant, calibrated, against greedy.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+from ..evaluate import Method, gaussian, ua
+from ..heads.peract import GRIDS as VOXEL_GRIDS
+from ..heads.peract import HEADS
+from ..heads.rvt import translation_space
+from ..sim.rlbench.geometry import VIEW_PIXEL
+from ..sim.rlbench.physics import RLBENCH_SIM_VERSION
+from ..sim.rlbench.registry import PERACT_TASKS, task_names
+from ..sim.rlbench.registry import make as make_rlbench
+from .pipeline import Study, StudyFamily, Variant
+from .pipeline import default_run_dir as _family_run_dir
+
+TASKS: tuple[str, ...] = tuple(task_names())
+PAPER_TASKS: tuple[str, ...] = tuple(t for t in PERACT_TASKS if t in TASKS)
+TAUS_CM: tuple[float, ...] = (2.0, 3.0, 4.0, 5.0, 6.0)
+#: the authors' kernel, in cells on every head it blurs: σ = 3, a 3 × 3 (views) or width-3 (rotations) window
+AUTHORS_SIGMA_CELLS = 3.0
+AUTHORS_RADIUS = 1
+#: the half-width of that window on the kit's views, centimetres (one pixel); the fixed arms' τ
+AUTHORS_WINDOW_CM = 100.0 * VIEW_PIXEL
+BLURRED_HEADS = ("translation", "rot_x", "rot_y", "rot_z")
+VARIANTS: tuple[Variant, ...] = (
+    Variant("gaussian_T1", False, BLURRED_HEADS, fixed_tau=AUTHORS_WINDOW_CM),
+    Variant("gaussian_cal", True, BLURRED_HEADS, fixed_tau=AUTHORS_WINDOW_CM),
+    Variant("gaussian_cal_circular", True, BLURRED_HEADS, fixed_tau=AUTHORS_WINDOW_CM),
+    Variant("exact_cal", True, ("translation",)),
+)
+PRIMARY_VARIANT = "gaussian_cal"
+#: the neighbourhood event of the reliability diagrams: the expert within one view pixel (L∞)
+RELIABILITY_RADIUS_CM = AUTHORS_WINDOW_CM
+PREREGISTRATION = Path(__file__).resolve().parents[2] / "figures" / "paper" / "06_preregistration.json"
+RECORDS_PREFIX = "06"
+GRIDS = dict(VOXEL_GRIDS) | {"translation": translation_space()}
+
+
+def tau_metres(tau_cm: float) -> float:
+    return float(tau_cm) / 100.0
+
+
+def ua_method(variant: str, tau_cm: float, name: str | None = None) -> Method:
+    """The UA method ``variant`` (see :data:`VARIANTS`); τ in centimetres (the fixed Gaussian
+    arms ignore it: their kernel is the authors')."""
+    v = RVT.variant(variant)
+    label = name or variant
+    if variant.startswith("gaussian"):
+        return gaussian(AUTHORS_SIGMA_CELLS, radius=AUTHORS_RADIUS, calibrated=v.calibrated, heads=v.heads,
+                        name=label, padding="grid" if variant.endswith("circular") else "zero", sigma_unit="cells")
+    return ua(tau_metres(tau_cm), calibrated=v.calibrated, heads=v.heads, metric="l2", name=label)
+
+
+def policy_factory(name: str | None = None, bf16: bool = True) -> Callable[[], Any]:
+    """A picklable factory of the committed (or ``directory/name``) head's policy."""
+    from ..heads.pretrained import DEFAULT_RVT, rvt_policy
+
+    return partial(rvt_policy, name or DEFAULT_RVT, bf16)
+
+
+RVT = StudyFamily(
+    name="rvt",
+    heads=HEADS,
+    grids=GRIDS,
+    spool_dtypes={h: ("float16" if h == "translation" else "float32") for h in HEADS},
+    variants=VARIANTS,
+    taus=TAUS_CM,
+    tau_unit="cm",
+    ua_method=ua_method,
+    primary_variant=PRIMARY_VARIANT,
+    policy_factory=policy_factory,
+    default_weights="rvt-rlbench11",
+    preregistration=PREREGISTRATION,
+    reliability_radius=RELIABILITY_RADIUS_CM,
+    tau_to_grid=tau_metres,
+    tasks=TASKS,
+    metric="success",
+    shared_temperature=True,
+    sim_version=RLBENCH_SIM_VERSION,
+    # the multi-view head renders its views from the cloud itself: the environment stops there
+    env_factory=partial(make_rlbench, observe=("cloud",)),
+)
+
+
+def default_run_dir() -> Path:
+    return _family_run_dir("rvt")
+
+
+class RVTStudy(Study):
+    """The RVT-style head's study in one run directory (see :class:`uanb.studies.pipeline.Study`)."""
+
+    def __init__(self, run_dir: str | os.PathLike[str] | None = None, weights: str | None = None,
+                 workers: int | None = None, bf16: bool = True, progress: bool = True) -> None:
+        super().__init__(RVT, run_dir, weights, workers, bf16, progress)
