@@ -326,3 +326,33 @@ def test_the_study_arms_are_rvts_fixed_blur_with_both_paddings_and_the_exact_3d_
     assert Decoder(zero, t).choose("rot_z", z, ROTATION_GRID).index == (35,)
     assert Decoder(circular, t).choose("rot_z", z, ROTATION_GRID).index in {(0,), (71,)}
     assert st.AUTHORS_WINDOW_CM == pytest.approx(0.78125)
+
+
+def test_the_quick_study_runs_every_stage_on_a_mini_head(tmp_path):
+    """The RVT-style runner end to end in quick mode (two tasks, one seed each) on a mini head:
+    shared temperatures with the per-view Gaussian targets, greedy and the expert, the τ sweep
+    (the fixed arms run there too), the size study, the committed files and the test stage."""
+    import json
+
+    from uanb.evaluate.records import read_compact
+    from uanb.studies import rvt_run
+
+    result = rvt.train(MINI, tmp_path / "train", progress=False, log=lambda _: None)
+    from uanb.train import keyframe_heads
+
+    keyframe_heads.export(result, "rvt-mini", out_dir=tmp_path / "weights")
+    run_dir = tmp_path / "run"
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a mini head's temperatures may sit on the search bound
+        rvt_run.run("quick", run_dir, workers=1, weights=str(tmp_path / "weights" / "rvt-mini"))
+    fits = json.loads((run_dir / "records" / "06_calibration.json").read_text())
+    assert {f["task"] for f in fits.values()} == set(TASKS)
+    assert all(len(set(f["temperatures"].values())) == 1 and f["shared"] for f in fits.values())
+    records = read_compact(run_dir / "records" / "06_test.jsonl.gz")
+    assert {r["method"] for r in records} == {"greedy", "gaussian_T1", "gaussian_cal", "gaussian_cal_circular",
+                                              "exact_cal"}
+    assert {r["task"] for r in records} == set(TASKS) and all(r["seed"] >= 12_000 for r in records)
+    sweep = {r["method"] for r in read_compact(run_dir / "records" / "06_validation.jsonl.gz")}
+    assert {"gaussian_cal@0.78125", "exact_cal@5"} <= sweep

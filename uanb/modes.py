@@ -43,6 +43,12 @@ PERACT_STUDY: dict[str, dict[str, Any]] = {
               "test_chunk": 10},
 }
 
+#: The RVT-style study: the PerAct-style study's sizes (the same tasks, demonstrations and caps).
+RVT_STUDY: dict[str, dict[str, Any]] = {
+    "quick": {**PERACT_STUDY["quick"], "run_dir": "runs/rvt-quick"},
+    "paper": {**PERACT_STUDY["paper"], "run_dir": "runs/rvt"},
+}
+
 #: Study settings that only the command-line run uses (the notebooks read what it stored).
 STUDY_RUN_ONLY: tuple[str, ...] = ("test_chunk",)
 

@@ -102,6 +102,9 @@ class StudyFamily:
     #: a picklable ``env_factory(task)`` making environments that observe only what the policy
     #: reads (None: ``uanb.sim.make``, every observation); it changes no record, only the cost
     env_factory: Callable[[str], Any] | None = None
+    #: run the fixed arms in the τ sweep too (at their own τ; nothing is chosen from them), so
+    #: a fixed primary arm's paired differences on validation seeds size the test (RVT)
+    sweep_fixed_arms: bool = False
 
     @property
     def event_ndim(self) -> dict[str, int]:
@@ -474,6 +477,9 @@ def sweep(family: StudyFamily, factory: Callable[[], Any], tasks: Sequence[str],
                          f"{reserved.stop - 1}) only; got {bad[:5]}")
     methods = [greedy()] + [replace(family.ua_method(v.name, t), name=sweep_method(v.name, t))
                             for v in family.swept_variants for t in taus]
+    if family.sweep_fixed_arms:
+        methods += [replace(family.ua_method(v.name, v.fixed_tau), name=sweep_method(v.name, v.fixed_tau))
+                    for v in family.variants if not v.swept]
     records = evaluate(factory, list(tasks), methods, list(seeds), store, temperatures=temperatures,
                        workers=workers, progress=progress, **family.engine_options)
     rows = summarize(records, bootstrap=False)
@@ -481,8 +487,11 @@ def sweep(family: StudyFamily, factory: Callable[[], Any], tasks: Sequence[str],
 
 
 def sweep_method_names(family: StudyFamily, taus: Sequence[float]) -> list[str]:
-    """The method names of a τ sweep: greedy and ``variant@τ`` of each swept variant."""
-    return ["greedy"] + [sweep_method(v.name, t) for v in family.swept_variants for t in taus]
+    """The method names of a τ sweep: greedy and ``variant@τ`` of each swept variant (and of
+    each fixed arm at its τ when the family sweeps them too)."""
+    fixed = [sweep_method(v.name, v.fixed_tau) for v in family.variants if not v.swept] \
+        if family.sweep_fixed_arms else []
+    return ["greedy"] + [sweep_method(v.name, t) for v in family.swept_variants for t in taus] + fixed
 
 
 def choose_taus(family: StudyFamily, rows: Sequence[Mapping[str, Any]], taus: Sequence[float]) -> dict[str, float]:

@@ -104,6 +104,7 @@ RVT = StudyFamily(
     sim_version=RLBENCH_SIM_VERSION,
     # the multi-view head renders its views from the cloud itself: the environment stops there
     env_factory=partial(make_rlbench, observe=("cloud",)),
+    sweep_fixed_arms=True,  # the primary arm is the authors' fixed blur: its validation differences size the test
 )
 
 

@@ -1,0 +1,200 @@
+"""The keyframe heads' background study runner (PerAct- and RVT-style), resumable.
+
+Stages, in order (each cached or resumable in the run directory):
+
+``validate``
+    per task one shared temperature (collect + fit on ``n_calibration`` calibration
+    demonstrations); greedy's success on ``n_greedy`` sweep seeds per task (is the head a real
+    policy?); the τ sweep of every UA variant on ``n_validation`` sweep seeds per task; the
+    held-out demonstrations and the calibration-set-size study; then the committed files
+    (``figures/paper/<prefix>_*`` in paper mode).
+``export``
+    writes the validation stage's committed files again.
+``preregister``
+    writes the family's pre-registration file (commit it before the test stage).
+``test``
+    the test seeds in seed-major chunks, the compact records (``<prefix>_test.jsonl.gz``) after
+    each chunk; ``--max-hours`` stops after the chunk that crosses it.
+
+A family is a :class:`KeyframeStudySpec` (:func:`spec`): its study class and module constants,
+its settings per mode (:data:`uanb.modes.PERACT_STUDY`, :data:`uanb.modes.RVT_STUDY`) and its
+pre-registered analysis.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Mapping
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ..artifacts import repo_root
+from .pipeline import save_json
+from .runner import StudyRun, parser, run_stages
+
+EXPORTED_SETTINGS = ("n_calibration", "calibration_sizes", "n_holdout", "n_validation", "n_greedy", "taus_cm")
+
+
+@dataclass(frozen=True)
+class KeyframeStudySpec:
+    """One keyframe head family's study: ``module`` (``uanb.studies.peract`` or ``.rvt``: its
+    family, tasks, primary variant, records prefix and pre-registration path), its ``study_class``,
+    ``settings`` per mode, the pre-registered ``analysis`` function and its test size and caps."""
+
+    name: str
+    module: Any
+    study_class: type
+    settings: Mapping[str, Mapping[str, Any]]
+    analysis: Callable[..., dict[str, Any]]
+    n_test: int
+    caps_hours: Mapping[str, float]
+    run_dirs: str
+
+
+def spec(name: str) -> KeyframeStudySpec:
+    """The study of the keyframe head family ``name`` ("peract" or "rvt")."""
+    from ..modes import PERACT_STUDY, RVT_STUDY
+
+    if name == "peract":
+        from . import peract
+        from . import peract_preregistration as pre
+
+        return KeyframeStudySpec("peract", peract, peract.PerActStudy, PERACT_STUDY, pre.analysis, pre.N_TEST,
+                                 pre.CAPS_HOURS, "runs/peract, runs/peract-quick")
+    if name == "rvt":
+        from . import rvt
+        from . import rvt_preregistration as pre
+
+        return KeyframeStudySpec("rvt", rvt, rvt.RVTStudy, RVT_STUDY, pre.analysis, pre.N_TEST, pre.CAPS_HOURS,
+                                 "runs/rvt, runs/rvt-quick")
+    raise ValueError(f"no keyframe study named {name!r}; known: peract, rvt")
+
+
+def _collect_task(args: tuple[str, str, str, int, str, str | None]) -> str:
+    import torch
+
+    torch.set_num_threads(1)
+    family, run_dir, task, n, split, weights = args
+    spec(family).study_class(run_dir, weights=weights, progress=False).calibration_data(task, n, split)
+    return task
+
+
+class KeyframeRun(StudyRun):
+    """One mode's keyframe-head study run: its settings, study object and clock."""
+
+    def __init__(self, spec: KeyframeStudySpec, mode: str, run_dir: str | os.PathLike[str] | None, workers: int,
+                 weights: str | None, records_dir: str | os.PathLike[str] | None) -> None:
+        from ..sim import splits
+
+        super().__init__()
+        if mode not in spec.settings:
+            raise ValueError(f"unknown mode {mode!r}; valid modes: {', '.join(spec.settings)}")
+        self.spec, self.st = spec, spec.module
+        self.records_prefix = self.st.RECORDS_PREFIX
+        self.mode, self.s = mode, dict(spec.settings[mode])
+        self.run_dir = Path(run_dir) if run_dir else repo_root() / self.s["run_dir"]
+        self.records_dir = Path(records_dir) if records_dir else (
+            repo_root() / "figures" / "paper" if mode == "paper" else self.run_dir / "records")
+        self.split = splits.reported_split(mode)
+        self.weights, self.workers = weights, workers
+        self.study = spec.study_class(self.run_dir, weights=weights, workers=workers)
+        self.tasks = list(self.s["tasks"] or self.st.TASKS)
+        self.paper_tasks = [t for t in self.tasks if t in self.st.PAPER_TASKS]
+        self.n_test, self.test_chunk = int(self.s["n_test"]), int(self.s["test_chunk"])
+
+    def collect_all(self, n: int, split: str) -> None:
+        args = [(self.spec.name, str(self.run_dir), t, n, split, self.weights) for t in self.tasks]
+        with ProcessPoolExecutor(self.workers) as pool:
+            for task in pool.map(_collect_task, args):
+                print(f"  spooled {n} {split} demonstrations of {task}", flush=True)
+
+    def temperatures(self) -> dict[str, dict[str, float]]:
+        self.collect_all(self.s["n_calibration"], "calibration")
+        return self.study.temperatures(self.tasks, self.s["n_calibration"])[0]
+
+    def validate(self) -> None:
+        s = self.s
+        self.stage(f"shared temperature per task on {s['n_calibration']} calibration demonstrations")
+        temps = self.temperatures()
+        for t in self.tasks:
+            print(f"  {t}: T = {temps[t]['translation']:.3f}", flush=True)
+        self.stage(f"greedy and the expert on {s['n_greedy']} sweep seeds per task (is the head a real policy?)")
+        self.study.greedy_episodes(self.tasks, s["n_greedy"], temps)
+        self.study.expert_rows(self.tasks, s["n_greedy"])
+        self.stage(f"τ sweep on {s['n_validation']} sweep seeds per task, τ ∈ {s['taus_cm']} cm")
+        taus, _ = self.study.sweep(self.tasks, s["n_validation"], temps, s["taus_cm"])
+        print(f"  τ (cm): {taus}", flush=True)
+        self.stage(f"calibration-set size: {s['n_holdout']} held-out demonstrations per task")
+        self.collect_all(s["n_holdout"], "holdout")
+        self.study.size_study(self.tasks, s["calibration_sizes"], s["n_holdout"])
+        self.stage("calibration-set size: validation success")
+        save_json(self.run_dir / "size_study_gain.json",
+                  self.study.size_gain(self.tasks, s["calibration_sizes"], s["n_validation"],
+                                       taus[self.st.PRIMARY_VARIANT]))
+        self.export()
+
+    def export(self) -> None:
+        from .committed import export
+
+        self.frozen()
+        self.stage("committed files")
+        extras = {"expert_rows": {"arguments": {"n_seeds": self.s["n_greedy"]},
+                                  "rows": self.study.expert_rows(self.tasks, self.s["n_greedy"])}}
+        files = export(self.study, self.records_dir, self.records_prefix, self.tasks, self.tasks,
+                       {k: self.s[k] for k in EXPORTED_SETTINGS}, extras)
+        self.stage(f"committed files written: {', '.join(str(f) for k, f in files.items() if k != 'test')}")
+
+    def frozen(self) -> tuple[dict[str, float], dict[str, dict[str, float]]]:
+        """τ per variant (``taus.json`` of the validation stage) and the shared temperatures."""
+        import json
+
+        taus_file = self.run_dir / "taus.json"
+        if not taus_file.is_file():
+            raise RuntimeError(f"no {taus_file}: run the validate stage first")
+        stored = json.loads(taus_file.read_text())
+        if stored["tasks"] != self.tasks or stored["validation_seeds"] != self.s["n_validation"]:
+            raise RuntimeError(f"{taus_file} holds a sweep of {stored['tasks']} on {stored['validation_seeds']} "
+                               f"seeds, not this mode's; run the validate stage again")
+        return (self.study.family.final_taus(stored["chosen"]),
+                self.study.temperatures(self.tasks, self.s["n_calibration"])[0])
+
+    def preregister(self, path: str | os.PathLike[str] | None = None) -> Path:
+        from ..sim import splits
+        from .preregistration import write_preregistration
+
+        taus, temps = self.frozen()
+        n_test = self.spec.n_test if self.mode == "paper" else int(self.s["n_test"])
+        plan = self.study.test_plan(self.tasks, n_test, taus, temps, split="test")
+        checkpoint = self.study.policy.checkpoint_hash
+        records = [r for r in self.study.validation_store().records() if r.get("checkpoint_hash") == checkpoint]
+        seeds = splits.validation_seeds("sweep", self.s["n_validation"])
+        choices = {"temperatures": f"one per task shared by the six heads, fitted on the first "
+                                   f"{self.s['n_calibration']} calibration demonstrations",
+                   "tau_sweep": {"tasks": self.tasks, "seeds": self.s["n_validation"],
+                                 "seed_range": "validation, reserved for sweeps", "grid_cm": list(self.s["taus_cm"]),
+                                 "rule": "best mean success over the tasks, ties to the smaller τ"},
+                   "weights": self.study.weights}
+        out = write_preregistration(path or self.st.PREREGISTRATION, plan,
+                                    self.spec.analysis(records, taus, choices, seeds, self.paper_tasks or self.tasks))
+        self.stage(f"pre-registration written: {out} (commit it before the test stage)")
+        return out
+
+
+def run(family: str, mode: str = "paper", run_dir: str | os.PathLike[str] | None = None, workers: int = 2,
+        weights: str | None = None, stage: str = "all", max_hours: float | None = None,
+        records_dir: str | os.PathLike[str] | None = None,
+        preregistration: str | os.PathLike[str] | None = None) -> None:
+    """Run ``stage`` of the keyframe study ``family`` in ``mode``."""
+    s = spec(family)
+    run_stages(KeyframeRun(s, mode, run_dir, workers, weights, records_dir), stage, max_hours,
+               s.caps_hours["chunk"], preregistration)
+
+
+def main(family: str, description: str, argv: list[str] | None = None) -> int:
+    s = spec(family)
+    args = parser(description, s.settings, s.run_dirs).parse_args(argv)
+    run(family, args.mode, args.run_dir, args.workers, args.weights, args.stage, args.max_hours, args.records_dir,
+        args.preregistration)
+    return 0
