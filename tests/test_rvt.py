@@ -303,6 +303,18 @@ def test_the_pipeline_spools_fits_and_scores_a_multiview_head_per_view(tmp_path)
     rel = pipeline.reliability(trans, translation_space(), t, 0.0078125)
     assert len(rel["exact"][0]) == len(rel["neighbourhood"][0]) == 5 * n
     assert len(pipeline.reliability(data["rot_z"], ROTATION_GRID, t, 5.0)["exact"][0]) == n
+    # a one-hot target per view: its own spool (the Gaussian one's directory refuses it)
+    one_hot = RVTPolicy(RVTHead(seed=3), calibration_target="one_hot")
+    with pytest.raises(ValueError, match="calibration targets of kind 'gaussian'"):
+        pipeline.collect(one_hot, family, "reach_target", 1, "calibration", tmp_path, progress=False)
+    other = pipeline.collect(one_hot, family, "reach_target", 1, "calibration", tmp_path / "one-hot",
+                             progress=False)["translation"]
+    assert other.targets.shape == (n, 5) and other.targets.dtype.kind == "i"
+    np.testing.assert_array_equal(other.targets, trans.targets.reshape(n, 5, -1).argmax(-1))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        pipeline.fit({**data, "translation": other}, shared=True, event_ndim=family.event_ndim)
+    assert len(pipeline.heldout_table(other, translation_space(), t, 0.0078125)["nll"]) == 5 * n
 
 
 def test_the_study_arms_are_rvts_fixed_blur_with_both_paddings_and_the_exact_3d_sum():

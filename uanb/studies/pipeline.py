@@ -222,6 +222,7 @@ def collect(policy: Any, family: StudyFamily, task: str, n_demos: int, split: st
 
     out = _collect_dir(run_dir, policy.checkpoint_hash, task, split, n_demos)
     heads = family.heads
+    target_kind = str(getattr(policy, "calibration_target", ""))  # RVT's: "gaussian" or "one_hot"
     if not (out / "meta.json").is_file():
         out.mkdir(parents=True, exist_ok=True)
         rows: dict[str, list[np.ndarray]] = {h: [] for h in heads}
@@ -238,8 +239,11 @@ def collect(policy: Any, family: StudyFamily, task: str, n_demos: int, split: st
                     for h in heads:
                         rows[h].append(np.asarray(s[h][0], dtype=family.spool_dtypes[h]))
                         target = s[h][1]
-                        targets[h].append(np.asarray(target, dtype=np.float16) if isinstance(target, np.ndarray)
-                                          else int(target))
+                        if isinstance(target, np.ndarray):  # a distribution, or one index per view
+                            target = target.astype(np.float16 if target.dtype.kind == "f" else np.int64)
+                        else:
+                            target = int(target)
+                        targets[h].append(target)
                     demo.append(len(run.kept) - 1)
                 del episode  # its full-precision maps, before the expert plays the next seed
                 if progress:
@@ -262,7 +266,8 @@ def collect(policy: Any, family: StudyFamily, task: str, n_demos: int, split: st
             os.replace(out / f"{h}{private}.npy", out / f"{h}.npy")
         index_targets = {}
         for h in heads:
-            if targets[h] and isinstance(targets[h][0], np.ndarray):  # distributions: a memmap beside the logits
+            if targets[h] and isinstance(targets[h][0], np.ndarray) and targets[h][0].dtype == np.float16:
+                # distributions: a memmap beside the logits
                 spool = np.lib.format.open_memmap(out / f"{h}-targets{private}.npy", mode="w+", dtype=np.float16,
                                                   shape=(len(targets[h]), *targets[h][0].shape))
                 for i, q in enumerate(targets[h]):
@@ -274,8 +279,14 @@ def collect(policy: Any, family: StudyFamily, task: str, n_demos: int, split: st
                 index_targets[h] = np.array(targets[h])
         np.savez(out / f"targets{private}.npz", **index_targets, demo=np.array(demo))
         os.replace(out / f"targets{private}.npz", out / "targets.npz")
-        write_atomic(out / "meta.json", json.dumps({"task": task, "split": split, "seeds": run.kept,
-                                                   "discarded": run.discarded, "rows": len(demo)}) + "\n")
+        meta = {"task": task, "split": split, "seeds": run.kept, "discarded": run.discarded, "rows": len(demo)}
+        if target_kind:
+            meta["calibration_target"] = target_kind
+        write_atomic(out / "meta.json", json.dumps(meta) + "\n")
+    stored = json.loads((out / "meta.json").read_text()).get("calibration_target", "")
+    if stored != target_kind:
+        raise ValueError(f"{out} holds calibration targets of kind {stored or 'index'!r}, this policy makes "
+                         f"{target_kind or 'index'!r} ones; give each kind its own run directory")
     t = np.load(out / "targets.npz")
     return {h: HeadData(np.load(out / f"{h}.npy", mmap_mode="r"),
                         t[h] if h in t.files else np.load(out / f"{h}-targets.npy", mmap_mode="r"), t["demo"])
