@@ -106,6 +106,22 @@ def test_gaussian_target_is_a_normalised_bump_at_the_pixel():
     assert ratio == pytest.approx(np.exp(-1 / (2 * 1.5 ** 2)), rel=1e-5)
     with pytest.raises(ValueError, match="sigma"):
         gaussian_target(torch.zeros(1, 2), size=4, sigma=0.0)
+    # RVT cuts the bump at 3σ: 4.5 px away is 0, 4 px away is not
+    wide = gaussian_target(torch.tensor([[10.0, 10.0]]), size=21)[0]
+    assert float(wide[10, 14]) > 0 and float(wide[10, 15]) == 0 and float(wide[13, 14]) == 0 and float(wide[13, 13]) > 0
+    with pytest.raises(ValueError, match="outside"):
+        gaussian_target(torch.tensor([[-20.0, 3.0]]), size=8)
+
+
+def test_a_run_directory_holds_one_kind_of_calibration_target(tmp_path):
+    from uanb.studies.pipeline import check_target_kind
+
+    check_target_kind(tmp_path, "")  # plain heads leave no mark
+    assert not (tmp_path / "calibration_target.txt").exists()
+    check_target_kind(tmp_path, "gaussian")
+    check_target_kind(tmp_path, "gaussian")
+    with pytest.raises(ValueError, match="'gaussian' targets; this policy uses 'one_hot'"):
+        check_target_kind(tmp_path, "one_hot")
 
 
 def test_translation_loss_is_the_per_view_cross_entropy_averaged_over_views():

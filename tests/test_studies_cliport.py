@@ -49,8 +49,11 @@ def test_a_family_refuses_an_unknown_primary_variant_and_repeated_names():
 
     with pytest.raises(ValueError, match="unknown variant"):
         replace(st.CLIPORT, primary_variant="ua_everything")
-    # a fixed arm may be the primary one (RVT's own blur is)
-    assert replace(st.CLIPORT, primary_variant="authors_window").primary_variant == "authors_window"
+    # a fixed arm may be the primary one (RVT's own blur is) when the sweep runs it too
+    with pytest.raises(ValueError, match="sweep_fixed_arms"):
+        replace(st.CLIPORT, primary_variant="authors_window")
+    assert replace(st.CLIPORT, primary_variant="authors_window", sweep_fixed_arms=True).primary_variant \
+        == "authors_window"
     with pytest.raises(ValueError, match="repeat"):
         replace(st.CLIPORT, variants=st.VARIANTS + st.VARIANTS[:1])
 

@@ -119,6 +119,9 @@ class _HeadSource:
                 raise ValueError(f"logits of head {self.head} must be real numbers, got {arr.dtype}")
             n = arr.shape[0]
             event, groups = shape, 1
+            if self.event_ndim is not None and self.event_ndim > len(shape):
+                raise ValueError(f"head {self.head}: event_ndim {self.event_ndim} exceeds the {len(shape)} axes of "
+                                 f"a sample (shape {shape})")
             if self.event_ndim is not None and self.event_ndim < len(shape):
                 event = shape[len(shape) - self.event_ndim:]
                 groups = int(np.prod(shape[:len(shape) - self.event_ndim]))

@@ -97,10 +97,12 @@ class Decoder:
         """T for ``head``, by the method's rule (:meth:`Method.temperature_for`)."""
         return self.method.temperature_for(head, self.temperatures)
 
-    def probabilities(self, head: str, logits: Any, grid: Grid) -> np.ndarray:
+    def probabilities(self, head: str, logits: Any, grid: Grid | MultiViewGrid) -> np.ndarray:
         """p̃ = softmax(logits / T_head) over ``grid`` (or softmax(softmax(logits) / T_head) for a
-        method that divides the probabilities), what the selector sees (no choice recorded)."""
-        return self._probabilities(_checked(head, logits, grid), self.temperature(head), grid)
+        method that divides the probabilities), what the selector sees (no choice recorded); one
+        softmax per view on a :class:`~uanb.selection.multiview.MultiViewGrid`."""
+        view = grid.view if isinstance(grid, MultiViewGrid) else grid
+        return self._probabilities(_checked(head, logits, grid), self.temperature(head), view)
 
     def _probabilities(self, z: np.ndarray, t: float, grid: Grid) -> np.ndarray:
         if self.method.divides_probabilities:

@@ -154,17 +154,21 @@ class RVTHead(nn.Module):
                 "gripper": rest[:, r:r + 2], "collision": rest[:, r + 2:r + 4]}
 
 
-def gaussian_target(pixels: torch.Tensor, size: int, sigma: float = 1.5) -> torch.Tensor:
-    """RVT's soft translation target: per view, exp(−‖u − u*‖² / 2σ²) over the pixel centres,
-    normalised to sum 1. ``pixels`` (…, 2) are (row, col) in index space (pixel centres at
-    integers); σ in pixels (RVT: 1.5). Returns (…, size, size) float32."""
+def gaussian_target(pixels: torch.Tensor, size: int, sigma: float = 1.5, cutoff: float = 3.0) -> torch.Tensor:
+    """RVT's soft translation target (``generate_hm_from_pt``): per view, exp(−‖u − u*‖² / 2σ²)
+    over the pixel centres, 0 beyond ``cutoff``·σ of u*, normalised to sum 1. ``pixels`` (…, 2)
+    are (row, col) in index space (pixel centres at integers); σ in pixels (RVT: 1.5, cut at 3σ).
+    Returns (…, size, size) float32. ValueError for σ ≤ 0 or a centre with no pixel within the cutoff."""
     if not sigma > 0:
         raise ValueError(f"sigma must be positive (pixels), got {sigma!r}")
     idx = torch.arange(size, dtype=torch.float32)
     rows = (idx - pixels[..., 0:1].float()) ** 2  # (…, S)
     cols = (idx - pixels[..., 1:2].float()) ** 2
-    logits = -(rows[..., :, None] + cols[..., None, :]) / (2.0 * sigma * sigma)
-    return torch.softmax(logits.flatten(-2), dim=-1).reshape(*pixels.shape[:-1], size, size)
+    d2 = (rows[..., :, None] + cols[..., None, :]).flatten(-2)
+    logits = (-d2 / (2.0 * sigma * sigma)).masked_fill(d2 > (cutoff * sigma) ** 2, float("-inf"))
+    if bool(torch.isinf(logits).all(dim=-1).any()):
+        raise ValueError(f"a target pixel lies more than {cutoff:g}σ outside the {size}² view")
+    return torch.softmax(logits, dim=-1).reshape(*pixels.shape[:-1], size, size)
 
 
 def translation_loss(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:

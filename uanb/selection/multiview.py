@@ -67,13 +67,14 @@ def _corners(pixels: np.ndarray, interpolation: str) -> tuple[np.ndarray, np.nda
     return rows, cols, weights
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ViewSampler:
     """The gather that reads V heatmaps of ``view_shape`` at fixed pixel locations.
 
     ``index`` (V, N, K) holds flat indices into the stacked heatmaps (V·H·W), ``weight``
     (V, N, K) their normalised weights (0 outside the view); ``points_shape`` is the shape of
-    the candidate points (N = its product). Build it with :meth:`build`.
+    the candidate points (N = its product). Build it with :meth:`build`. Compared and hashed by
+    identity (its arrays are large).
     """
 
     view_shape: tuple[int, int]
@@ -173,7 +174,7 @@ def multiview_gaussian_select(heatmaps: Any, sampler: ViewSampler, sigma: float 
     return recover_point(blurred, sampler)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class MultiViewGrid:
     """The translation action space of an RVT-style head: V heatmaps over ``view`` (each its
     own softmax), read at the projections of the points of ``candidates`` by ``sampler``.

@@ -122,7 +122,9 @@ class StudyFamily:
         missing = [h for h in self.heads if h not in self.grids or h not in self.spool_dtypes]
         if missing:
             raise ValueError(f"family {self.name!r}: heads {missing} need a grid and a spool dtype")
-        self.variant(self.primary_variant)  # it must exist (it may be a fixed arm: RVT's own blur)
+        if not self.variant(self.primary_variant).swept and not self.sweep_fixed_arms:
+            raise ValueError(f"family {self.name!r}: the primary variant {self.primary_variant!r} is a fixed arm; "
+                             f"set sweep_fixed_arms=True so its validation differences size the test")
         names = [v.name for v in self.variants]
         if len(set(names)) != len(names):
             raise ValueError(f"family {self.name!r}: variant names repeat: {names}")
@@ -530,6 +532,24 @@ def completed_seeds(store: EpisodeStore, tasks: Sequence[str], method_names: Seq
     return out
 
 
+TARGET_KIND_FILE = "calibration_target.txt"
+
+
+def check_target_kind(run_dir: Path, kind: str) -> None:
+    """One kind of calibration target per run directory (its spools, fits and held-out caches
+    are keyed by checkpoint, not by target kind): the first policy with a kind records it in
+    :data:`TARGET_KIND_FILE`; a policy of another kind is refused (ValueError)."""
+    path = Path(run_dir) / TARGET_KIND_FILE
+    if not path.is_file():
+        if kind:
+            write_atomic(path, kind + "\n")
+        return
+    stored = path.read_text().strip()
+    if stored != kind:
+        raise ValueError(f"{run_dir} holds a study calibrated against {stored!r} targets; this policy uses "
+                         f"{kind or 'index'!r} ones: give each kind its own run directory")
+
+
 class Study:
     """One head family's study in one run directory; every stage is cached or resumable.
 
@@ -552,6 +572,7 @@ class Study:
     def policy(self):
         if self._policy is None:
             self._policy = self.factory()
+            check_target_kind(self.run_dir, str(getattr(self._policy, "calibration_target", "")))
         return self._policy
 
     @property
