@@ -24,6 +24,24 @@ are untrained until a checkpoint is trained by the kit):
   features pooled with each view's heatmap (the softmax-weighted mean per view) and by the
   maximum per view, joined with the mean token, the proprioception and the sentence vector,
   through an MLP.
+
+Measurements (development machine: 2 cores, CPU only, one torch thread, both cores busy with
+an evaluation run, so wall times are inflated; :func:`measure` repeats them):
+
+=======================================  ===========  =============
+one thread, wall time under load         fp32         bf16 autocast
+=======================================  ===========  =============
+forward, one keyframe                    ≈ 93 ms      ≈ 51 ms
+training step (forward, backward, Adam),
+batch 4                                  ≈ 1.03 s     ≈ 0.73 s
+=======================================  ===========  =============
+
+1,162,893 parameters (4.7 MB as float32; the family's budget is 8 MB). Decoding the
+translation on :func:`translation_space` (process CPU time, synthetic sharp or broad blobs,
+one per view): RVT's recovery 2.6–2.8 ms, the authors' 3 × 3 blur then recovery 5.0–5.5 ms,
+the exact 3-D UA 2.8–2.9 ms at τ = 2 cm and 7.2–7.5 ms at 5 cm; building the space once per
+process ≈ 0.5 s (each view's 125 000 voxel centres fall on 2500 distinct pixel locations, read
+once each).
 """
 
 from __future__ import annotations

@@ -71,16 +71,19 @@ def _corners(pixels: np.ndarray, interpolation: str) -> tuple[np.ndarray, np.nda
 class ViewSampler:
     """The gather that reads V heatmaps of ``view_shape`` at fixed pixel locations.
 
-    ``index`` (V, N, K) holds flat indices into the stacked heatmaps (V·H·W), ``weight``
-    (V, N, K) their normalised weights (0 outside the view); ``points_shape`` is the shape of
-    the candidate points (N = its product). Build it with :meth:`build`. Compared and hashed by
-    identity (its arrays are large).
+    Candidate points that share a location in a view (on an orthographic view every point of a
+    ray does) are read once: per view, ``index[v]`` (U_v, K) holds the flat indices into the
+    stacked heatmaps (V·H·W) of the pixels around each distinct location, ``weight[v]``
+    (U_v, K) their normalised weights (0 outside the view), and ``inverse`` (V, N) each point's
+    location row. ``points_shape`` is the shape of the candidate points (N = its product).
+    Build it with :meth:`build`. Compared and hashed by identity (its arrays are large).
     """
 
     view_shape: tuple[int, int]
     points_shape: tuple[int, ...]
-    index: np.ndarray
-    weight: np.ndarray
+    index: tuple[np.ndarray, ...]
+    weight: tuple[np.ndarray, ...]
+    inverse: np.ndarray
     interpolation: str
 
     @classmethod
@@ -103,24 +106,27 @@ class ViewSampler:
         if not np.isfinite(pix).all():
             raise ValueError("pixels contain NaN or infinite locations")
         views, points_shape = pix.shape[0], pix.shape[1:-1]
-        flat = pix.reshape(views, -1, 2)
         height, width = shape
-        inside = ((flat[..., 0] >= 0) & (flat[..., 0] <= height - 1)
-                  & (flat[..., 1] >= 0) & (flat[..., 1] <= width - 1))
-        rows, cols, weight = _corners(flat, interpolation)
-        weight = weight * inside[..., None]
-        # a bilinear corner one past the edge carries weight 0; clip it onto the image
-        rows = np.clip(rows, 0, height - 1).astype(np.int64)
-        cols = np.clip(cols, 0, width - 1).astype(np.int64)
-        total = weight.sum(-1, keepdims=True)
-        weight = weight / np.where(total > 0, total, 1.0)
-        offset = (np.arange(views, dtype=np.int64) * height * width)[:, None, None]
-        return cls(shape, tuple(int(n) for n in points_shape), offset + rows * width + cols,
-                   weight, str(interpolation))
+        indices, weights, inverse = [], [], []
+        for v, flat in enumerate(pix.reshape(views, -1, 2)):
+            where, inv = np.unique(flat, axis=0, return_inverse=True)
+            inside = ((where[:, 0] >= 0) & (where[:, 0] <= height - 1)
+                      & (where[:, 1] >= 0) & (where[:, 1] <= width - 1))
+            rows, cols, weight = _corners(where, interpolation)
+            weight = weight * inside[:, None]
+            # a bilinear corner one past the edge carries weight 0; clip it onto the image
+            rows = np.clip(rows, 0, height - 1).astype(np.int64)
+            cols = np.clip(cols, 0, width - 1).astype(np.int64)
+            total = weight.sum(-1, keepdims=True)
+            weights.append(weight / np.where(total > 0, total, 1.0))
+            indices.append(v * height * width + rows * width + cols)
+            inverse.append(inv.reshape(-1))
+        return cls(shape, tuple(int(n) for n in points_shape), tuple(indices), tuple(weights),
+                   np.stack(inverse).astype(np.int64), str(interpolation))
 
     @property
     def views(self) -> int:
-        return int(self.index.shape[0])
+        return len(self.index)
 
     def _check(self, heatmaps: Any) -> np.ndarray:
         h, layout, _ = check_probs(heatmaps, channel_axis=True, max_summed=2, name="heatmaps")
@@ -130,10 +136,16 @@ class ViewSampler:
                              f"(views, H, W)")
         return h
 
+    def location_weights(self, view: int) -> np.ndarray:
+        """(U, K) weights of view ``view``'s distinct locations (each row sums to 1 inside the view, else 0)."""
+        return self.weight[view]
+
     def values(self, heatmaps: Any) -> np.ndarray:
         """h_v(u_v(x)) for every view and point: (V, *points_shape), float64."""
         h = np.asarray(self._check(heatmaps), dtype=np.float64).reshape(-1)
-        out = np.einsum("vnk,vnk->vn", h[self.index], self.weight)
+        out = np.empty(self.inverse.shape)
+        for v, (idx, w) in enumerate(zip(self.index, self.weight)):
+            out[v] = np.einsum("uk,uk->u", h[idx], w)[self.inverse[v]]
         return out.reshape((self.views, *self.points_shape))
 
     def scores(self, heatmaps: Any) -> np.ndarray:
