@@ -13,12 +13,15 @@ METHOD_COLOURS = {"greedy": "#555555", "ua_pick_T1": "#9ecae1", "ua_pick_cal": "
                   "ua_both_T1": "#fdae6b", "ua_both_cal": "#d94801", "authors_window": "#31a354"}
 
 
-def training_curve_figure(curve: Sequence[Mapping[str, float]], best_step: int | None = None):
-    """Training (mean over the interval, augmented) and validation loss against optimiser steps."""
+def training_curve_figure(curve: Sequence[Mapping[str, float]], best_step: int | None = None,
+                          terms: Sequence[str] = ("pick", "place")):
+    """Training (mean over the interval, augmented) and validation loss of each loss term
+    against optimiser steps (``terms``: the CLIPort-style head's two, or a keyframe head's four)."""
     plt = _pyplot()
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.2))
+    fig, axes = plt.subplots(1, len(terms), figsize=(4.5 * len(terms), 3.2), squeeze=False)
+    axes = axes[0]
     steps = [p["step"] for p in curve]
-    for ax, head in zip(axes, ("pick", "place")):
+    for ax, head in zip(axes, terms):
         ax.plot(steps, [p[f"train_{head}"] for p in curve], "o-", label="train (augmented)")
         ax.plot(steps, [p[f"val_{head}"] for p in curve], "s-", label="validation")
         if best_step:

@@ -198,3 +198,24 @@ def main(family: str, description: str, argv: list[str] | None = None) -> int:
     run(family, args.mode, args.run_dir, args.workers, args.weights, args.stage, args.max_hours, args.records_dir,
         args.preregistration)
     return 0
+
+
+def study_for(family: str, source: str, run_dir: str | os.PathLike[str] | None, records_dir: str | os.PathLike[str],
+              weights: str | None = None, workers: int | None = None):
+    """The study a keyframe notebook reads: ``live`` runs it in ``run_dir``; ``committed`` reads
+    the committed files in ``records_dir`` (:class:`uanb.studies.committed.CommittedStudy`),
+    reporting only at the prefixes the family's committed pre-registration names."""
+    import json
+
+    from ..modes import SOURCES
+    from .committed import CommittedStudy
+
+    s = spec(family)
+    if source == "live":
+        return s.study_class(run_dir, weights=weights, workers=workers)
+    if source == "committed":
+        path = Path(s.module.PREREGISTRATION)
+        prefixes = json.loads(path.read_text())["analysis"]["reporting_prefixes"] if path.is_file() else ()
+        return CommittedStudy(s.module.__dict__[family.upper()], records_dir, s.module.RECORDS_PREFIX,
+                              prefixes=prefixes, weights=weights)
+    raise ValueError(f"unknown study source {source!r}; sources: {', '.join(SOURCES)}")

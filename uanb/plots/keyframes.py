@@ -1,0 +1,130 @@
+"""Figures of the keyframe heads' notebooks (PerAct- and RVT-style): a head's outputs, the
+calibration-set size, failed keyframes by cause, and claim 5 (entropy against gain)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from .cliport import METHOD_COLOURS, _pyplot
+
+#: the power of the colour scale of the translation maps (a voxel head's mass is very peaked)
+MAP_GAMMA = 0.35
+
+
+def _mark(ax, rc: Sequence[float], kind: str) -> None:
+    style = {"greedy": ("x", "white", "greedy"), "ua": ("o", "#ff7f0e", "UA"), "expert": ("+", "#2ca02c", "expert")}
+    marker, colour, label = style[kind]
+    ax.plot(rc[1], rc[0], marker, color=colour, markersize=10, markeredgewidth=2, fillstyle="none", label=label)
+
+
+def translation_outputs_figure(probs: np.ndarray, marks: Mapping[str, Sequence[int]],
+                               rotations: Mapping[str, Mapping[str, np.ndarray]], voxel_cm: float = 2.0):
+    """A voxel head's translation distribution p̃ (V, V, V; axes x, y, z) seen from above (the
+    maximum over z) and in the horizontal slice through the greedy voxel, with the ``marks``
+    (``greedy``, ``ua``, ``expert``: voxel indices) drawn; and each rotation axis's distribution
+    per label (for example T = 1 and fitted)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2 + len(next(iter(rotations.values()), {})) if rotations else 2,
+                             figsize=(13, 3.6), squeeze=False)
+    axes = axes[0]
+    g = marks.get("greedy")
+    panels = (("max over height", probs.max(axis=2)),
+              (f"slice at height {g[2] * voxel_cm:.0f}–{(g[2] + 1) * voxel_cm:.0f} cm" if g is not None else "slice",
+               probs[:, :, g[2]] if g is not None else probs.sum(axis=2)))
+    for ax, (title, img) in zip(axes[:2], panels):
+        ax.imshow(np.power(img / max(img.max(), 1e-300), MAP_GAMMA), cmap="magma", origin="lower")
+        for kind, idx in marks.items():
+            _mark(ax, idx[:2], kind)
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel("y voxel")
+        ax.set_ylabel("x voxel")
+    axes[0].legend(fontsize=7, loc="upper right")
+    for ax, axis in zip(axes[2:], next(iter(rotations.values())) if rotations else ()):
+        for label, per_axis in rotations.items():
+            p = per_axis[axis]
+            ax.plot(np.arange(len(p)) * 360.0 / len(p), p, label=label)
+        ax.set_title(f"{axis} (72 bins of 5°)", fontsize=9)
+        ax.set_xlabel("angle (°)")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def size_study_figure(ece_rows: Sequence[Mapping[str, Any]], gain_rows: Sequence[Mapping[str, Any]],
+                      head: str = "translation"):
+    """Held-out ECE of ``head`` (both events; bars: the range over disjoint calibration subsets of
+    one size) and the calibrated UA's validation gain against the number of calibration demos."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(8.5, 3.2))
+    ax = axes[0]
+    sizes = sorted({r["n_demos"] for r in ece_rows})
+    for event, style in (("exact", "o-"), ("neighbourhood", "s--")):
+        per_subset = [[np.mean([r["ece"] for r in ece_rows if r["n_demos"] == n and r["head"] == head
+                                and r["event"] == event and r.get("subset", 0) == k])
+                       for k in sorted({r.get("subset", 0) for r in ece_rows if r["n_demos"] == n})]
+                      for n in sizes]
+        ys = np.array([np.mean(v) for v in per_subset]) * 100
+        spread = np.array([[np.mean(v) - min(v), max(v) - np.mean(v)] for v in per_subset]).T * 100
+        ax.errorbar(sizes, ys, yerr=spread, fmt=style, capsize=3, label=event)
+    ax.set_xscale("log")
+    ax.set_xlabel("calibration demonstrations")
+    ax.set_ylabel("held-out ECE (%)")
+    ax.set_title(f"{head} (mean over tasks)", fontsize=9)
+    ax.legend(fontsize=8)
+    ua = [r for r in gain_rows if r["method"] != "greedy"]
+    gsizes = sorted({r["n_demos"] for r in ua})
+    means = [np.mean([r["gain"] for r in ua if r["n_demos"] == n]) for n in gsizes]
+    ses = [np.sqrt(np.sum([r["gain_se"] ** 2 for r in ua if r["n_demos"] == n]))
+           / max(1, len([r for r in ua if r["n_demos"] == n])) for n in gsizes]
+    axes[1].errorbar(gsizes, means, yerr=ses, fmt="o-", capsize=3)
+    axes[1].axhline(0, color="grey", linewidth=0.8)
+    axes[1].set_xscale("log")
+    axes[1].set_xlabel("calibration demonstrations")
+    axes[1].set_ylabel("UA − greedy (validation success)")
+    axes[1].set_title("gain of the calibrated primary arm", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def failures_figure(table: Sequence[Mapping[str, Any]], kinds: Sequence[str], methods: Sequence[str]):
+    """Failed episodes by the kind of their first wrong keyframe, per method, summed over tasks
+    (stacked bars, a fraction of the method's episodes)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(1.4 * len(methods) + 2.5, 3.3))
+    colours = ["#7f7f7f", "#d62728", "#9467bd", "#ff7f0e", "#8c564b", "#c7c7c7"]
+    episodes = {m: sum(r["episodes"] for r in table if r["method"] == m) for m in methods}
+    bottoms = np.zeros(len(methods))
+    for kind, colour in zip(kinds, colours):
+        frac = np.array([sum(r.get(kind, 0) for r in table if r["method"] == m) / max(1, episodes[m])
+                         for m in methods])
+        ax.bar(np.arange(len(methods)), frac, bottom=bottoms, color=colour, label=kind)
+        bottoms += frac
+    ax.set_xticks(np.arange(len(methods)), methods, fontsize=7, rotation=15)
+    ax.set_ylabel("failed episodes / episodes")
+    ax.legend(fontsize=7, title="first wrong keyframe", title_fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def entropy_gain_figure(rows: Sequence[Mapping[str, Any]], spearman: Mapping[str, Any] | None, method: str):
+    """Claim 5: per task, the maximum translation entropy (nats) against the gain of ``method``
+    over greedy, with Spearman's ρ and its bootstrap interval."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(4.8, 3.4))
+    x = [r["max_entropy"] for r in rows]
+    y = [r["gain"] for r in rows]
+    ax.plot(x, y, "o", color=METHOD_COLOURS.get(method, "#1f77b4"))
+    for r in rows:
+        ax.annotate(r["task"].replace("_", " "), (r["max_entropy"], r["gain"]), fontsize=6,
+                    xytext=(3, 3), textcoords="offset points")
+    ax.axhline(0, color="grey", linewidth=0.8)
+    ax.set_xlabel("maximum translation entropy (nats)")
+    ax.set_ylabel(f"{method} − greedy (success)")
+    if spearman:
+        ax.set_title(f"Spearman ρ = {spearman['rho']:.2f} [{spearman['ci_low']:.2f}, {spearman['ci_high']:.2f}] "
+                     f"({spearman['n']} tasks)", fontsize=9)
+    fig.tight_layout()
+    return fig
