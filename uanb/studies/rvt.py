@@ -116,5 +116,15 @@ class RVTStudy(Study):
     """The RVT-style head's study in one run directory (see :class:`uanb.studies.pipeline.Study`)."""
 
     def __init__(self, run_dir: str | os.PathLike[str] | None = None, weights: str | None = None,
-                 workers: int | None = None, bf16: bool = True, progress: bool = True) -> None:
+                 workers: int | None = None, bf16: bool = True, progress: bool = True,
+                 calibration_target: str = "gaussian") -> None:
         super().__init__(RVT, run_dir, weights, workers, bf16, progress)
+        self.calibration_target = calibration_target
+
+    @property
+    def factory(self) -> Callable[[], Any]:
+        """The policy factory, calibrating against ``calibration_target`` ("gaussian", RVT's, or
+        "one_hot"); a run directory holds one kind (:func:`uanb.studies.pipeline.check_target_kind`)."""
+        from ..heads.pretrained import DEFAULT_RVT, rvt_policy
+
+        return partial(rvt_policy, self.weights or DEFAULT_RVT, self.bf16, self.calibration_target)
