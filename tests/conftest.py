@@ -63,3 +63,17 @@ def checked_run(tmp_path_factory: pytest.TempPathFactory):
         return cache[spec.name]
 
     return _get
+
+
+@pytest.fixture(scope="module")
+def one_thread_and_tmp_demo_cache(tmp_path_factory: pytest.TempPathFactory):
+    """One torch thread (a shared 2-core machine) and a throwaway demonstration cache, for a
+    whole test module (``pytestmark = pytest.mark.usefixtures("one_thread_and_tmp_demo_cache")``)."""
+    import torch
+
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("UANB_DEMO_CACHE", str(tmp_path_factory.mktemp("demo-cache")))
+        yield
+    torch.set_num_threads(previous)

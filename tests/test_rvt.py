@@ -25,14 +25,7 @@ MINI = KeyframeTrainConfig(tasks=TASKS, demos_per_task=3, val_demos_per_task=2, 
                            architecture=(("view_depth", 1), ("cross_depth", 1)))
 
 
-@pytest.fixture(scope="module", autouse=True)
-def one_thread_and_tmp_demo_cache(tmp_path_factory):
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("UANB_DEMO_CACHE", str(tmp_path_factory.mktemp("demo-cache")))
-        yield
-    torch.set_num_threads(previous)
+pytestmark = pytest.mark.usefixtures("one_thread_and_tmp_demo_cache")
 
 
 @pytest.fixture(scope="module")

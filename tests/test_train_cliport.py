@@ -36,15 +36,7 @@ MINI = TrainConfig(tasks=(TASK,), demos_per_task=2, val_demos_per_task=1, steps=
 # ---------------------------------------------------------------- shared setup
 
 
-@pytest.fixture(scope="module", autouse=True)
-def one_thread_and_tmp_demo_cache(tmp_path_factory):
-    """One torch thread (a shared 2-core machine) and a throwaway demonstration cache."""
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("UANB_DEMO_CACHE", str(tmp_path_factory.mktemp("demo-cache")))
-        yield
-    torch.set_num_threads(previous)
+pytestmark = pytest.mark.usefixtures("one_thread_and_tmp_demo_cache")
 
 
 @pytest.fixture(scope="module")

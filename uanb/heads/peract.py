@@ -331,46 +331,55 @@ def make_peract_policy(**kwargs: Any) -> PerActPolicy:
     return PerActPolicy(**kwargs)
 
 
-def measure(repeats: int = 5, warmup: int = 2, threads: int = 1, batch: int = 4,
-            **architecture: Any) -> dict[str, float]:
-    """Median milliseconds of one forward pass (one keyframe; fp32 and bf16 autocast) and of one
-    training step (forward, backward, Adam; ``batch`` samples), and the parameter count, with
+def measure_keyframe_head(head: nn.Module, inputs: torch.Tensor, loss: Any, repeats: int = 5, warmup: int = 2,
+                          threads: int = 1) -> dict[str, float]:
+    """Median milliseconds of one forward pass of a keyframe head (one keyframe: the first row of
+    ``inputs``; fp32 and bf16 autocast) and of one training step (forward, backward, Adam) on
+    the whole batch with ``loss(outputs)`` as its objective, and the parameter count, with
     ``threads`` torch threads (restored afterwards)."""
     previous = torch.get_num_threads()
     torch.set_num_threads(threads)
     try:
-        rng = np.random.default_rng(0)
-        head = PerActHead(vocabulary=["stack", "the", "red", "blocks"], **architecture)
-        v = head.voxels
-        x = torch.from_numpy(rng.uniform(0, 1, (batch, N_FEATURES, v, v, v)).astype(np.float32))
+        batch = inputs.shape[0]
         p = torch.zeros(batch, PROPRIO)
         texts = ["stack the red blocks"] * batch
         out: dict[str, float] = {"parameters": float(sum(q.numel() for q in head.parameters()))}
         opt = torch.optim.Adam(head.parameters(), lr=1e-4)
-        target = torch.zeros(batch, dtype=torch.int64)
         for bf16 in (False, True):
             tag = "bf16" if bf16 else "fp32"
             head.eval()
 
             def forward() -> None:
                 with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
-                    head(x[:1], p[:1], texts[:1])
+                    head(inputs[:1], p[:1], texts[:1])
 
             out[f"forward_ms_{tag}"] = median_ms(forward, repeats, warmup)
             head.train()
 
             def step() -> None:
                 with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
-                    o = head(x, p, texts)
-                loss = F.cross_entropy(o["translation"].flatten(1).float(), target)
+                    o = head(inputs, p, texts)
+                value = loss(o)
                 opt.zero_grad(set_to_none=True)
-                loss.backward()
+                value.backward()
                 opt.step()
 
             out[f"train_step_ms_{tag}_batch{batch}"] = median_ms(step, max(2, repeats // 2), 1)
         return out
     finally:
         torch.set_num_threads(previous)
+
+
+def measure(repeats: int = 5, warmup: int = 2, threads: int = 1, batch: int = 4,
+            **architecture: Any) -> dict[str, float]:
+    """:func:`measure_keyframe_head` of a :class:`PerActHead` on random voxel inputs (the
+    translation cross-entropy as the training objective)."""
+    head = PerActHead(vocabulary=["stack", "the", "red", "blocks"], **architecture)
+    v = head.voxels
+    x = torch.from_numpy(np.random.default_rng(0).uniform(0, 1, (batch, N_FEATURES, v, v, v)).astype(np.float32))
+    target = torch.zeros(batch, dtype=torch.int64)
+    return measure_keyframe_head(head, x, lambda o: F.cross_entropy(o["translation"].flatten(1).float(), target),
+                                 repeats, warmup, threads)
 
 
 if __name__ == "__main__":

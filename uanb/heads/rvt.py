@@ -59,7 +59,6 @@ from torch import nn
 from ..geometry import Grid
 from ..selection.multiview import MultiViewGrid, ViewSampler
 from ..sim.rlbench.geometry import N_VIEWS, ROTATION_BINS, SIDE, TRANSLATION_GRID, VIEW_SIZE, voxel_to_world
-from .cliport import median_ms
 from .language import TextEncoder, Tokenizer
 from .peract import GRIDS as PERACT_GRIDS
 from .peract import PROPRIO, Block, PerActPolicy, proprio_of
@@ -281,44 +280,16 @@ def make_rvt_policy(**kwargs: Any) -> RVTPolicy:
 
 def measure(repeats: int = 5, warmup: int = 2, threads: int = 1, batch: int = 4,
             **architecture: Any) -> dict[str, float]:
-    """Median milliseconds of one forward pass (one keyframe; fp32 and bf16 autocast) and of one
-    training step (forward, backward, Adam; ``batch`` samples), and the parameter count, with
-    ``threads`` torch threads (restored afterwards)."""
-    previous = torch.get_num_threads()
-    torch.set_num_threads(threads)
-    try:
-        rng = np.random.default_rng(0)
-        head = RVTHead(vocabulary=["stack", "the", "red", "blocks"], **architecture)
-        nv, s = head.n_views, head.size
-        x = torch.from_numpy(rng.uniform(0, 1, (batch, nv, VIEW_FEATURES, s, s)).astype(np.float32))
-        p = torch.zeros(batch, PROPRIO)
-        texts = ["stack the red blocks"] * batch
-        target = gaussian_target(torch.full((batch, nv, 2), s / 2.0), s)
-        out: dict[str, float] = {"parameters": float(sum(q.numel() for q in head.parameters()))}
-        opt = torch.optim.Adam(head.parameters(), lr=1e-4)
-        for bf16 in (False, True):
-            tag = "bf16" if bf16 else "fp32"
-            head.eval()
+    """:func:`~uanb.heads.peract.measure_keyframe_head` of an :class:`RVTHead` on random views
+    (RVT's per-view Gaussian-target loss as the training objective)."""
+    from .peract import measure_keyframe_head
 
-            def forward() -> None:
-                with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
-                    head(x[:1], p[:1], texts[:1])
-
-            out[f"forward_ms_{tag}"] = median_ms(forward, repeats, warmup)
-            head.train()
-
-            def step() -> None:
-                with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
-                    o = head(x, p, texts)
-                loss = translation_loss(o["translation"], target).mean()
-                opt.zero_grad(set_to_none=True)
-                loss.backward()
-                opt.step()
-
-            out[f"train_step_ms_{tag}_batch{batch}"] = median_ms(step, max(2, repeats // 2), 1)
-        return out
-    finally:
-        torch.set_num_threads(previous)
+    head = RVTHead(vocabulary=["stack", "the", "red", "blocks"], **architecture)
+    nv, s = head.n_views, head.size
+    x = torch.from_numpy(np.random.default_rng(0).uniform(0, 1, (batch, nv, VIEW_FEATURES, s, s)).astype(np.float32))
+    target = gaussian_target(torch.full((batch, nv, 2), s / 2.0), s)
+    return measure_keyframe_head(head, x, lambda o: translation_loss(o["translation"], target).mean(),
+                                 repeats, warmup, threads)
 
 
 if __name__ == "__main__":

@@ -152,3 +152,37 @@ def heatmap_panels(images: Mapping[str, np.ndarray], markers: Mapping[str, Seque
         ax.set_yticks([])
     fig.tight_layout()
     return fig
+
+
+def ece_by_size_panel(ax, ece_rows: Sequence[Mapping[str, Any]], head: str) -> None:
+    """Held-out ECE (%) of ``head`` against the number of calibration demonstrations, both events;
+    each point the mean over the disjoint calibration subsets of one size (of the task-mean ECE),
+    its bar the range over those subsets."""
+    sizes = sorted({r["n_demos"] for r in ece_rows})
+    for event, style in (("exact", "o-"), ("neighbourhood", "s--")):
+        per_subset = [[np.mean([r["ece"] for r in ece_rows if r["n_demos"] == n and r["head"] == head
+                                and r["event"] == event and r.get("subset", 0) == k])
+                       for k in sorted({r.get("subset", 0) for r in ece_rows if r["n_demos"] == n})]
+                      for n in sizes]
+        ys = np.array([np.mean(v) for v in per_subset]) * 100
+        spread = np.array([[np.mean(v) - min(v), max(v) - np.mean(v)] for v in per_subset]).T * 100
+        ax.errorbar(sizes, ys, yerr=spread, fmt=style, capsize=3, label=event)
+    ax.set_xscale("log")
+    ax.set_xlabel("calibration demonstrations")
+    ax.set_ylabel("held-out ECE (%)")
+    ax.legend(fontsize=8)
+
+
+def gain_by_size_panel(ax, gain_rows: Sequence[Mapping[str, Any]], ylabel: str) -> None:
+    """The calibrated UA's validation gain over greedy (mean over tasks ± SE) against the number
+    of calibration demonstrations its T was fitted on."""
+    ua = [r for r in gain_rows if r["method"] != "greedy"]
+    sizes = sorted({r["n_demos"] for r in ua})
+    means = [np.mean([r["gain"] for r in ua if r["n_demos"] == n]) for n in sizes]
+    ses = [np.sqrt(np.sum([r["gain_se"] ** 2 for r in ua if r["n_demos"] == n]))
+           / max(1, len([r for r in ua if r["n_demos"] == n])) for n in sizes]
+    ax.errorbar(sizes, means, yerr=ses, fmt="o-", capsize=3)
+    ax.axhline(0, color="grey", linewidth=0.8)
+    ax.set_xscale("log")
+    ax.set_xlabel("calibration demonstrations")
+    ax.set_ylabel(ylabel)

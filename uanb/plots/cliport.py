@@ -164,34 +164,14 @@ def step_figure(case: Mapping[str, Any], title: str = ""):
 def size_study_figure(ece_rows: Sequence[Mapping[str, Any]], gain_rows: Sequence[Mapping[str, Any]]):
     """ECE (held-out, both events; bars: the range over disjoint calibration subsets of one size)
     and the UA gain against the number of calibration demos."""
+    from .calibration import ece_by_size_panel, gain_by_size_panel
+
     plt = _pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(11, 3.2))
     for ax, head in zip(axes[:2], ("pick", "place")):
-        for event, style in (("exact", "o-"), ("neighbourhood", "s--")):
-            sizes = sorted({r["n_demos"] for r in ece_rows})
-            # per size: the task-mean ECE of each disjoint calibration subset; the bar spans the subsets
-            per_subset = [[np.mean([r["ece"] for r in ece_rows if r["n_demos"] == n and r["head"] == head
-                                    and r["event"] == event and r.get("subset", 0) == k])
-                           for k in sorted({r.get("subset", 0) for r in ece_rows if r["n_demos"] == n})]
-                          for n in sizes]
-            ys = np.array([np.mean(v) for v in per_subset]) * 100
-            spread = np.array([[np.mean(v) - min(v), max(v) - np.mean(v)] for v in per_subset]).T * 100
-            ax.errorbar(sizes, ys, yerr=spread, fmt=style, capsize=3, label=event)
-        ax.set_xscale("log")
-        ax.set_xlabel("calibration demonstrations")
-        ax.set_ylabel("held-out ECE (%)")
+        ece_by_size_panel(ax, ece_rows, head)
         ax.set_title(f"{head} head (mean over tasks)")
-        ax.legend(fontsize=8)
-    ua = [r for r in gain_rows if r["method"] != "greedy"]
-    sizes = sorted({r["n_demos"] for r in ua})
-    means = [np.mean([r["gain"] for r in ua if r["n_demos"] == n]) for n in sizes]
-    ses = [np.sqrt(np.sum([r["gain_se"] ** 2 for r in ua if r["n_demos"] == n]))
-           / max(1, len([r for r in ua if r["n_demos"] == n])) for n in sizes]
-    axes[2].errorbar(sizes, means, yerr=ses, fmt="o-", capsize=3)
-    axes[2].axhline(0, color="grey", linewidth=0.8)
-    axes[2].set_xscale("log")
-    axes[2].set_xlabel("calibration demonstrations")
-    axes[2].set_ylabel("UA − greedy (validation reward)")
+    gain_by_size_panel(axes[2], gain_rows, "UA − greedy (validation reward)")
     axes[2].set_title("gain of calibrated UA (pick)")
     fig.tight_layout()
     return fig

@@ -57,33 +57,13 @@ def size_study_figure(ece_rows: Sequence[Mapping[str, Any]], gain_rows: Sequence
                       head: str = "translation"):
     """Held-out ECE of ``head`` (both events; bars: the range over disjoint calibration subsets of
     one size) and the calibrated UA's validation gain against the number of calibration demos."""
+    from .calibration import ece_by_size_panel, gain_by_size_panel
+
     plt = _pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(8.5, 3.2))
-    ax = axes[0]
-    sizes = sorted({r["n_demos"] for r in ece_rows})
-    for event, style in (("exact", "o-"), ("neighbourhood", "s--")):
-        per_subset = [[np.mean([r["ece"] for r in ece_rows if r["n_demos"] == n and r["head"] == head
-                                and r["event"] == event and r.get("subset", 0) == k])
-                       for k in sorted({r.get("subset", 0) for r in ece_rows if r["n_demos"] == n})]
-                      for n in sizes]
-        ys = np.array([np.mean(v) for v in per_subset]) * 100
-        spread = np.array([[np.mean(v) - min(v), max(v) - np.mean(v)] for v in per_subset]).T * 100
-        ax.errorbar(sizes, ys, yerr=spread, fmt=style, capsize=3, label=event)
-    ax.set_xscale("log")
-    ax.set_xlabel("calibration demonstrations")
-    ax.set_ylabel("held-out ECE (%)")
-    ax.set_title(f"{head} (mean over tasks)", fontsize=9)
-    ax.legend(fontsize=8)
-    ua = [r for r in gain_rows if r["method"] != "greedy"]
-    gsizes = sorted({r["n_demos"] for r in ua})
-    means = [np.mean([r["gain"] for r in ua if r["n_demos"] == n]) for n in gsizes]
-    ses = [np.sqrt(np.sum([r["gain_se"] ** 2 for r in ua if r["n_demos"] == n]))
-           / max(1, len([r for r in ua if r["n_demos"] == n])) for n in gsizes]
-    axes[1].errorbar(gsizes, means, yerr=ses, fmt="o-", capsize=3)
-    axes[1].axhline(0, color="grey", linewidth=0.8)
-    axes[1].set_xscale("log")
-    axes[1].set_xlabel("calibration demonstrations")
-    axes[1].set_ylabel("UA − greedy (validation success)")
+    ece_by_size_panel(axes[0], ece_rows, head)
+    axes[0].set_title(f"{head} (mean over tasks)", fontsize=9)
+    gain_by_size_panel(axes[1], gain_rows, "UA − greedy (validation success)")
     axes[1].set_title("gain of the calibrated primary arm", fontsize=9)
     fig.tight_layout()
     return fig
