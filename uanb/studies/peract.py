@@ -26,7 +26,7 @@ on the paper's or the authors' divided probabilities; the softmax itself 0.3 ms.
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -84,25 +84,21 @@ def policy_factory(name: str | None = None, bf16: bool = True) -> Callable[[], A
     return partial(peract_policy, name or DEFAULT_PERACT, bf16)
 
 
-PERACT = StudyFamily(
-    name="peract",
-    heads=HEADS,
-    grids=GRIDS,
-    spool_dtypes={h: ("float16" if h == "translation" else "float32") for h in HEADS},
-    variants=VARIANTS,
-    taus=TAUS_CM,
-    tau_unit="cm",
-    ua_method=ua_method,
-    primary_variant=PRIMARY_VARIANT,
-    policy_factory=policy_factory,
-    default_weights="peract-rlbench11",
-    preregistration=PREREGISTRATION,
+def keyframe_family(name: str, grids: Mapping[str, Any], **fields: Any) -> StudyFamily:
+    """A keyframe head's study family (PerAct- or RVT-style): what the two share — the six heads
+    (the translation spooled as float16), τ in centimetres over :data:`TAUS_CM`, every
+    RLBench-style task, success as the metric, one temperature per task shared by the heads,
+    the RLBench-style simulator — and ``fields`` for the rest."""
+    return StudyFamily(name=name, heads=HEADS, grids=grids,
+                       spool_dtypes={h: ("float16" if h == "translation" else "float32") for h in HEADS},
+                       taus=TAUS_CM, tau_unit="cm", tau_to_grid=tau_metres, tasks=TASKS, metric="success",
+                       shared_temperature=True, sim_version=RLBENCH_SIM_VERSION, **fields)
+
+
+PERACT = keyframe_family(
+    "peract", GRIDS, variants=VARIANTS, ua_method=ua_method, primary_variant=PRIMARY_VARIANT,
+    policy_factory=policy_factory, default_weights="peract-rlbench11", preregistration=PREREGISTRATION,
     reliability_radius=RELIABILITY_RADIUS_CM,
-    tau_to_grid=tau_metres,
-    tasks=TASKS,
-    metric="success",
-    shared_temperature=True,
-    sim_version=RLBENCH_SIM_VERSION,
     # the voxel head reads the voxel grid only: the RVT views (≈ 13 % of a keyframe's cost) are skipped
     env_factory=partial(make_rlbench, observe=("voxels",)),
 )

@@ -29,18 +29,16 @@ from typing import Any
 
 from ..evaluate import Method, gaussian, ua
 from ..heads.peract import GRIDS as VOXEL_GRIDS
-from ..heads.peract import HEADS
 from ..heads.rvt import translation_space
 from ..sim.rlbench.geometry import VIEW_PIXEL
-from ..sim.rlbench.physics import RLBENCH_SIM_VERSION
 from ..sim.rlbench.registry import PERACT_TASKS, task_names
 from ..sim.rlbench.registry import make as make_rlbench
-from .pipeline import Study, StudyFamily, Variant
+from .peract import keyframe_family
+from .pipeline import Study, Variant
 from .pipeline import default_run_dir as _family_run_dir
 
 TASKS: tuple[str, ...] = tuple(task_names())
 PAPER_TASKS: tuple[str, ...] = tuple(t for t in PERACT_TASKS if t in TASKS)
-TAUS_CM: tuple[float, ...] = (2.0, 3.0, 4.0, 5.0, 6.0)
 #: the authors' kernel, in cells on every head it blurs: σ = 3, a 3 × 3 (views) or width-3 (rotations) window
 AUTHORS_SIGMA_CELLS = 3.0
 AUTHORS_RADIUS = 1
@@ -83,25 +81,10 @@ def policy_factory(name: str | None = None, bf16: bool = True) -> Callable[[], A
     return partial(rvt_policy, name or DEFAULT_RVT, bf16)
 
 
-RVT = StudyFamily(
-    name="rvt",
-    heads=HEADS,
-    grids=GRIDS,
-    spool_dtypes={h: ("float16" if h == "translation" else "float32") for h in HEADS},
-    variants=VARIANTS,
-    taus=TAUS_CM,
-    tau_unit="cm",
-    ua_method=ua_method,
-    primary_variant=PRIMARY_VARIANT,
-    policy_factory=policy_factory,
-    default_weights="rvt-rlbench11",
-    preregistration=PREREGISTRATION,
+RVT = keyframe_family(
+    "rvt", GRIDS, variants=VARIANTS, ua_method=ua_method, primary_variant=PRIMARY_VARIANT,
+    policy_factory=policy_factory, default_weights="rvt-rlbench11", preregistration=PREREGISTRATION,
     reliability_radius=RELIABILITY_RADIUS_CM,
-    tau_to_grid=tau_metres,
-    tasks=TASKS,
-    metric="success",
-    shared_temperature=True,
-    sim_version=RLBENCH_SIM_VERSION,
     # the multi-view head renders its views from the cloud itself: the environment stops there
     env_factory=partial(make_rlbench, observe=("cloud",)),
     sweep_fixed_arms=True,  # the primary arm is the authors' fixed blur: its validation differences size the test
