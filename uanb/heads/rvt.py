@@ -215,7 +215,7 @@ class RVTPolicy(PerActPolicy):
     """The engine's Policy interface over an :class:`RVTHead` (frozen, CPU).
 
     Per keyframe: the observed cloud reduced to its 1 cm voxel means (float16, as the training
-    rows store them), the five views rendered from it (:func:`uanb.train.keyframes.views_of_cloud`,
+    rows store them), the five views rendered from it (:func:`uanb.sim.rlbench.views.cloud_view_features`,
     the same function training uses), one forward pass, and the six heads decoded in order
     through the decoder — the translation on :func:`translation_space` (per-view softmax, RVT's
     3-D recovery; the method's selector in its multi-view form), the rotations, gripper and
@@ -235,12 +235,13 @@ class RVTPolicy(PerActPolicy):
     def inputs(self, obs: Mapping[str, Any], keyframe: int) -> tuple[np.ndarray, np.ndarray]:
         """(5, 7, S, S) view features and (26,) proprioception of an observation."""
         from ..sim.rlbench.cameras import PointCloud
+        from ..sim.rlbench.geometry import FINE_VOXELS
+        from ..sim.rlbench.views import cloud_view_features
         from ..sim.rlbench.voxels import voxelise
-        from ..train.keyframes import FINE_VOXELS, views_of_cloud
 
         fine = voxelise(PointCloud(obs["point_cloud"], obs["point_colors"]), FINE_VOXELS)
         points = fine.points.astype(np.float16).astype(np.float32)
-        return views_of_cloud(points, fine.rgb, self.head.size), proprio_of(obs["gripper_open"], keyframe)
+        return cloud_view_features(points, fine.rgb, self.head.size), proprio_of(obs["gripper_open"], keyframe)
 
     def _memo_key(self, obs: Mapping[str, Any], keyframe: int) -> bytes:
         digest = hashlib.blake2b(digest_size=16)
@@ -258,7 +259,7 @@ class RVTPolicy(PerActPolicy):
         (``calibration_target="gaussian"``, as the authors calibrated), or the flat index of the
         pixel holding it (``"one_hot"``); the other heads' are the expert's flat indices."""
         from ..sim.rlbench.keyframe import Keyframe
-        from ..train.keyframes import view_pixels
+        from ..sim.rlbench.views import view_pixels
         from .peract import keyframe_targets
 
         heads = self.logits(obs, env.steps)

@@ -35,8 +35,9 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..sim.rlbench.cameras import PointCloud
-from ..sim.rlbench.geometry import (
+from ..sim.rlbench.geometry import (  # noqa: F401 (FINE_VOXELS: re-exported for the sets' readers)
     BOUNDS,
+    FINE_VOXELS,
     VIEW_SIZE,
     VOXELS,
     bins_to_euler,
@@ -44,11 +45,11 @@ from ..sim.rlbench.geometry import (
     in_workspace,
     world_to_voxel,
 )
-from ..sim.rlbench.views import project, render_views
+from ..sim.rlbench.views import cloud_view_features as views_of_cloud
+from ..sim.rlbench.views import view_pixels
 from ..sim.rlbench.voxels import VoxelGrid, voxelise
 from .demos import DemoSet
 
-FINE_VOXELS = 100  # the stored cloud's voxels per side (1 cm)
 MAX_SHIFT = 0.125  # m, per axis (PerAct's trans_aug_range)
 MAX_YAW = 45.0  # degrees (PerAct's rot_aug_range about z)
 CENTRE = np.array([(BOUNDS[0, 0] + BOUNDS[0, 1]) / 2, (BOUNDS[1, 0] + BOUNDS[1, 1]) / 2, 0.0])
@@ -223,19 +224,6 @@ def make_batch(data: Keyframes, idx: Sequence[int], rng: np.random.Generator | N
         trans[b] = np.ravel_multi_index(tuple(int(v) for v in ijk), (voxels,) * 3)
         rot[b] = bins
     return {"voxels": x, "translation": trans, "rotation": rot} | _small_heads(data, idx)
-
-
-def views_of_cloud(points: np.ndarray, rgb: np.ndarray, size: int = VIEW_SIZE) -> np.ndarray:
-    """(5, 7, S, S) float32 view features of a 1 cm cloud (the mean point and colour of each
-    occupied 1 cm voxel): what the multi-view head sees, in training and at deployment alike."""
-    return render_views(PointCloud(np.asarray(points, dtype=np.float32), np.asarray(rgb, dtype=np.uint8)),
-                        size).features()
-
-
-def view_pixels(position: np.ndarray, size: int = VIEW_SIZE) -> np.ndarray:
-    """(5, 2) continuous (row, col) of a world point in each view, in index space (pixel centres
-    at integers), the centre of the multi-view head's Gaussian target."""
-    return project(np.asarray(position, dtype=np.float64), size)[0] - 0.5
 
 
 def make_view_batch(data: Keyframes, idx: Sequence[int], rng: np.random.Generator | None,

@@ -51,6 +51,7 @@ SIDE = float(BOUNDS[0, 1] - BOUNDS[0, 0])  # 1 m, the same on every axis
 TABLE_Z = 0.0
 
 VOXELS = 50
+FINE_VOXELS = 100  # 1 cm: the clouds the keyframe sets store, and what the multi-view head renders from
 VOXEL_SIZE = SIDE / VOXELS  # 0.02 m
 
 CAMERA_SIZE = 128  # RLBench's 128 × 128 RGB-D cameras

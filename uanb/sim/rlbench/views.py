@@ -170,3 +170,17 @@ def render_views(cloud: PointCloud, size: int = VIEW_SIZE, fill: int = FILL) -> 
     points = pts[idx] * filled[..., None]
     return VirtualViews(rgb.astype(np.uint8), np.where(filled, z, 0).astype(np.float32),
                         points.astype(np.float32), filled)
+
+
+def cloud_view_features(points, rgb, size: int = VIEW_SIZE) -> np.ndarray:
+    """(5, 7, S, S) float32 view features (:meth:`VirtualViews.features`) of a 1 cm cloud (the
+    mean point and colour of each occupied 1 cm voxel): what the multi-view head sees, in
+    training and at deployment alike."""
+    return render_views(PointCloud(np.asarray(points, dtype=np.float32), np.asarray(rgb, dtype=np.uint8)),
+                        size).features()
+
+
+def view_pixels(position, size: int = VIEW_SIZE) -> np.ndarray:
+    """(5, 2) continuous (row, col) of a world point in each view, in index space (pixel centres
+    at integers): the centre of the multi-view head's Gaussian target."""
+    return project(np.asarray(position, dtype=np.float64), size)[0] - 0.5
