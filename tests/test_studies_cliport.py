@@ -451,3 +451,24 @@ def test_offset_success_bins_steps_by_their_pick_offset():
     assert 5.0 not in by  # no step in [5, 10) mm
     assert by[10.0]["steps"] == 2 and by[10.0]["success"] == pytest.approx(0.5)
     assert by[10.0]["success_se"] == pytest.approx(0.5 / np.sqrt(2))
+
+
+def test_a_compact_record_replays_through_the_policy_that_ran_it():
+    """Compact records keep each step's cells, not its world action: the policy rebuilds the action."""
+    from uanb import sim
+    from uanb.evaluate import greedy
+    from uanb.evaluate.policy import run_episode
+    from uanb.evaluate.records import compact, expand
+    from uanb.heads.pretrained import cliport_policy
+
+    task, seed = "packing-seen-objects-seq", sim.seeds("validation", 1)[0]
+    policy = cliport_policy(bf16=False)
+    with sim.make(task) as env:
+        full = run_episode(env, policy, greedy(), {}, task, seed)
+        steps = expand(compact(full))["step_records"][:2]
+        assert "action" not in steps[0]
+        with pytest.raises(ValueError, match="no world actions"):
+            analysis.replay(env, seed, steps)
+        rebuilt = analysis.replay(env, seed, steps, policy)
+        direct = analysis.replay(env, seed, full["step_records"][:2])
+        assert np.array_equal(rebuilt["color"], direct["color"]) and np.array_equal(rebuilt["height"], direct["height"])

@@ -8,7 +8,7 @@ episode in the deterministic simulator; the decoder keeps each head's calibrated
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -85,13 +85,41 @@ def offset_success(records: Sequence[dict[str, Any]], edges_mm: Sequence[float] 
 
 # -- qualitative cases --------------------------------------------------------------------------
 
-def replay(env: Any, seed: int, steps: Sequence[dict[str, Any]]) -> dict[str, Any]:
+class RecordedChoices:
+    """A decoder that hands back a stored step's chosen cells, head by head, so that the policy
+    rebuilds that step's world action from them (a compact record keeps the cells, not the action)."""
+
+    def __init__(self, heads: Sequence[Mapping[str, Any]]) -> None:
+        self.by_head = {h["head"]: tuple(int(i) for i in h["index"]) for h in heads}
+        self.choices: list[Any] = []
+
+    def choose(self, head: str, logits: Any, grid: Any) -> Any:
+        from ..evaluate.decoding import HeadChoice
+
+        if head not in self.by_head:
+            raise ValueError(f"the stored step holds no choice of head {head!r} (has {sorted(self.by_head)})")
+        index = self.by_head[head]
+        choice = HeadChoice(head, index, index, 1.0, float("nan"), float("nan"))
+        self.choices.append(choice)
+        return choice
+
+
+def replay(env: Any, seed: int, steps: Sequence[dict[str, Any]], policy: Any = None) -> dict[str, Any]:
     """Reset ``env`` to ``seed`` and execute the recorded ``steps`` (step records of a stored
-    episode, in order); returns the observation after them. The simulator is deterministic, so
-    each replayed step must reproduce its recorded outcome; a ValueError says where it did not."""
+    episode, in order); returns the observation after them. A step without its world action (a
+    compact record) is rebuilt by ``policy`` from the step's recorded cells
+    (:class:`RecordedChoices`). The simulator is deterministic, so each replayed step must
+    reproduce its recorded outcome; a ValueError says where it did not."""
     obs, _ = env.reset(seed=seed)
     for k, rec in enumerate(steps):
-        obs, _, _, _, info = env.step(rec["action"])
+        if "action" in rec:
+            action = rec["action"]
+        elif policy is None:
+            raise ValueError("the stored steps hold no world actions (compact records): pass the policy that "
+                             "ran them, which rebuilds each action from the step's recorded cells")
+        else:
+            action = policy.act(obs, RecordedChoices(rec["heads"]), env)
+        obs, _, _, _, info = env.step(action)
         if str(info["outcome"].value) != rec["outcome"]:
             raise ValueError(f"replay of seed {seed} diverged at step {k}: {info['outcome'].value!r}, "
                              f"recorded {rec['outcome']!r}")
@@ -112,7 +140,7 @@ def qualitative_step(policy: Any, task: str, seed: int, temperatures: dict[str, 
     method = ua_method(variant, tau_px)
     with make(task) as env:
         policy.begin_episode(task, seed)
-        obs = replay(env, seed, prefix)
+        obs = replay(env, seed, prefix, policy)
         decoder = Decoder(method if execute == "ua" else greedy(), temperatures, keep=True)
         action = policy.act(obs, decoder, env)
         pick_choice, place_choice = decoder.choices
@@ -176,7 +204,7 @@ def distractor_step_cases(policy: Any, records: Sequence[dict[str, Any]],
             task, seed, temps = rec["task"], int(rec["seed"]), temperatures[rec["task"]]
             with make(task) as env:
                 policy.begin_episode(task, seed)
-                obs = replay(env, seed, rec["step_records"][:k])
+                obs = replay(env, seed, rec["step_records"][:k], policy)
                 decoder = Decoder(method, temps, keep=True)
                 action = policy.act(obs, decoder, env)
                 pick = decoder.choices[0]
