@@ -26,6 +26,7 @@ from typing import Any
 
 from uanb.artifacts import INDEX_NAME, merge_index, repo_root
 from uanb.modes import MODES, NOTEBOOK_PARAMETERS
+from uanb.repro import readme_tables
 
 STAGING_NAME = ".staging"
 
@@ -542,6 +543,9 @@ def main(argv: Sequence[str] | None = None, *, manifest: Sequence[NotebookSpec] 
     _print_summary(runs)
     print(f"\nFigures and tables: {_display(figures_dir)}  executed notebooks: "
           f"{_display(runs_dir)}")
+    if args.mode == "paper" and figures_root is None:  # the committed tables: README quotes them
+        for path in readme_tables.refresh(repo_root()):
+            print(f"README: refreshed the block of {path}")
     return 0
 
 
