@@ -214,6 +214,18 @@ def test_augmentation_moves_cloud_and_keyframe_by_one_rigid_motion(train_data):
     assert abs(yaw) <= keyframes.MAX_YAW and np.all(np.abs(shift) <= keyframes.MAX_SHIFT)
 
 
+def test_augmentation_keeps_the_table_in_the_workspace(train_data):
+    """The kit's cube starts at the table: a shift never moves the scene down, so the table and
+    the objects on it stay in view (only the yaw's corners leave the cube)."""
+    rng = np.random.default_rng(1)
+    for i in range(min(len(train_data), 40)):
+        pts, rgb, cnt = train_data.cloud(i)
+        yaw, shift = keyframes.draw_transform(rng, train_data.rows["position"][i])
+        assert 0.0 <= shift[2] <= keyframes.MAX_SHIFT
+        p2, *_ = keyframes.augment(pts, rgb, cnt, train_data.rows["position"][i], train_data.rows["rotation"][i], rng)
+        assert len(p2) > 0.5 * len(pts)
+
+
 def test_batches_hold_the_targets_of_their_rows_without_augmentation(train_data):
     batch = keyframes.make_batch(train_data, [0, 1], None)
     assert batch["voxels"].shape == (2, 10, 50, 50, 50) and batch["proprio"].shape == (2, PROPRIO)

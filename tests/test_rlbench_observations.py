@@ -166,3 +166,10 @@ def test_observation_has_the_four_cameras_cloud_voxels_views_and_gripper_state()
     assert len(obs["voxels"]) > 0 and obs["views"].filled.any()
     assert obs["gripper_pose"].shape == (7,) and obs["gripper_open"] is True
     assert obs["instruction"] == info["instruction"] and info["instruction"] in info["descriptions"]
+
+
+def test_an_empty_cloud_renders_empty_views() -> None:
+    from uanb.sim.rlbench.cameras import PointCloud
+
+    vv = views.render_views(PointCloud(np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint8)), size=16)
+    assert vv.rgb.shape == (5, 16, 16, 3) and not vv.filled.any() and not vv.depth.any()

@@ -50,7 +50,7 @@ from ..sim.rlbench.views import view_pixels
 from ..sim.rlbench.voxels import VoxelGrid, voxelise
 from .demos import DemoSet
 
-MAX_SHIFT = 0.125  # m, per axis (PerAct's trans_aug_range)
+MAX_SHIFT = 0.125  # m, per axis (PerAct's trans_aug_range); upward only on z, see draw_transform
 MAX_YAW = 45.0  # degrees (PerAct's rot_aug_range about z)
 CENTRE = np.array([(BOUNDS[0, 0] + BOUNDS[0, 1]) / 2, (BOUNDS[1, 0] + BOUNDS[1, 1]) / 2, 0.0])
 ROW_KEYS = ("position", "rotation", "gripper_open", "collision", "state_open", "step", "seed", "instruction")
@@ -151,11 +151,17 @@ def voxel_grid(points: np.ndarray, rgb: np.ndarray, counts: np.ndarray, voxels: 
 def draw_transform(rng: np.random.Generator, position: np.ndarray, max_shift: float = MAX_SHIFT,
                    max_yaw: float = MAX_YAW, tries: int = 10) -> tuple[float, np.ndarray]:
     """(yaw in degrees, shift (3,) in metres) keeping the keyframe position inside the workspace
-    (one fine voxel to spare); after ``tries`` failed draws, no transform (0, 0)."""
+    (one fine voxel to spare); after ``tries`` failed draws, no transform (0, 0).
+
+    x and y shift within ±``max_shift``, z within [0, ``max_shift``]: PerAct's workspace
+    reaches 15 cm below its table, so its ±12.5 cm keep the table in view, while the kit's cube
+    starts at the table (z = 0), where a downward shift would drop the table and every object
+    lower than the shift (about a quarter of the samples lost most of their cloud)."""
     margin = (BOUNDS[:, 1] - BOUNDS[:, 0]) / FINE_VOXELS
+    low = np.array([-max_shift, -max_shift, 0.0])
     for _ in range(tries):
         yaw = float(rng.uniform(-max_yaw, max_yaw))
-        shift = rng.uniform(-max_shift, max_shift, size=3)
+        shift = rng.uniform(low, max_shift)
         moved = transform_points(position[None], yaw, shift)[0]
         if np.all(moved >= BOUNDS[:, 0] + margin) and np.all(moved <= BOUNDS[:, 1] - margin):
             return yaw, shift

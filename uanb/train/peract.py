@@ -88,7 +88,9 @@ CONFIGS: dict[str, PerActTrainConfig] = {
     # bf16 on one thread of this 2-core machine, evaluations on 110 keyframes included; scaled to
     # 544 validation keyframes per evaluation, 20 000 steps are estimated at ≈ 3.5 CPU-hours,
     # within the cap of 4. The learning rate drops ×0.3 after 2 evaluations (2000 steps) without a new best, and
-    # training stops when it would fall below 1e-5
+    # training stops when it would fall below 1e-5. (The pilots and a first run to step 7000 drew
+    # the vertical shift within ±12.5 cm, which cut the table out of a quarter of the samples; the
+    # shift is now upward only, and the run was restarted from scratch with the same budget.)
     "peract-rlbench11": PerActTrainConfig(steps=20_000, batch=4, lr=1e-3, warmup=200, eval_every=1000),
 }
 DEFAULT_NAME = "peract-rlbench11"

@@ -128,9 +128,14 @@ class VirtualViews:
 
 
 def render_views(cloud: PointCloud, size: int = VIEW_SIZE, fill: int = FILL) -> VirtualViews:
-    """Render the five views of ``cloud`` (see the module docstring)."""
+    """Render the five views of ``cloud`` (see the module docstring); an empty cloud gives
+    empty views."""
     pts = np.asarray(cloud.points, dtype=np.float32)
     n, nv, ss = len(pts), len(VIEW_NAMES), size * size
+    if n == 0:
+        shape = (nv, size, size)
+        return VirtualViews(np.zeros((*shape, 3), np.uint8), np.zeros(shape, np.float32),
+                            np.zeros((*shape, 3), np.float32), np.zeros(shape, bool))
     pixel = np.float32((BOUNDS[0, 1] - BOUNDS[0, 0]) / size)
     coords = pts.T[_AXIS] * _SIGN.astype(np.float32)[..., None]  # (5, 3, N): right, down, forward
     coords -= ORIGINS.astype(np.float32)[..., None]
