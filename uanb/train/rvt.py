@@ -60,12 +60,18 @@ def train(config: KeyframeTrainConfig, run_dir: str | os.PathLike[str], cache: P
     return shared.train(FAMILY, config, run_dir, cache, **kwargs)
 
 
-#: the configuration of each trained head, by the name of its weights. The budget is not yet
-#: fixed by pilots; this entry states the shape of the run (the PerAct-style head's data,
-#: 100 demonstrations per task of all 11 tasks, augmentation on) and is revised on validation
-#: loss before any head is trained for the study.
+#: the configuration of each trained head, by the name of its weights.
 CONFIGS: dict[str, KeyframeTrainConfig] = {
-    "rvt-rlbench11": KeyframeTrainConfig(steps=20_000, batch=4, lr=1e-3, warmup=200, eval_every=1000),
+    # The PerAct-style head's data (100 demonstrations per task of all 11 tasks, 5191 training
+    # keyframes) and augmentation. Chosen on validation loss only, with pilots on three tasks
+    # (close_jar, meat_off_grill, open_drawer; 50 demonstrations each, 10 validation each; 400
+    # augmented steps of batch 4, one thread, bf16): validation loss 10.85 at lr 1e-3 (translation
+    # 7.71 nats; uniform over a 128² view is 9.70, the Gaussian target's own entropy ≈ 3.6),
+    # 11.88 at 3e-4, 11.57 at 3e-3. The pilots took 0.75–0.79 CPU-seconds per step, evaluations
+    # included (110 keyframes every 200 steps, the same share as 544 every 1000), so 15 000 steps
+    # are estimated at ≈ 3.2 CPU-hours, within the cap of 4 (20 000 would not fit). Plateau rule
+    # and stopping as the voxel head.
+    "rvt-rlbench11": KeyframeTrainConfig(steps=15_000, batch=4, lr=1e-3, warmup=200, eval_every=1000),
 }
 DEFAULT_NAME = "rvt-rlbench11"
 
