@@ -437,6 +437,12 @@ def test_pretrain_subcommand_forwards_its_options(monkeypatch, tmp_path):
     assert calls == [{"name": peract.DEFAULT_NAME, "run_dir": None, "workers": 2, "stop_after_seconds": None}]
     assert cli.main(["pretrain", "--name", "no-such-head"]) == 2
     calls.clear()
+    assert cli.main(["pretrain", "--name", peract.DEFAULT_NAME, "--threads", "2"]) == 0
+    assert calls == [{"name": peract.DEFAULT_NAME, "run_dir": None, "workers": 2, "stop_after_seconds": None,
+                      "threads": 2}]
+    assert cli.main(["pretrain", "--name", peract.DEFAULT_NAME, "--threads", "0"]) == 2
+    assert cli.main(["pretrain", "--name", "cliport-ravens6", "--threads", "2"]) == 2  # CLIPort: one setting
+    calls.clear()
     monkeypatch.setattr(cliport, "pretrain", lambda **kw: calls.append(kw))
     assert cli.main(["pretrain"]) == 0
     assert calls == [{"name": cliport.DEFAULT_NAME, "run_dir": None, "workers": 2, "stop_after_seconds": None}]

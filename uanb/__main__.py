@@ -185,8 +185,17 @@ def cmd_pretrain(args: argparse.Namespace) -> int:
     if args.name not in families:
         print(f"uanb pretrain: no configuration named {args.name!r}; known: {', '.join(families)}", flush=True)
         return 2
+    extra = {}
+    if args.threads is not None:
+        if families[args.name] is cliport:
+            print("uanb pretrain: --threads applies to the PerAct- and RVT-style heads only", flush=True)
+            return 2
+        if args.threads < 1:
+            print(f"uanb pretrain: --threads must be at least 1, got {args.threads}", flush=True)
+            return 2
+        extra["threads"] = args.threads
     out = families[args.name].pretrain(name=args.name, run_dir=args.run_dir, workers=args.workers,
-                                       stop_after_seconds=args.stop_after_seconds)
+                                       stop_after_seconds=args.stop_after_seconds, **extra)
     if out is None:
         print("uanb pretrain: stopped before the end of the budget; the checkpoint keeps the "
               "state, run the same command again to resume.", flush=True)
@@ -265,6 +274,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="processes generating the demonstrations (default 2)")
     p.add_argument("--stop-after-seconds", type=float, default=None, metavar="S",
                    help="end this call after S seconds (checkpointed; run again to resume)")
+    p.add_argument("--threads", type=int, default=None, metavar="N",
+                   help="torch threads of a PerAct- or RVT-style run (default 1, as its budget was "
+                        "measured; the CPU-hour caps count every thread)")
     p.set_defaults(func=cmd_pretrain)
 
     p = sub.add_parser("compare-outputs", help="diff the key numbers and tables of two output folders")
