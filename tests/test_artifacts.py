@@ -72,6 +72,11 @@ def test_code_commit_reports_head_and_marks_dirty_tree(tmp_path: Path) -> None:
     git("commit", "-q", "-m", "init")
     head = git("rev-parse", "HEAD")
     assert artifacts.code_commit(tmp_path) == head
+    (tmp_path / "runs" / "resume").mkdir(parents=True)  # run state and outputs are not code
+    (tmp_path / "runs" / "resume" / "state.pt").write_text("s")
+    (tmp_path / "figures").mkdir()
+    (tmp_path / "figures" / "f.csv").write_text("f")
+    assert artifacts.code_commit(tmp_path) == head
     (tmp_path / "a.txt").write_text("changed")
     assert artifacts.code_commit(tmp_path) == head + "-dirty"
 

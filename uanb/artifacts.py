@@ -65,7 +65,9 @@ def write_atomic(path: str | os.PathLike[str], data: bytes | str) -> Path:
 
 
 def code_commit(repo_root: str | os.PathLike[str] | None = None) -> str:
-    """``git rev-parse HEAD`` (+ ``-dirty`` when code outside figures/ changed), or ``"unknown"``."""
+    """``git rev-parse HEAD`` (+ ``-dirty`` when anything outside figures/ and runs/ changed), or
+    ``"unknown"``. Regenerated outputs (figures/) and run state (runs/: demonstration caches, a
+    training run's resume state) are not code."""
     try:
         root = Path(repo_root) if repo_root is not None else _bootstrap_repo_root()
         git = ["git", "-C", str(root)]
@@ -73,8 +75,7 @@ def code_commit(repo_root: str | os.PathLike[str] | None = None) -> str:
                               timeout=10, check=False)
         if head.returncode != 0 or not head.stdout.strip():
             return "unknown"
-        # Regenerated outputs (figures/) do not make the code dirty.
-        status = subprocess.run(git + ["status", "--porcelain", "--", ".", ":(exclude)figures"],
+        status = subprocess.run(git + ["status", "--porcelain", "--", ".", ":(exclude)figures", ":(exclude)runs"],
                                 capture_output=True,
                                 text=True, timeout=30, check=False)
         dirty = status.returncode != 0 or bool(status.stdout.strip())
