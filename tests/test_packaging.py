@@ -319,8 +319,11 @@ def test_installed_wheel_loads_every_committed_head(heads_env, workdir, tracked,
             from uanb.heads import pretrained
 
             heads = {}
+            loaders = {"cliport": pretrained.load_cliport, "peract": pretrained.load_peract,
+                       "rvt": pretrained.load_rvt}
             for path in sorted(pretrained.weights_dir().glob("*.json")):
-                head = pretrained.load_cliport(path.stem)  # checks file sha256, vocabulary, state
+                family = pretrained.provenance(path.stem).get("family", "cliport")
+                head = loaders[family](path.stem)  # checks file sha256, vocabulary or family, state
                 heads[path.stem] = {"file": pretrained.provenance(path.stem)["file"],
                                     "parameters": sum(p.numel() for p in head.parameters()),
                                     "training": head.training}

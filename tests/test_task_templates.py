@@ -101,10 +101,12 @@ def test_generated_instructions_match_one_of_their_own_task_templates(name):
 def test_cliport_family_vocabulary_equals_the_committed_checkpoints_vocabulary():
     family = Tokenizer(tasks=TRAIN_TASKS).vocab
     assert CLIPortHead().tokenizer.vocab == family
-    files = sorted(pretrained.weights_dir().glob("*.json"))
+    paths = sorted(pretrained.weights_dir().glob("*.json"))
+    infos = {path: json.loads(path.read_text(encoding="utf-8")) for path in paths}
+    files = [path for path, info in infos.items() if info.get("family", "cliport") == "cliport"]
     assert files
-    for path in files:
-        info = json.loads(path.read_text(encoding="utf-8"))
+    for path in files:  # the CLIPort-style weights (the keyframe heads' vocabularies are their own)
+        info = infos[path]
         assert tuple(info["config"]["tasks"]) == TRAIN_TASKS, path.name
         assert list(family) == list(info["vocabulary"]), path.name
     assert list(pretrained.load_cliport().tokenizer.vocab) == list(family)
