@@ -194,8 +194,8 @@ def test_the_translation_space_reads_every_voxel_centre_inside_every_view():
     space = translation_space()
     assert space.shape == (5, 128, 128) and space.candidates.shape == (50, 50, 50)
     for v in range(5):  # no voxel centre falls outside a view; a view sees 50 × 50 distinct locations
-        assert np.allclose(space.sampler.location_weights(v).sum(-1), 1.0)
-        assert len(space.sampler.location_weights(v)) == 2500
+        assert np.allclose(space.sampler.weight[v].sum(-1), 1.0)
+        assert len(space.sampler.weight[v]) == 2500
     assert translation_space() is space  # built once
 
 

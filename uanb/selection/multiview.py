@@ -136,10 +136,6 @@ class ViewSampler:
                              f"(views, H, W)")
         return h
 
-    def location_weights(self, view: int) -> np.ndarray:
-        """(U, K) weights of view ``view``'s distinct locations (each row sums to 1 inside the view, else 0)."""
-        return self.weight[view]
-
     def values(self, heatmaps: Any) -> np.ndarray:
         """h_v(u_v(x)) for every view and point: (V, *points_shape), float64."""
         h = np.asarray(self._check(heatmaps), dtype=np.float64).reshape(-1)

@@ -94,8 +94,6 @@ class RecordedChoices:
         self.choices: list[Any] = []
 
     def choose(self, head: str, logits: Any, grid: Any) -> Any:
-        from ..evaluate.decoding import HeadChoice
-
         if head not in self.by_head:
             raise ValueError(f"the stored step holds no choice of head {head!r} (has {sorted(self.by_head)})")
         index = self.by_head[head]
