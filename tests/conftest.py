@@ -49,17 +49,21 @@ def make_notebook(tmp_path: Path) -> Callable[..., Path]:
 @pytest.fixture(scope="session")
 def checked_run(tmp_path_factory: pytest.TempPathFactory):
     """``checked_run(spec)``: the notebook's one quick-mode execution under nbval, run on first
-    use and shared by every test of the session (see :mod:`uanb.repro.notebook_check`). The study
-    caches go to one fresh folder per session (notebooks 04 and 07 share it), never runs/."""
+    use and shared by every test of the session (see :mod:`uanb.repro.notebook_check`). Each
+    study's caches go to one fresh folder per session, named as the study's own run folder
+    (notebooks 04 and 07 share the CLIPort study's), never runs/."""
+    from pathlib import Path
+
     from uanb.repro.notebook_check import run_under_nbval
 
     cache: dict[str, object] = {}
-    study_dir = tmp_path_factory.mktemp("study-runs")
+    study_root = tmp_path_factory.mktemp("study-runs")
 
     def _get(spec):
         if spec.name not in cache:
+            study = spec.parameters["quick"].get("run_dir")
             cache[spec.name] = run_under_nbval(spec, tmp_path_factory.mktemp(spec.name),
-                                               run_dir=study_dir)
+                                               run_dir=study_root / Path(study).name if study else None)
         return cache[spec.name]
 
     return _get

@@ -102,6 +102,16 @@ EXPECTED: dict[str, dict[str, tuple[float, float]]] = {
         "tau_ua_pick_cal_px": (5.0, EXACT),
         "authors_window_mean_reward": (0.772222222222, EPISODES + 1e-12),
     },
+    "05_peract": {
+        "parameters": (1_373_997, EXACT),
+        "test_episodes_per_task": (2, EXACT),
+        "mean_T": (1.175691949369, BF16),
+        "greedy_mean_success": (0.5, EPISODES),
+        "sparse_cal_mean_success": (0.5, EPISODES),
+        "sparse_T1_mean_success": (0.0, EPISODES),
+        "tau_sparse_cal_cm": (5.0, EXACT),
+        "real_policy_tasks": (0, EXACT),
+    },
     "07_distractors": {
         "test_episodes_per_task": (3, EXACT),
         "greedy_distractor_grasps_replayed": (0, EXACT),

@@ -494,3 +494,30 @@ def test_diagnostics_survive_an_expert_with_no_keyframe_from_the_state_reached(e
     from uanb.studies.peract_analysis import keyframe_fault
 
     assert keyframe_fault({"outcome": "reached", "diagnostics": {"expert_valid": False}}) is None
+
+
+def test_the_claims_are_decided_by_the_stated_rules():
+    from uanb.studies import peract_analysis as pa
+
+    def pair(m, b, d, p):
+        return {"method": m, "baseline": b, "seeds": 100, "diff": d, "diff_se": 0.01, "p": p}
+
+    temps = {t: {"translation": v} for t, v in (("a", 2.0), ("b", 3.0), ("c", 0.8))}
+    held = []
+    for t, before, after in (("a", (0.3, 0.4), (0.1, 0.2)), ("b", (0.3, 0.4), (0.25, 0.35)), ("c", (0.1, 0.2), (0.0, 0.1))):
+        held += [{"task": t, "head": "translation", "temperature": "T=1", "ece_neighbourhood": sum(before) / 2,
+                  "ece_neighbourhood_ci": before},
+                 {"task": t, "head": "translation", "temperature": "fitted", "ece_neighbourhood": sum(after) / 2,
+                  "ece_neighbourhood_ci": after}]
+    claim5 = {"rows": [{}, {}, {}], "spearman": {"rho": 0.5, "ci_low": -0.2, "ci_high": 0.9}}
+    paired = [pair("sparse_cal", "greedy", 0.05, 0.01), pair("sparse_T1", "greedy", 0.0, 0.9),
+              pair("sparse_cal", "sparse_T1", 0.05, 0.02)]
+    c = pa.claims(paired, temps, held, claim5, ["a", "b", "c"])
+    assert c["1"]["verdict"] == "holds" and c["2"]["verdict"] == "holds"
+    assert c["4"]["verdict"] == "does not hold" and "disjoint 95 % intervals on 1" in c["4"]["evidence"]
+    assert c["5"]["verdict"] == "does not hold"
+    paired[0] = pair("sparse_cal", "greedy", 0.05, 0.2)
+    paired[2] = pair("sparse_cal", "sparse_T1", -0.05, 0.01)
+    c = pa.claims(paired, temps, held, {"rows": [], "spearman": None}, ["a", "b", "c"])
+    assert c["1"]["verdict"] == "does not hold" and c["2"]["verdict"] == "does not hold"
+    assert c["5"]["verdict"] == "not measured"

@@ -144,3 +144,15 @@ def test_difference_in_differences_is_the_paired_difference_of_the_drops():
                                                       ("k", "ua"): [1, 0, 1], ("k-d", "ua"): [0, 0, 1]}),
                                            "k", "k-d", "ua")
     assert same["diff"] == 0.0 and same["p_value"] == 1.0
+
+
+def test_holm_verdicts_correct_each_methods_p_values_over_the_tasks():
+    rows = [{"task": t, "method": "ua", "n": 50, "vs_greedy_diff": d, "vs_greedy_diff_se": 0.01,
+             "vs_greedy_p_value": p} for t, d, p in (("a", 0.1, 0.01), ("b", -0.2, 0.02), ("c", 0.05, 0.4))]
+    rows.append({"task": "a", "method": "greedy", "n": 50})
+    out = {v["task"]: v for v in stats.holm_verdicts(rows, ["ua"], ["a", "b", "c"])}
+    assert out["a"]["p_holm"] == pytest.approx(0.03) and out["a"]["verdict"] == "better"
+    assert out["b"]["p_holm"] == pytest.approx(0.04) and out["b"]["verdict"] == "worse"
+    assert out["c"]["verdict"] == "no difference"
+    with pytest.raises(ValueError, match="no paired row"):
+        stats.holm_verdicts(rows, ["ua"], ["a", "d"])

@@ -16,6 +16,7 @@ Plain data and the standard library only, so the lowest layer of the package can
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 MODES: tuple[str, ...] = ("quick", "paper")
@@ -37,7 +38,7 @@ CLIPORT_STUDY: dict[str, dict[str, Any]] = {
 PERACT_STUDY: dict[str, dict[str, Any]] = {
     "quick": {"run_dir": "runs/peract-quick", "tasks": ["reach_target", "slide_block_to_color_target"],
               "n_calibration": 2, "calibration_sizes": [1, 2], "n_holdout": 1, "n_validation": 1, "n_greedy": 1,
-              "taus_cm": [5], "n_test": 1, "test_chunk": 1},
+              "taus_cm": [5], "n_test": 2, "test_chunk": 1},
     "paper": {"run_dir": "runs/peract", "tasks": [], "n_calibration": 25, "calibration_sizes": [5, 10, 25],
               "n_holdout": 10, "n_validation": 20, "n_greedy": 50, "taus_cm": [2, 3, 4, 5, 6], "n_test": 100,
               "test_chunk": 10},
@@ -53,9 +54,11 @@ RVT_STUDY: dict[str, dict[str, Any]] = {
 STUDY_RUN_ONLY: tuple[str, ...] = ("test_chunk",)
 
 
-def _study_for_notebook(mode: str, names: tuple[str, ...] | None = None) -> dict[str, Any]:
-    """The study's settings of ``mode`` as notebook parameters (``run_dir`` seen from notebooks/)."""
-    s = {k: v for k, v in CLIPORT_STUDY[mode].items() if k not in STUDY_RUN_ONLY}
+def _study_for_notebook(mode: str, names: tuple[str, ...] | None = None,
+                        study: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, Any]:
+    """The settings of ``study`` (default: the CLIPort study) in ``mode`` as notebook parameters
+    (``run_dir`` seen from notebooks/)."""
+    s = {k: v for k, v in (study or CLIPORT_STUDY)[mode].items() if k not in STUDY_RUN_ONLY}
     s["run_dir"] = "../" + s["run_dir"]
     return {k: s[k] for k in (names or tuple(s))}
 
@@ -91,6 +94,8 @@ NOTEBOOK_PARAMETERS: dict[str, dict[str, dict[str, Any]]] = {
                "n_cases": n_cases, **STUDY_SOURCE[mode]}
         for mode, n_cases in (("quick", 10), ("paper", 40))
     },
+    "05_peract": {mode: {**_study_for_notebook(mode, study=PERACT_STUDY), **STUDY_SOURCE[mode]}
+                  for mode in ("quick", "paper")},
 }
 
 

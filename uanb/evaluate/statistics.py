@@ -122,3 +122,23 @@ def largest_prefix(n_complete: int, prefixes: Sequence[int]) -> int:
     only n at which results may be reported."""
     reached = [int(p) for p in prefixes if int(p) <= n_complete]
     return max(reached) if reached else 0
+
+
+def holm_verdicts(rows: Sequence[Mapping], methods: Sequence[str], tasks: Sequence[str], base: str = "greedy",
+                  alpha: float = 0.05) -> list[dict[str, object]]:
+    """Per method (against ``base``) and task of ``tasks``, the paired Δ of a
+    :func:`uanb.evaluate.summary.summarize` row with its p-value Holm-corrected over the tasks:
+    "better" or "worse" where the corrected p ≤ ``alpha``, otherwise "no difference"."""
+    out: list[dict[str, object]] = []
+    for m in methods:
+        per_task = {r["task"]: r for r in rows if r["method"] == m and r["task"] in tasks}
+        missing = [t for t in tasks if t not in per_task or f"vs_{base}_p_value" not in per_task[t]]
+        if missing:
+            raise ValueError(f"{m} vs {base}: no paired row for {missing}")
+        corrected = holm({t: per_task[t][f"vs_{base}_p_value"] for t in tasks}, alpha)
+        for t in tasks:
+            r, h = per_task[t], corrected[t]
+            verdict = ("better" if r[f"vs_{base}_diff"] > 0 else "worse") if h["reject"] else "no difference"
+            out.append({"method": m, "task": t, "episodes": r["n"], "diff": r[f"vs_{base}_diff"],
+                        "diff_se": r[f"vs_{base}_diff_se"], "p": h["p"], "p_holm": h["p_holm"], "verdict": verdict})
+    return out

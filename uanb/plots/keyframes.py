@@ -108,3 +108,32 @@ def entropy_gain_figure(rows: Sequence[Mapping[str, Any]], spearman: Mapping[str
                      f"({spearman['n']} tasks)", fontsize=9)
     fig.tight_layout()
     return fig
+
+
+def heldout_reliability_figure(tables: Mapping[tuple[str, str, str], Mapping[str, np.ndarray]],
+                               tasks: Sequence[str], head: str = "translation", n_bins: int = 15):
+    """Per task (one row) the reliability diagrams of ``head`` on held-out demonstrations
+    (``tables``: :meth:`uanb.studies.pipeline.Study.heldout_tables`), one column per event
+    (exact cell, neighbourhood) and temperature (T = 1, fitted), each with its ECE (15 equal-width
+    bins)."""
+    from .calibration import draw_reliability
+
+    plt = _pyplot()
+    columns = [(event, label) for event in ("exact", "neighbourhood") for label in ("T=1", "fitted")]
+    fig, axes = plt.subplots(len(tasks), len(columns), figsize=(2.6 * len(columns), 2.3 * len(tasks)),
+                             squeeze=False)
+    for i, task in enumerate(tasks):
+        for j, (event, label) in enumerate(columns):
+            t = tables[(task, head, label)]
+            draw_reliability(axes[i, j], t[f"{event}_confidence"], t[f"{event}_correct"], n_bins,
+                             f"{task[:22]} · {event} · {label}" if j == 0 else f"{event} · {label}")
+            axes[i, j].title.set_fontsize(7)
+            if (i, j) != (0, 0) and axes[i, j].get_legend() is not None:
+                axes[i, j].get_legend().remove()
+            if i < len(tasks) - 1:
+                axes[i, j].set_xlabel("")
+            if j:
+                axes[i, j].set_ylabel("")
+    fig.suptitle(f"{head} head on held-out demonstrations, per task", fontsize=10)
+    fig.tight_layout()
+    return fig

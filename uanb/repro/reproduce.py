@@ -63,6 +63,11 @@ CLIPORT_STUDY_COST = ("paper mode runs the CLIPort study at full size (100 calib
                       "1000 test episodes per task and method: many CPU hours); run it with "
                       "`python -m uanb.studies.cliport_run`, then `make reproduce MODE=paper`")
 
+#: why notebook 05 cannot run its study inside the test budget
+PERACT_STUDY_COST = ("paper mode reads the PerAct-style study's committed records (figures/paper/05_*); the study "
+                     "itself (25 calibration demonstrations, a τ sweep and 100 test episodes per task and method) "
+                     "takes CPU hours: run it with `python -m uanb.studies.peract_run`, then `make reproduce MODE=paper`")
+
 #: the notebooks in order; their quick and paper parameters are :data:`uanb.modes.NOTEBOOK_PARAMETERS`
 MANIFEST: tuple[NotebookSpec, ...] = (
     NotebookSpec(
@@ -165,6 +170,16 @@ MANIFEST: tuple[NotebookSpec, ...] = (
                      "greedy_mean_reward", "ua_pick_cal_mean_reward", "tau_ua_pick_cal_px",
                      "authors_window_mean_reward"),
         paper_cost=CLIPORT_STUDY_COST,
+    ),
+    NotebookSpec(
+        name="05_peract",
+        parameters=NOTEBOOK_PARAMETERS["05_peract"],
+        figures=("05_training_curve.png", "05_reliability_translation.png", "05_reliability_heldout.png",
+                 "05_outputs.png", "05_tau_sweep.png", "05_calibration_size.png", "05_results.png",
+                 "05_entropy_gain.png", "05_failures.png"),
+        key_numbers=("parameters", "test_episodes_per_task", "mean_T", "greedy_mean_success",
+                     "sparse_cal_mean_success", "sparse_T1_mean_success", "tau_sparse_cal_cm", "real_policy_tasks"),
+        paper_cost=PERACT_STUDY_COST,
     ),
     NotebookSpec(
         name="07_distractors",

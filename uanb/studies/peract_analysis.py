@@ -156,3 +156,60 @@ def real_policy_check(greedy_records: Sequence[Mapping[str, Any]], expert_rows: 
     weak = [r["task"] for r in rows if r["paper_task"] and r["success"] >= bar["weak_success"]]
     return {"rows": rows, "passing": passing, "verdict": "real" if len(passing) >= bar["tasks"] else "weak",
             "weak_tasks": weak}
+
+
+def _disjoint_below(after: Sequence[float] | None, before: Sequence[float] | None) -> bool:
+    return after is not None and before is not None and after[1] < before[0]
+
+
+def claims(paired: Sequence[Mapping[str, Any]], temperatures: Mapping[str, Mapping[str, float]],
+           held_rows: Sequence[Mapping[str, Any]], claim5: Mapping[str, Any], tasks: Sequence[str],
+           primary: str = "sparse_cal", uncalibrated: str = "sparse_T1", head: str = "translation",
+           alpha: float = 0.05) -> dict[str, dict[str, str]]:
+    """The paper's claims 1, 2, 4 and 5 for a keyframe head, each {"verdict", "evidence"}, from
+    the notebook's tables: ``paired`` (multi-task paired rows with method, baseline, paired Δ as
+    numbers ``diff``, ``diff_se``, ``p``), the fitted temperatures, the held-out rows
+    (:meth:`~uanb.studies.pipeline.Study.heldout_rows`) and :func:`entropy_against_gain`.
+
+    1 holds when ``primary`` beats greedy over ``tasks`` at level ``alpha``; 2 (over-confident,
+    calibration needed) when T > 1 on most tasks and ``primary`` beats ``uncalibrated``; 4 when
+    the held-out neighbourhood ECE of ``head`` falls on most tasks with disjoint intervals; 5 when
+    Spearman's ρ of maximum entropy against gain has an interval above 0."""
+    by = {(r["method"], r["baseline"]): r for r in paired}
+
+    def test(method: str, base: str) -> tuple[str, str]:
+        r = by[(method, base)]
+        shown = f"{method} − {base} = {r['diff']:+.3f} ± {r['diff_se']:.3f} (p = {r['p']:.3g}, {r['seeds']} seeds)"
+        if r["p"] <= alpha:
+            return ("better" if r["diff"] > 0 else "worse"), shown
+        return "no difference", shown
+
+    out: dict[str, dict[str, str]] = {}
+    v1, e1 = test(primary, "greedy")
+    out["1"] = {"verdict": "holds" if v1 == "better" else "does not hold",
+                "evidence": f"over {len(tasks)} tasks {e1}"}
+    t = {task: float(temperatures[task][head]) for task in tasks}
+    hot = [k for k, v in t.items() if v > 1.0]
+    v_t1, e_t1 = test(uncalibrated, "greedy")
+    v_cal, e_cal = test(primary, uncalibrated)
+    over = len(hot) > len(t) / 2
+    out["2"] = {"verdict": "holds" if over and v_cal == "better" else "does not hold",
+                "evidence": f"T > 1 on {len(hot)} of {len(t)} tasks (T from {min(t.values()):.2f} to "
+                            f"{max(t.values()):.2f}; the paper's 2.6–6.9); {e_t1}; {e_cal}"}
+    held = {(r["task"], r["temperature"]): r for r in held_rows if r["head"] == head and r["task"] in tasks}
+    falls = [k for k in tasks if (k, "fitted") in held and _disjoint_below(
+        held[(k, "fitted")]["ece_neighbourhood_ci"], held[(k, "T=1")]["ece_neighbourhood_ci"])]
+    lower = [k for k in tasks if (k, "fitted") in held and
+             held[(k, "fitted")]["ece_neighbourhood"] < held[(k, "T=1")]["ece_neighbourhood"]]
+    out["4"] = {"verdict": "holds" if len(falls) > len(tasks) / 2 else "does not hold",
+                "evidence": f"held-out {head} neighbourhood ECE lower after scaling on {len(lower)} of {len(tasks)} "
+                            f"tasks, with disjoint 95 % intervals on {len(falls)}"}
+    rho = claim5.get("spearman")
+    if rho is None:
+        out["5"] = {"verdict": "not measured", "evidence": "fewer than three tasks"}
+    else:
+        above = rho["ci_low"] > 0
+        out["5"] = {"verdict": "holds" if above else "does not hold",
+                    "evidence": f"Spearman ρ = {rho['rho']:+.2f} [{rho['ci_low']:+.2f}, {rho['ci_high']:+.2f}] over "
+                                f"{len(claim5['rows'])} tasks"}
+    return out
