@@ -425,7 +425,7 @@ def test_the_real_policy_check_counts_tasks_above_the_bar_and_below_the_expert()
 
 
 @pytest.mark.slow
-def test_the_quick_study_runs_every_stage_on_a_mini_head(mini_run, tmp_path):
+def test_the_quick_study_runs_every_stage_on_a_mini_head(mini_run, tmp_path, capsys):
     """The PerAct-style runner end to end in quick mode (two tasks, one seed each) on the mini
     head: shared temperatures, greedy and the expert, the τ sweep, the size study, the committed
     files, and the test stage's compact records with the expert diagnostics."""
@@ -446,6 +446,20 @@ def test_the_quick_study_runs_every_stage_on_a_mini_head(mini_run, tmp_path):
     assert "translation_error_m" in records[0]["step_records"][0]["diagnostics"]
     study = json.loads((run_dir / "records" / "05_study.json").read_text())
     assert {r["task"] for r in study["extras"]["expert_rows"]["rows"]} == set(TASKS)
+
+    # on another machine: an empty run directory resumes the test stage from the committed files
+    committed = (run_dir / "records" / "05_test.jsonl.gz").read_bytes()
+    capsys.readouterr()
+    moved = tmp_path / "moved"
+    peract_run.run("quick", moved, workers=1, weights=str(tmp_path / "weights" / "peract-mini"), stage="test",
+                   records_dir=run_dir / "records")
+    assert (run_dir / "records" / "05_test.jsonl.gz").read_bytes() == committed
+    assert json.loads((moved / "taus.json").read_text())["chosen"] == study["taus"]["chosen"]
+    restored = [json.loads(line) for line in (moved / "test.jsonl").read_text().splitlines() if line.strip()]
+    assert len(restored) == len(records)
+    said = capsys.readouterr().out
+    assert "restored from the committed files" in said and f"{len(records)} test episodes" in said
+    assert "already complete, resuming" in said
 
 
 def test_proprioception_is_the_gripper_state_and_a_one_hot_keyframe_index():

@@ -41,6 +41,7 @@ from .pipeline import (
     completed_seeds,
     gain_rows,
     heldout_metrics,
+    save_json,
     size_gain_method,
     sweep_method_names,
 )
@@ -92,6 +93,44 @@ def export(study: Study, dest: str | os.PathLike[str], prefix: str, tasks: Seque
     write_compact(p["validation"], unique_configurations(
         [r for r in study.validation_store().records() if r.get("checkpoint_hash") == checkpoint], "validation"))
     return p
+
+
+def restore_run_state(study: Study, dest: str | os.PathLike[str], prefix: str) -> list[str]:
+    """Give a run directory that lost its state (a run moved to another machine) what its test
+    stage needs from the committed files of the same checkpoint: the chosen τ (``taus.json``),
+    every temperature fit (the calibration store) and the test episodes committed so far (the
+    test store; a compact record keeps all that the tables read and recompacts to the same
+    bytes). Only what is missing is written; returns what was restored. ValueError when the
+    committed files are of another checkpoint: their τ and temperatures must not be reused."""
+    p = paths(dest, prefix)
+    if not p["study"].is_file():
+        return []
+    body = json.loads(p["study"].read_text(encoding="utf-8"))
+    checkpoint = study.policy.checkpoint_hash
+    if body["checkpoint_hash"] != checkpoint:
+        raise ValueError(f"the committed study in {dest} is of checkpoint {body['checkpoint_hash'][:16]}, this run's "
+                         f"head is {checkpoint[:16]}: nothing is restored from it")
+    restored = []
+    taus_file = study.run_dir / "taus.json"
+    if not taus_file.is_file():
+        save_json(taus_file, {**body["taus"], "rows": []})
+        restored.append(f"the chosen τ ({taus_file.name})")
+    store = study.calibration_store
+    have = json.loads(store.path.read_text(encoding="utf-8")) if store.path.is_file() else {}
+    fits = json.loads(p["calibration"].read_text(encoding="utf-8"))
+    missing = {k: v for k, v in fits.items() if k not in have}
+    if missing:
+        write_atomic(store.path, json.dumps({**have, **missing}, indent=1, sort_keys=True) + "\n")
+        restored.append(f"{len(missing)} temperature fits ({store.path.name})")
+    if p["test"].is_file():
+        rows = read_compact(p["test"])
+        other = {r["checkpoint_hash"] for r in rows} - {checkpoint[:16]}
+        if other:
+            raise ValueError(f"{p['test']} holds episodes of other checkpoints ({sorted(other)})")
+        added = study.test_store().append([{**r, "checkpoint_hash": checkpoint} for r in rows])
+        if added:
+            restored.append(f"{added} test episodes ({study.test_store().path.name})")
+    return restored
 
 
 def unique_configurations(records: list[dict[str, Any]], what: str) -> list[dict[str, Any]]:

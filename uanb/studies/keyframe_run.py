@@ -160,6 +160,15 @@ class KeyframeRun(StudyRun):
         return (self.study.family.final_taus(stored["chosen"]),
                 self.study.temperatures(self.tasks, self.s["n_calibration"])[0])
 
+    def test(self, max_hours: float | None, preregistration: str | os.PathLike[str] | None = None) -> None:
+        """The chunked test stage (:meth:`StudyRun.test`), first restoring what a run directory on
+        another machine lacks from the committed files (:func:`uanb.studies.committed.restore_run_state`)."""
+        from .committed import restore_run_state
+
+        for what in restore_run_state(self.study, self.records_dir, self.records_prefix):
+            self.stage(f"restored from the committed files in {self.records_dir}: {what}")
+        super().test(max_hours, preregistration)
+
     def preregister(self, path: str | os.PathLike[str] | None = None) -> Path:
         from ..sim import splits
         from .preregistration import write_preregistration
