@@ -518,7 +518,8 @@ def test_the_claims_are_decided_by_the_stated_rules():
 
     temps = {t: {"translation": v} for t, v in (("a", 2.0), ("b", 3.0), ("c", 0.8))}
     held = []
-    for t, before, after in (("a", (0.3, 0.4), (0.1, 0.2)), ("b", (0.3, 0.4), (0.25, 0.35)), ("c", (0.1, 0.2), (0.0, 0.1))):
+    ece = (("a", (0.3, 0.4), (0.1, 0.2)), ("b", (0.3, 0.4), (0.25, 0.35)), ("c", (0.1, 0.2), (0.0, 0.1)))
+    for t, before, after in ece:
         held += [{"task": t, "head": "translation", "temperature": "T=1", "ece_neighbourhood": sum(before) / 2,
                   "ece_neighbourhood_ci": before},
                  {"task": t, "head": "translation", "temperature": "fitted", "ece_neighbourhood": sum(after) / 2,

@@ -27,8 +27,9 @@ def main(argv: list[str] | None = None) -> int:
 
     from .. import sim
     from ..evaluate import Decoder, evaluate, greedy
-    from ..heads.cliport import CLIPortPolicy, median_ms
+    from ..heads.cliport import CLIPortPolicy
     from ..heads.pretrained import load_cliport
+    from ..heads.timing import median_ms
     from ..sim.camera import PICK_GRID, PLACE_GRID
     from ..studies.cliport import ua_method
 

@@ -57,7 +57,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import time
 import warnings
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -69,6 +68,7 @@ from torch import nn
 
 from .frozen import FrozenHeadPolicy, state_dict_sha256  # noqa: F401 (state_dict_sha256: re-exported)
 from .language import TextEncoder, Tokenizer
+from .timing import median_ms
 
 #: Ravens' input normalisation (transporter.py): colour in [0, 1], height in metres.
 COLOR_MEAN, COLOR_STD = 0.18877631, 0.07276466
@@ -403,18 +403,6 @@ class CLIPortPolicy(FrozenHeadPolicy):
 def make_cliport_policy(**kwargs: Any) -> CLIPortPolicy:
     """A picklable factory for the evaluation engine's workers."""
     return CLIPortPolicy(**kwargs)
-
-
-def median_ms(fn, repeats: int, warmup: int = 1) -> float:
-    """Median wall time of ``fn()`` in milliseconds over ``repeats`` calls after ``warmup`` calls."""
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return 1000 * float(np.median(times))
 
 
 def measure(repeats: int = 5, warmup: int = 2, threads: int = 1) -> dict[str, float]:

@@ -66,9 +66,9 @@ from ..sim.rlbench.geometry import (
     world_to_voxel,
 )
 from ..sim.rlbench.voxels import N_FEATURES
-from .cliport import median_ms
 from .frozen import FrozenHeadPolicy, state_dict_sha256  # noqa: F401 (state_dict_sha256: re-exported)
 from .language import TextEncoder, Tokenizer
+from .timing import measure_keyframe_head
 
 #: the heads in decoding order, with their grids (each decoded through the method's decoder)
 HEADS: tuple[str, ...] = ("translation", "rot_x", "rot_y", "rot_z", "gripper", "collision")
@@ -331,45 +331,6 @@ def make_peract_policy(**kwargs: Any) -> PerActPolicy:
     return PerActPolicy(**kwargs)
 
 
-def measure_keyframe_head(head: nn.Module, inputs: torch.Tensor, loss: Any, repeats: int = 5, warmup: int = 2,
-                          threads: int = 1) -> dict[str, float]:
-    """Median milliseconds of one forward pass of a keyframe head (one keyframe: the first row of
-    ``inputs``; fp32 and bf16 autocast) and of one training step (forward, backward, Adam) on
-    the whole batch with ``loss(outputs)`` as its objective, and the parameter count, with
-    ``threads`` torch threads (restored afterwards)."""
-    previous = torch.get_num_threads()
-    torch.set_num_threads(threads)
-    try:
-        batch = inputs.shape[0]
-        p = torch.zeros(batch, PROPRIO)
-        texts = ["stack the red blocks"] * batch
-        out: dict[str, float] = {"parameters": float(sum(q.numel() for q in head.parameters()))}
-        opt = torch.optim.Adam(head.parameters(), lr=1e-4)
-        for bf16 in (False, True):
-            tag = "bf16" if bf16 else "fp32"
-            head.eval()
-
-            def forward() -> None:
-                with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
-                    head(inputs[:1], p[:1], texts[:1])
-
-            out[f"forward_ms_{tag}"] = median_ms(forward, repeats, warmup)
-            head.train()
-
-            def step() -> None:
-                with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
-                    o = head(inputs, p, texts)
-                value = loss(o)
-                opt.zero_grad(set_to_none=True)
-                value.backward()
-                opt.step()
-
-            out[f"train_step_ms_{tag}_batch{batch}"] = median_ms(step, max(2, repeats // 2), 1)
-        return out
-    finally:
-        torch.set_num_threads(previous)
-
-
 def measure(repeats: int = 5, warmup: int = 2, threads: int = 1, batch: int = 4,
             **architecture: Any) -> dict[str, float]:
     """:func:`measure_keyframe_head` of a :class:`PerActHead` on random voxel inputs (the
@@ -378,8 +339,10 @@ def measure(repeats: int = 5, warmup: int = 2, threads: int = 1, batch: int = 4,
     v = head.voxels
     x = torch.from_numpy(np.random.default_rng(0).uniform(0, 1, (batch, N_FEATURES, v, v, v)).astype(np.float32))
     target = torch.zeros(batch, dtype=torch.int64)
-    return measure_keyframe_head(head, x, lambda o: F.cross_entropy(o["translation"].flatten(1).float(), target),
-                                 repeats, warmup, threads)
+    def loss(o: dict[str, torch.Tensor]) -> torch.Tensor:
+        return F.cross_entropy(o["translation"].flatten(1).float(), target)
+
+    return measure_keyframe_head(head, x, PROPRIO, loss, repeats, warmup, threads)
 
 
 if __name__ == "__main__":

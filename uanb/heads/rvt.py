@@ -281,15 +281,15 @@ def make_rvt_policy(**kwargs: Any) -> RVTPolicy:
 
 def measure(repeats: int = 5, warmup: int = 2, threads: int = 1, batch: int = 4,
             **architecture: Any) -> dict[str, float]:
-    """:func:`~uanb.heads.peract.measure_keyframe_head` of an :class:`RVTHead` on random views
+    """:func:`~uanb.heads.timing.measure_keyframe_head` of an :class:`RVTHead` on random views
     (RVT's per-view Gaussian-target loss as the training objective)."""
-    from .peract import measure_keyframe_head
+    from .timing import measure_keyframe_head
 
     head = RVTHead(vocabulary=["stack", "the", "red", "blocks"], **architecture)
     nv, s = head.n_views, head.size
     x = torch.from_numpy(np.random.default_rng(0).uniform(0, 1, (batch, nv, VIEW_FEATURES, s, s)).astype(np.float32))
     target = gaussian_target(torch.full((batch, nv, 2), s / 2.0), s)
-    return measure_keyframe_head(head, x, lambda o: translation_loss(o["translation"], target).mean(),
+    return measure_keyframe_head(head, x, PROPRIO, lambda o: translation_loss(o["translation"], target).mean(),
                                  repeats, warmup, threads)
 
 

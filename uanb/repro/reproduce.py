@@ -66,7 +66,8 @@ CLIPORT_STUDY_COST = ("paper mode runs the CLIPort study at full size (100 calib
 #: why notebook 05 cannot run its study inside the test budget
 PERACT_STUDY_COST = ("paper mode reads the PerAct-style study's committed records (figures/paper/05_*); the study "
                      "itself (25 calibration demonstrations, a τ sweep and 100 test episodes per task and method) "
-                     "takes CPU hours: run it with `python -m uanb.studies.peract_run`, then `make reproduce MODE=paper`")
+                     "takes CPU hours: run it with `python -m uanb.studies.peract_run`, then "
+                     "`make reproduce MODE=paper`")
 
 #: the notebooks in order; their quick and paper parameters are :data:`uanb.modes.NOTEBOOK_PARAMETERS`
 MANIFEST: tuple[NotebookSpec, ...] = (

@@ -1,0 +1,68 @@
+"""Benchmark: the keyframe heads (PerAct- and RVT-style) at training and at deployment.
+
+Measured in one run, one torch thread (as each evaluation worker and the pre-training use):
+(1) per family, the forward pass of one keyframe and one training step of batch 4 (forward,
+backward, Adam), fp32 and bf16 autocast, with the bf16 / fp32 ratio, each head's architecture
+at random weights and a four-word vocabulary (the committed heads' larger vocabularies add
+embedding rows, not compute); (2) one decoding step of every PerAct-style method (the six heads: softmax at the
+method's T, the selector, the recorded entropy and neighbourhood mass) on the committed head's
+logits for a real first observation, as a ratio to greedy.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m uanb.bench keyframe", description=__doc__)
+    parser.add_argument("--task", default="close_jar")
+    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--tau-cm", type=float, default=5.0)
+    parser.add_argument("--temperature", type=float, default=1.5, help="T of the calibrated methods")
+    args = parser.parse_args(argv)
+
+    import torch
+
+    from ..evaluate import Decoder, greedy
+    from ..heads import peract, rvt
+    from ..heads.pretrained import load_peract
+    from ..heads.timing import median_ms
+    from ..sim import splits
+    from ..sim.rlbench.registry import make
+    from ..studies import peract as st
+
+    torch.set_num_threads(1)
+    rows: list[tuple[str, float, str]] = []
+    for family, measured in (("PerAct-style", peract.measure(args.repeats, threads=1)),
+                             ("RVT-style", rvt.measure(args.repeats, threads=1))):
+        print(f"{family}: {measured['parameters']:,.0f} parameters")
+        for what in ("forward_ms", "train_step_ms"):
+            keys = sorted((k for k in measured if k.startswith(what)), key=lambda k: "bf16" in k)
+            fp32 = next(k for k in keys if "fp32" in k)
+            for k in keys:
+                rows.append((f"{family} {k}", measured[k], f"× {measured[k] / measured[fp32]:.2f} of fp32"))
+    policy = peract.PerActPolicy(load_peract(), bf16=True, memo=False)
+    with make(args.task, observe=("voxels",)) as env:
+        obs, _ = env.reset(seed=splits.validation_seeds("sweep", 1)[0])
+    heads = policy.logits(obs, 0)
+    temps = {h: args.temperature for h in peract.HEADS}
+    methods = [greedy()] + [st.ua_method(v.name, args.tau_cm) for v in st.VARIANTS]
+    decode_ms = {}
+    for m in methods:
+        def decode(method=m) -> None:
+            d = Decoder(method, temps)
+            for h in peract.HEADS:
+                d.choose(h, heads[h], peract.GRIDS[h])
+        decode_ms[m.name] = median_ms(decode, args.repeats)
+    for name, ms in decode_ms.items():
+        rows.append((f"PerAct-style decode ({name}, τ {args.tau_cm:g} cm)", ms,
+                     f"× {ms / decode_ms['greedy']:.2f} of greedy"))
+    width = max(len(r[0]) for r in rows)
+    for label, ms, ratio in rows:
+        print(f"{label:<{width}} {ms:9.2f} ms   {ratio}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
