@@ -461,6 +461,13 @@ def test_the_quick_study_runs_every_stage_on_a_mini_head(mini_run, tmp_path, cap
     assert "restored from the committed files" in said and f"{len(records)} test episodes" in said
     assert "already complete, resuming" in said
 
+    # the mini head fails every validation episode: no task reaches the weak bar, so there is no
+    # test to pre-register (a real head's check is recorded in its pre-registration's choices)
+    with pytest.raises(ValueError, match="the head is no policy"):
+        peract_run.run("quick", run_dir, workers=1, weights=str(tmp_path / "weights" / "peract-mini"),
+                       stage="preregister", preregistration=tmp_path / "pre.json")
+    assert not (tmp_path / "pre.json").exists()
+
 
 def test_proprioception_is_the_gripper_state_and_a_one_hot_keyframe_index():
     p = proprio_of(True, 1)
@@ -536,3 +543,13 @@ def test_the_claims_are_decided_by_the_stated_rules():
     c = pa.claims(paired, temps, held, {"rows": [], "spearman": None}, ["a", "b", "c"])
     assert c["1"]["verdict"] == "does not hold" and c["2"]["verdict"] == "does not hold"
     assert c["5"]["verdict"] == "not measured"
+
+
+def test_a_weak_head_is_tested_on_the_tasks_at_the_weak_bar_only():
+    from uanb.studies import peract_analysis as pa
+
+    rows = [{"task": t, "success": v} for t, v in (("a", 0.3), ("b", 0.1), ("c", 0.05))]
+    assert pa.study_tasks({"verdict": "real", "rows": rows}, ["a", "b", "c"]) == ["a", "b", "c"]
+    assert pa.study_tasks({"verdict": "weak", "rows": rows}, ["a", "b", "c"]) == ["a", "b"]
+    with pytest.raises(ValueError, match="no policy"):
+        pa.study_tasks({"verdict": "weak", "rows": rows[2:]}, ["c"])

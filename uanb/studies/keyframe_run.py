@@ -161,13 +161,33 @@ class KeyframeRun(StudyRun):
                 self.study.temperatures(self.tasks, self.s["n_calibration"])[0])
 
     def test(self, max_hours: float | None, preregistration: str | os.PathLike[str] | None = None) -> None:
-        """The chunked test stage (:meth:`StudyRun.test`), first restoring what a run directory on
-        another machine lacks from the committed files (:func:`uanb.studies.committed.restore_run_state`)."""
+        """The chunked test stage (:meth:`StudyRun.test`) on the tasks the pre-registration names
+        (test seeds), first restoring what a run directory on another machine lacks from the
+        committed files (:func:`uanb.studies.committed.restore_run_state`)."""
+        import json
+
         from .committed import restore_run_state
 
+        path = Path(preregistration or self.st.PREREGISTRATION)
+        if self.split == "test" and path.is_file():
+            registered = json.loads(path.read_text(encoding="utf-8"))["plan"]["seeds"]
+            self.tasks = [t for t in self.tasks if t in registered]
         for what in restore_run_state(self.study, self.records_dir, self.records_prefix):
             self.stage(f"restored from the committed files in {self.records_dir}: {what}")
         super().test(max_hours, preregistration)
+
+    def real_policy(self, temperatures: dict[str, dict[str, float]]) -> dict:
+        """Greedy's validation success against the expert's (:func:`uanb.studies.peract_analysis.real_policy_check`)
+        and the tasks the test runs on: every task for a real policy; for a weak one, the tasks
+        where greedy reached the weak bar (decided on validation seeds, before any test episode)."""
+        from .peract_analysis import REAL_POLICY, real_policy_check, study_tasks
+
+        checkpoint = self.study.policy.checkpoint_hash
+        greedy = [r for r in self.study.greedy_episodes(self.tasks, self.s["n_greedy"], temperatures)
+                  if r.get("checkpoint_hash") == checkpoint]
+        check = real_policy_check(greedy, self.study.expert_rows(self.tasks, self.s["n_greedy"]),
+                                  self.st.PAPER_TASKS)
+        return {**check, "bar": dict(REAL_POLICY), "test_tasks": study_tasks(check, self.tasks)}
 
     def preregister(self, path: str | os.PathLike[str] | None = None) -> Path:
         from ..sim import splits
@@ -175,7 +195,9 @@ class KeyframeRun(StudyRun):
 
         taus, temps = self.frozen()
         n_test = self.spec.n_test if self.mode == "paper" else int(self.s["n_test"])
-        plan = self.study.test_plan(self.tasks, n_test, taus, temps, split="test")
+        policy_check = self.real_policy(temps)
+        test_tasks = policy_check["test_tasks"]
+        plan = self.study.test_plan(test_tasks, n_test, taus, temps, split="test")
         checkpoint = self.study.policy.checkpoint_hash
         records = [r for r in self.study.validation_store().records() if r.get("checkpoint_hash") == checkpoint]
         seeds = splits.validation_seeds("sweep", self.s["n_validation"])
@@ -184,9 +206,11 @@ class KeyframeRun(StudyRun):
                    "tau_sweep": {"tasks": self.tasks, "seeds": self.s["n_validation"],
                                  "seed_range": "validation, reserved for sweeps", "grid_cm": list(self.s["taus_cm"]),
                                  "rule": "best mean success over the tasks, ties to the smaller τ"},
-                   "weights": self.study.weights}
+                   "weights": self.study.weights,
+                   "real_policy": {k: policy_check[k] for k in ("bar", "verdict", "passing", "rows", "test_tasks")}}
+        main_tasks = [t for t in test_tasks if t in self.st.PAPER_TASKS] or test_tasks
         out = write_preregistration(path or self.st.PREREGISTRATION, plan,
-                                    self.spec.analysis(records, taus, choices, seeds, self.paper_tasks or self.tasks))
+                                    self.spec.analysis(records, taus, choices, seeds, main_tasks))
         self.stage(f"pre-registration written: {out} (commit it before the test stage)")
         return out
 

@@ -158,6 +158,20 @@ def real_policy_check(greedy_records: Sequence[Mapping[str, Any]], expert_rows: 
             "weak_tasks": weak}
 
 
+def study_tasks(check: Mapping[str, Any], tasks: Sequence[str]) -> list[str]:
+    """The tasks a keyframe head's test runs on, by its :func:`real_policy_check`: all of
+    ``tasks`` for a real policy; for a weak one those where greedy's validation success reached
+    the weak bar (:data:`REAL_POLICY`); ValueError when none does (the head is no policy)."""
+    if check["verdict"] == "real":
+        return list(tasks)
+    success = {r["task"]: r["success"] for r in check["rows"]}
+    kept = [t for t in tasks if success.get(t, 0.0) >= REAL_POLICY["weak_success"]]
+    if not kept:
+        raise ValueError(f"greedy's validation success is below {REAL_POLICY['weak_success']} on every task: "
+                         "the head is no policy, and there is nothing to test")
+    return kept
+
+
 def _disjoint_below(after: Sequence[float] | None, before: Sequence[float] | None) -> bool:
     return after is not None and before is not None and after[1] < before[0]
 

@@ -748,7 +748,8 @@ class Study:
     def greedy_episodes(self, tasks: Sequence[str], n_seeds: int, temperatures: dict[str, dict[str, float]]
                         ) -> list[dict[str, Any]]:
         """Greedy's episodes on the first ``n_seeds`` sweep seeds of ``tasks`` (validation store):
-        for finding qualitative cases only; greedy has no τ, so no choice reads them."""
+        qualitative cases, and the keyframe heads' real-policy check (which decides the test's
+        tasks only for a weak head); greedy has no τ, so no τ choice reads them."""
         from ..sim import splits
 
         return evaluate(self.factory, list(tasks), [greedy()], splits.validation_seeds("sweep", n_seeds),
