@@ -107,3 +107,21 @@ def test_missing_files_are_named(tmp_path):
     with pytest.raises(FileNotFoundError, match="04_study.json"):
         committed.CommittedStudy(st.CLIPORT, tmp_path, "04")
 
+
+
+def test_the_committed_heldout_table_is_regenerated_from_the_committed_pairs():
+    """``heldout_display`` of the committed CLIPort-style study's held-out rows (recomputed from
+    its pairs, seeded bootstrap) gives the committed table cell for cell."""
+    import csv
+
+    from uanb.artifacts import repo_root
+    from uanb.evaluate.summary import heldout_display
+
+    paper = repo_root() / "figures" / "paper"
+    study = st.study_for("committed", None, paper)
+    settings = json.loads((paper / "04_study.json").read_text())["settings"]
+    rows = heldout_display(study.heldout_rows(list(st.MAIN_TASKS), settings["n_calibration"], settings["n_holdout"]),
+                           neighbourhood="τ-box")
+    with open(paper / "04_heldout_calibration.csv", newline="", encoding="utf-8") as fh:
+        committed_rows = list(csv.DictReader(fh))
+    assert [{k: str(v) for k, v in r.items()} for r in rows] == committed_rows

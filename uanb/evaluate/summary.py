@@ -127,6 +127,23 @@ def table_ii(rows: Sequence[Mapping[str, Any]], greedy: str = "greedy", ua: str 
     return out
 
 
+def heldout_display(rows: Sequence[Mapping[str, Any]], neighbourhood: str = "neighbourhood"
+                    ) -> list[dict[str, Any]]:
+    """The held-out calibration table as shown: per row of
+    :meth:`~uanb.studies.pipeline.Study.heldout_rows`, NLL (nats), Brier and the ECE of both
+    events in per cent, each with its bootstrap interval; ``neighbourhood`` names the second
+    event's column ("ECE <neighbourhood> %")."""
+
+    def pct(r: Mapping[str, Any], key: str) -> str:
+        ci = r[f"{key}_ci"]
+        return fmt_interval(100 * r[key], None if ci is None else [100 * v for v in ci], 2)
+
+    return [{"task": r["task"], "head": r["head"], "T": r["temperature"], "demos": r["demos"], "steps": r["rows"],
+             "NLL (nats)": fmt_interval(r["nll"], r["nll_ci"]), "Brier": fmt_interval(r["brier"], r["brier_ci"], 4),
+             "ECE exact %": pct(r, "ece_exact"), f"ECE {neighbourhood} %": pct(r, "ece_neighbourhood")}
+            for r in rows]
+
+
 TABLE_I_METHODS = ("greedy", "ua_uncalibrated", "ua_calibrated")
 
 
