@@ -259,7 +259,9 @@ def _grouped_bca(metric: Callable[..., float], members: list[np.ndarray], cols: 
         return metric(*(a[rows] for a in cols))
 
     labels = np.arange(len(members))
-    with warnings.catch_warnings():
+    # a jackknife of equal values (a head always right, say) makes BCa's acceleration 0/0: the
+    # NaN interval that follows is replaced by the basic one below, so the warnings say nothing
+    with warnings.catch_warnings(), np.errstate(invalid="ignore", divide="ignore"):
         warnings.simplefilter("ignore", stats.DegenerateDataWarning)
         res = stats.bootstrap((labels,), on_groups, vectorized=False, n_resamples=n_resamples,
                               confidence_level=confidence_level, method="BCa", rng=np.random.default_rng(seed))

@@ -46,6 +46,8 @@ from .pipeline import (
     sweep_method_names,
 )
 
+#: the settings that name a study's τ grid: pixels (CLIPort-style), centimetres (keyframe heads)
+TAU_GRID_SETTINGS = ("taus_px", "taus_cm")
 FILES = ("validation.jsonl.gz", "test.jsonl.gz", "calibration.json", "pairs.npz", "study.json")
 
 
@@ -62,7 +64,8 @@ def export(study: Study, dest: str | os.PathLike[str], prefix: str, tasks: Seque
            main_tasks: Sequence[str], settings: Mapping[str, Any],
            extras: Mapping[str, Any] | None = None) -> dict[str, Path]:
     """Write the committed files of ``study`` (see the module docstring); ``settings`` holds
-    n_calibration, calibration_sizes, n_holdout, n_validation and taus_px; ``extras``: a family's
+    n_calibration, calibration_sizes, n_holdout, n_validation and the τ grid (``taus_px`` for
+    CLIPort's pixels, ``taus_cm`` for the keyframe heads' centimetres); ``extras``: a family's
     own tables ({name: {"arguments": ..., "rows": ...}}), served by its committed study."""
     p = paths(dest, prefix)
     checkpoint = study.policy.checkpoint_hash
@@ -288,7 +291,8 @@ class CommittedStudy(Study):
               taus: Sequence[float] | None = None) -> tuple[dict[str, float], list[dict[str, Any]]]:
         taus = self.family.taus if taus is None else tuple(taus)
         self._check("n_validation", n_seeds)
-        self._check("taus_px", [float(t) if float(t) != int(t) else int(t) for t in taus])
+        grid = next((k for k in TAU_GRID_SETTINGS if k in self.body["settings"]), TAU_GRID_SETTINGS[0])
+        self._check(grid, [float(t) if float(t) != int(t) else int(t) for t in taus])
         names = sweep_method_names(self.family, taus)
         records = self._complete(self._sweep_records(tasks, n_seeds, names), tasks, names, n_seeds)
         rows = summarize(records, bootstrap=False)
