@@ -58,21 +58,25 @@ def tau_sweep_figure(rows: Sequence[Mapping[str, Any]], chosen: Mapping[str, flo
     return fig
 
 
-def results_figure(rows: Sequence[Mapping[str, Any]], tasks: Sequence[str], methods: Sequence[str]):
-    """Mean test reward ± SE per task and method (grouped bars)."""
+def results_figure(rows: Sequence[Mapping[str, Any]], tasks: Sequence[str], methods: Sequence[str],
+                   value: str = "reward"):
+    """Mean test ``value`` ± SE per task and method (grouped bars): ``reward`` with its sample
+    SE, or ``success`` with its binomial SE √(p̂(1 − p̂)/n)."""
+    if value not in ("reward", "success"):
+        raise ValueError(f"value must be 'reward' or 'success', got {value!r}")
     plt = _pyplot()
     by = {(r["task"], r["method"]): r for r in rows}
     fig, ax = plt.subplots(figsize=(1.9 * len(tasks) + 2, 3.4))
     width = 0.8 / len(methods)
     x = np.arange(len(tasks))
     for j, m in enumerate(methods):
-        ys = [by[(t, m)]["reward"] if (t, m) in by else np.nan for t in tasks]
-        es = [by[(t, m)]["reward_se"] if (t, m) in by else 0 for t in tasks]
+        ys = [by[(t, m)][value] if (t, m) in by else np.nan for t in tasks]
+        es = [by[(t, m)][f"{value}_se"] if (t, m) in by else 0 for t in tasks]
         ax.bar(x + (j - (len(methods) - 1) / 2) * width, ys, width, yerr=es, capsize=2,
                color=METHOD_COLOURS.get(m), label=m)
     ax.set_xticks(x, [t.replace("-seen-colors", "").replace("-seq", "") for t in tasks], fontsize=7,
                   rotation=15)
-    ax.set_ylabel("mean test reward")
+    ax.set_ylabel(f"mean test {value}")
     ax.set_ylim(0, 1.05)
     ax.legend(fontsize=7, ncol=len(methods), loc="upper center", bbox_to_anchor=(0.5, 1.18))
     fig.tight_layout()
