@@ -426,7 +426,7 @@ def test_the_real_policy_check_counts_tasks_above_the_bar_and_below_the_expert()
 
 @pytest.mark.slow
 def test_the_quick_study_runs_every_stage_on_a_mini_head(mini_run, tmp_path, capsys):
-    """The PerAct-style runner end to end in quick mode (two tasks, one seed each) on the mini
+    """The PerAct-style runner end to end in quick mode (two tasks, a seed or two each) on the mini
     head: shared temperatures, greedy and the expert, the τ sweep, the size study, the committed
     files, and the test stage's compact records with the expert diagnostics."""
     from uanb.evaluate.records import read_compact
@@ -453,10 +453,23 @@ def test_the_quick_study_runs_every_stage_on_a_mini_head(mini_run, tmp_path, cap
     moved = tmp_path / "moved"
     peract_run.run("quick", moved, workers=1, weights=str(tmp_path / "weights" / "peract-mini"), stage="test",
                    records_dir=run_dir / "records")
-    assert (run_dir / "records" / "05_test.jsonl.gz").read_bytes() == committed
     assert json.loads((moved / "taus.json").read_text())["chosen"] == study["taus"]["chosen"]
-    restored = [json.loads(line) for line in (moved / "test.jsonl").read_text().splitlines() if line.strip()]
+    from uanb.evaluate.records import write_compact
+    from uanb.evaluate.store import EpisodeStore
+
+    restored = EpisodeStore(moved / "test.jsonl").records()
     assert len(restored) == len(records)
+    assert write_compact(tmp_path / "again.jsonl.gz", restored).read_bytes() == committed  # recompacts bit for bit
+    from uanb.modes import PERACT_STUDY
+    from uanb.studies.committed import restore_run_state
+    from uanb.studies.keyframe_run import EXPORTED_SETTINGS
+    from uanb.studies.peract import PerActStudy
+
+    other = {**{k: PERACT_STUDY["quick"][k] for k in EXPORTED_SETTINGS}, "taus_cm": [2, 5]}
+    fresh = PerActStudy(tmp_path / "other", weights=str(tmp_path / "weights" / "peract-mini"))
+    with pytest.raises(ValueError, match="nothing is restored"):
+        restore_run_state(fresh, run_dir / "records", "05", other, list(TASKS))
+    assert not (tmp_path / "other" / "taus.json").exists()
     said = capsys.readouterr().out
     assert "restored from the committed files" in said and f"{len(records)} test episodes" in said
     assert "already complete, resuming" in said

@@ -63,7 +63,7 @@ def _study_for_notebook(mode: str, names: tuple[str, ...] | None = None,
     return {k: s[k] for k in (names or tuple(s))}
 
 
-#: Where notebooks 04 and 07 take the study from: ``live`` runs it (resumably, in ``run_dir``),
+#: Where notebooks 04, 05 and 07 take the study from: ``live`` runs it (resumably, in ``run_dir``),
 #: ``committed`` reads the committed records and fits in ``records_dir``
 #: (:mod:`uanb.studies.committed`); ``reproduce --rerun`` turns paper mode live.
 STUDY_SOURCE: dict[str, dict[str, str]] = {

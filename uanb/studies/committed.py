@@ -98,13 +98,15 @@ def export(study: Study, dest: str | os.PathLike[str], prefix: str, tasks: Seque
     return p
 
 
-def restore_run_state(study: Study, dest: str | os.PathLike[str], prefix: str) -> list[str]:
+def restore_run_state(study: Study, dest: str | os.PathLike[str], prefix: str, settings: Mapping[str, Any],
+                      tasks: Sequence[str]) -> list[str]:
     """Give a run directory that lost its state (a run moved to another machine) what its test
     stage needs from the committed files of the same checkpoint: the chosen τ (``taus.json``),
     every temperature fit (the calibration store) and the test episodes committed so far (the
     test store; a compact record keeps all that the tables read and recompacts to the same
     bytes). Only what is missing is written; returns what was restored. ValueError when the
-    committed files are of another checkpoint: their τ and temperatures must not be reused."""
+    committed files are of another checkpoint, other ``settings`` (the exported ones: demo
+    counts, τ grid) or other ``tasks``: their τ and temperatures must not be reused."""
     p = paths(dest, prefix)
     if not p["study"].is_file():
         return []
@@ -113,6 +115,10 @@ def restore_run_state(study: Study, dest: str | os.PathLike[str], prefix: str) -
     if body["checkpoint_hash"] != checkpoint:
         raise ValueError(f"the committed study in {dest} is of checkpoint {body['checkpoint_hash'][:16]}, this run's "
                          f"head is {checkpoint[:16]}: nothing is restored from it")
+    wanted = json.loads(json.dumps(dict(settings)))
+    if body["settings"] != wanted or body["tasks"] != list(tasks):
+        raise ValueError(f"the committed study in {dest} ran {body['tasks']} with {body['settings']}, this run "
+                         f"{list(tasks)} with {wanted}: nothing is restored from it")
     restored = []
     taus_file = study.run_dir / "taus.json"
     if not taus_file.is_file():

@@ -101,6 +101,7 @@ class KeyframeRun(StudyRun):
         self.weights, self.workers = weights, workers
         self.study = spec.study_class(self.run_dir, weights=weights, workers=workers)
         self.tasks = list(self.s["tasks"] or self.st.TASKS)
+        self.validation_tasks = list(self.tasks)  # the sweep's; the test may run a pre-registered subset
         self.paper_tasks = [t for t in self.tasks if t in self.st.PAPER_TASKS]
         self.n_test, self.test_chunk = int(self.s["n_test"]), int(self.s["test_chunk"])
 
@@ -154,7 +155,7 @@ class KeyframeRun(StudyRun):
         if not taus_file.is_file():
             raise RuntimeError(f"no {taus_file}: run the validate stage first")
         stored = json.loads(taus_file.read_text())
-        if stored["tasks"] != self.tasks or stored["validation_seeds"] != self.s["n_validation"]:
+        if stored["tasks"] != self.validation_tasks or stored["validation_seeds"] != self.s["n_validation"]:
             raise RuntimeError(f"{taus_file} holds a sweep of {stored['tasks']} on {stored['validation_seeds']} "
                                f"seeds, not this mode's; run the validate stage again")
         return (self.study.family.final_taus(stored["chosen"]),
@@ -172,7 +173,8 @@ class KeyframeRun(StudyRun):
         if self.split == "test" and path.is_file():
             registered = json.loads(path.read_text(encoding="utf-8"))["plan"]["seeds"]
             self.tasks = [t for t in self.tasks if t in registered]
-        for what in restore_run_state(self.study, self.records_dir, self.records_prefix):
+        for what in restore_run_state(self.study, self.records_dir, self.records_prefix,
+                                      {k: self.s[k] for k in EXPORTED_SETTINGS}, self.validation_tasks):
             self.stage(f"restored from the committed files in {self.records_dir}: {what}")
         super().test(max_hours, preregistration)
 

@@ -132,8 +132,8 @@ def real_policy_check(greedy_records: Sequence[Mapping[str, Any]], expert_rows: 
                       paper_tasks: Sequence[str]) -> dict[str, Any]:
     """Greedy's validation success per task (± binomial SE) beside the expert's on the same seeds,
     and the verdict: ``real`` when at least :data:`REAL_POLICY` ["tasks"] of ``paper_tasks`` reach
-    the success bar on enough episodes, else ``weak``, with the tasks at the weak bar (on which
-    the study then runs)."""
+    the success bar on enough episodes, else ``weak``, with ``paper_tasks`` at the weak bar
+    (``weak_tasks``; :func:`study_tasks` adds the tasks reported apart that reach it)."""
     from ..evaluate.summary import binomial_se
 
     expert = {r["task"]: r for r in expert_rows}
@@ -190,6 +190,11 @@ def claims(paired: Sequence[Mapping[str, Any]], temperatures: Mapping[str, Mappi
     the held-out neighbourhood ECE of ``head`` falls on most tasks with disjoint intervals; 5 when
     Spearman's ρ of maximum entropy against gain has an interval above 0."""
     by = {(r["method"], r["baseline"]): r for r in paired}
+    needed = [(primary, "greedy"), (uncalibrated, "greedy"), (primary, uncalibrated)]
+    missing = [f"{m} vs {b}" for m, b in needed if (m, b) not in by]
+    missing += [f"the temperature of {t}" for t in tasks if head not in temperatures.get(t, {})]
+    if not tasks or missing:
+        raise ValueError(f"the claims need tasks and every comparison and temperature; missing: {missing or 'tasks'}")
 
     def test(method: str, base: str) -> tuple[str, str]:
         r = by[(method, base)]
@@ -211,6 +216,7 @@ def claims(paired: Sequence[Mapping[str, Any]], temperatures: Mapping[str, Mappi
                 "evidence": f"T > 1 on {len(hot)} of {len(t)} tasks (T from {min(t.values()):.2f} to "
                             f"{max(t.values()):.2f}; the paper's 2.6–6.9); {e_t1}; {e_cal}"}
     held = {(r["task"], r["temperature"]): r for r in held_rows if r["head"] == head and r["task"] in tasks}
+    held = {k: v for k, v in held.items() if (k[0], "T=1") in held and (k[0], "fitted") in held}  # both T or neither
     falls = [k for k in tasks if (k, "fitted") in held and _disjoint_below(
         held[(k, "fitted")]["ece_neighbourhood_ci"], held[(k, "T=1")]["ece_neighbourhood_ci"])]
     lower = [k for k in tasks if (k, "fitted") in held and
