@@ -185,11 +185,11 @@ class KeyframeRun(StudyRun):
         from .peract_analysis import REAL_POLICY, real_policy_check, study_tasks
 
         checkpoint = self.study.policy.checkpoint_hash
-        greedy = [r for r in self.study.greedy_episodes(self.tasks, self.s["n_greedy"], temperatures)
+        greedy = [r for r in self.study.greedy_episodes(self.validation_tasks, self.s["n_greedy"], temperatures)
                   if r.get("checkpoint_hash") == checkpoint]
-        check = real_policy_check(greedy, self.study.expert_rows(self.tasks, self.s["n_greedy"]),
+        check = real_policy_check(greedy, self.study.expert_rows(self.validation_tasks, self.s["n_greedy"]),
                                   self.st.PAPER_TASKS)
-        return {**check, "bar": dict(REAL_POLICY), "test_tasks": study_tasks(check, self.tasks)}
+        return {**check, "bar": dict(REAL_POLICY), "test_tasks": study_tasks(check, self.validation_tasks)}
 
     def preregister(self, path: str | os.PathLike[str] | None = None) -> Path:
         from ..sim import splits
