@@ -67,11 +67,17 @@ CONFIGS: dict[str, KeyframeTrainConfig] = {
     # (close_jar, meat_off_grill, open_drawer; 50 demonstrations each, 10 validation each; 400
     # augmented steps of batch 4, one thread, bf16): validation loss 10.85 at lr 1e-3 (translation
     # 7.71 nats; uniform over a 128² view is 9.70, the Gaussian target's own entropy ≈ 3.6),
-    # 11.88 at 3e-4, 11.57 at 3e-3. The pilots took 0.75–0.79 CPU-seconds per step, evaluations
+    # 11.88 at 3e-4, 11.57 at 3e-3. The pilots (bf16, on a CPU with native bf16 kernels) took
+    # 0.75–0.79 CPU-seconds per step, evaluations
     # included (110 keyframes every 200 steps, the same share as 544 every 1000), so 15 000 steps
-    # are estimated at ≈ 3.2 CPU-hours, within the cap of 4 (20 000 would not fit). Plateau rule
-    # and stopping as the voxel head.
-    "rvt-rlbench11": KeyframeTrainConfig(steps=15_000, batch=4, lr=1e-3, warmup=200, eval_every=1000),
+    # were estimated at ≈ 3.2 CPU-hours, within the cap of 4. Plateau rule and stopping as the
+    # voxel head. The machine that trained it (AMD EPYC, AVX2 without AVX-512 BF16 or AMX) has no
+    # native bf16 kernels: there a bf16 step of batch 4 took 19–20 CPU-s against 1.43 in fp32, so
+    # the head trains in fp32 (and its policy runs in fp32, the precision it was trained in). In
+    # fp32 a step takes 1.43 CPU-s on one thread (0.89 s wall, 1.74 CPU-s on two) and an
+    # evaluation of the 544 validation keyframes 119 CPU-s; the cap of 4 CPU-hours then holds
+    # 7000 steps on two threads (≈ 3.7 CPU-hours with the evaluations) — 15 000 would need ≈ 7.8.
+    "rvt-rlbench11": KeyframeTrainConfig(steps=7_000, batch=4, lr=1e-3, warmup=200, eval_every=1000, bf16=False),
 }
 DEFAULT_NAME = "rvt-rlbench11"
 
