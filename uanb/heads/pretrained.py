@@ -65,9 +65,19 @@ def load_cliport(name: str = DEFAULT_CLIPORT,
     return head.eval()
 
 
-def cliport_policy(name: str = DEFAULT_CLIPORT, bf16: bool = True) -> CLIPortPolicy:
-    """A :class:`CLIPortPolicy` over the committed weights (picklable via this module function)."""
-    return CLIPortPolicy(load_cliport(name), bf16=bf16, name=f"CLIPort-style head ({name})")
+def inference_bf16(bf16: bool | None, name: str, directory: str | os.PathLike[str] | None = None) -> bool:
+    """Whether a policy over the weights ``name`` runs in bf16 autocast: ``bf16`` when given,
+    else the precision the weights were trained in (their provenance's ``config["bf16"]``), so
+    an fp32-trained head is never run in bf16 by default. Episodes record which one ran."""
+    if bf16 is not None:
+        return bool(bf16)
+    return bool(provenance(name, directory).get("config", {}).get("bf16", True))
+
+
+def cliport_policy(name: str = DEFAULT_CLIPORT, bf16: bool | None = None) -> CLIPortPolicy:
+    """A :class:`CLIPortPolicy` over the committed weights (picklable via this module function);
+    ``bf16`` None: the precision they were trained in (:func:`inference_bf16`)."""
+    return CLIPortPolicy(load_cliport(name), bf16=inference_bf16(bf16, name), name=f"CLIPort-style head ({name})")
 
 
 def _checked_file(name: str, directory: Path, info: dict[str, Any]) -> Path:
@@ -110,13 +120,15 @@ def load_peract(name: str = DEFAULT_PERACT, directory: str | os.PathLike[str] | 
     return _load_keyframe_head(PerActHead, name, directory, "peract")
 
 
-def peract_policy(name: str = DEFAULT_PERACT, bf16: bool = True):
+def peract_policy(name: str = DEFAULT_PERACT, bf16: bool | None = None):
     """A :class:`~uanb.heads.peract.PerActPolicy` over the committed weights ``name``, or over
-    ``directory/name`` when ``name`` holds a folder (picklable via this function)."""
+    ``directory/name`` when ``name`` holds a folder (picklable via this function); ``bf16``
+    None: the precision they were trained in (:func:`inference_bf16`)."""
     from .peract import PerActPolicy
 
     base, directory = _split(name)
-    return PerActPolicy(load_peract(base, directory), bf16=bf16, name=f"PerAct-style head ({base})")
+    return PerActPolicy(load_peract(base, directory), bf16=inference_bf16(bf16, base, directory),
+                        name=f"PerAct-style head ({base})")
 
 
 def load_rvt(name: str = DEFAULT_RVT, directory: str | os.PathLike[str] | None = None):
@@ -126,11 +138,13 @@ def load_rvt(name: str = DEFAULT_RVT, directory: str | os.PathLike[str] | None =
     return _load_keyframe_head(RVTHead, name, directory, "rvt")
 
 
-def rvt_policy(name: str = DEFAULT_RVT, bf16: bool = True, calibration_target: str = "gaussian"):
+def rvt_policy(name: str = DEFAULT_RVT, bf16: bool | None = None, calibration_target: str = "gaussian"):
     """An :class:`~uanb.heads.rvt.RVTPolicy` over the committed weights ``name`` (or
-    ``directory/name``), picklable via this function."""
+    ``directory/name``), picklable via this function; ``bf16`` None: the precision they were
+    trained in (:func:`inference_bf16`)."""
     from .rvt import RVTPolicy
 
     base, directory = _split(name)
-    return RVTPolicy(load_rvt(base, directory), bf16=bf16, name=f"RVT-style head ({base})",
+    return RVTPolicy(load_rvt(base, directory), bf16=inference_bf16(bf16, base, directory),
+                     name=f"RVT-style head ({base})",
                      calibration_target=calibration_target)

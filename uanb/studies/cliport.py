@@ -100,7 +100,7 @@ def final_methods(taus: dict[str, float]) -> list[Method]:
     return CLIPORT.final_methods(taus)
 
 
-def policy_factory(name: str | None = None, bf16: bool = True) -> Callable[[], Any]:
+def policy_factory(name: str | None = None, bf16: bool | None = None) -> Callable[[], Any]:
     """A picklable factory of the committed head's policy (for the engine's workers)."""
     from ..heads.pretrained import DEFAULT_CLIPORT, cliport_policy
 
@@ -137,7 +137,7 @@ class CLIPortStudy(Study):
     """The CLIPort-style head's study in one run directory (see :class:`uanb.studies.pipeline.Study`)."""
 
     def __init__(self, run_dir: str | os.PathLike[str] | None = None, weights: str | None = None,
-                 workers: int | None = None, bf16: bool = True, progress: bool = True) -> None:
+                 workers: int | None = None, bf16: bool | None = None, progress: bool = True) -> None:
         super().__init__(CLIPORT, run_dir, weights or _default_weights(), workers, bf16, progress)
 
     def landings(self, task: str, n_seeds: int, temperatures: dict[str, float], taus_px: Sequence[float],

@@ -178,7 +178,7 @@ class CommittedStudy(Study):
         self.family = family
         self.run_dir = Path(dest)  # read only: nothing of this class writes there
         self.weights = self.body["weights"]
-        self.workers, self.bf16, self.progress = None, True, progress
+        self.workers, self.bf16, self.progress = None, None, progress  # as the weights were trained
         self._policy = None
         self._records: dict[str, list[dict[str, Any]]] = {}
 

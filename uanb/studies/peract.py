@@ -77,7 +77,7 @@ def ua_method(variant: str, tau_cm: float, name: str | None = None) -> Method:
                   divide_probabilities=variant == "authors_division", **SPARSE_SETTINGS)
 
 
-def policy_factory(name: str | None = None, bf16: bool = True) -> Callable[[], Any]:
+def policy_factory(name: str | None = None, bf16: bool | None = None) -> Callable[[], Any]:
     """A picklable factory of the committed (or ``directory/name``) head's policy."""
     from ..heads.pretrained import DEFAULT_PERACT, peract_policy
 
@@ -112,5 +112,5 @@ class PerActStudy(Study):
     """The PerAct-style head's study in one run directory (see :class:`uanb.studies.pipeline.Study`)."""
 
     def __init__(self, run_dir: str | os.PathLike[str] | None = None, weights: str | None = None,
-                 workers: int | None = None, bf16: bool = True, progress: bool = True) -> None:
+                 workers: int | None = None, bf16: bool | None = None, progress: bool = True) -> None:
         super().__init__(PERACT, run_dir, weights, workers, bf16, progress)

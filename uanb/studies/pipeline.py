@@ -559,7 +559,7 @@ class Study:
     """
 
     def __init__(self, family: StudyFamily, run_dir: str | os.PathLike[str] | None = None,
-                 weights: str | None = None, workers: int | None = None, bf16: bool = True,
+                 weights: str | None = None, workers: int | None = None, bf16: bool | None = None,
                  progress: bool = True) -> None:
         self.family = family
         self.run_dir = Path(run_dir or default_run_dir(family.name))

@@ -74,7 +74,7 @@ def ua_method(variant: str, tau_cm: float, name: str | None = None) -> Method:
     return ua(tau_metres(tau_cm), calibrated=v.calibrated, heads=v.heads, metric="l2", name=label)
 
 
-def policy_factory(name: str | None = None, bf16: bool = True) -> Callable[[], Any]:
+def policy_factory(name: str | None = None, bf16: bool | None = None) -> Callable[[], Any]:
     """A picklable factory of the committed (or ``directory/name``) head's policy."""
     from ..heads.pretrained import DEFAULT_RVT, rvt_policy
 
@@ -99,7 +99,7 @@ class RVTStudy(Study):
     """The RVT-style head's study in one run directory (see :class:`uanb.studies.pipeline.Study`)."""
 
     def __init__(self, run_dir: str | os.PathLike[str] | None = None, weights: str | None = None,
-                 workers: int | None = None, bf16: bool = True, progress: bool = True,
+                 workers: int | None = None, bf16: bool | None = None, progress: bool = True,
                  calibration_target: str = "gaussian") -> None:
         super().__init__(RVT, run_dir, weights, workers, bf16, progress)
         self.calibration_target = calibration_target

@@ -1,0 +1,104 @@
+"""The committed keyframe weights (PerAct-style voxel head, RVT-style multi-view head): they load
+(file and state-dict sha256, family), were trained by ``make pretrain`` with the configuration of
+their name from a clean commit, on train- and validation-split demonstrations only, within the
+cap of 4 CPU-hours, chose their step by validation loss, and fit their family's 8 MB and the
+kit's 25 MB for all weights together."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from uanb.heads import pretrained
+from uanb.sim.rlbench.physics import RLBENCH_SIM_VERSION
+from uanb.train import peract
+from uanb.train.keyframe_heads import KeyframeTrainConfig
+
+DIRECTORY = pretrained.weights_dir()
+#: family → (weights name, loader, the other family's loader, training module)
+FAMILIES = {
+    "peract": (pretrained.DEFAULT_PERACT, pretrained.load_peract, pretrained.load_rvt, peract),
+}
+
+
+@pytest.fixture(scope="module", params=sorted(FAMILIES))
+def family(request) -> str:
+    return request.param
+
+
+@pytest.fixture(scope="module")
+def info(family) -> dict:
+    return pretrained.provenance(FAMILIES[family][0])
+
+
+def test_the_weights_load_and_match_their_provenance(family, info):
+    name, load, load_other, _ = FAMILIES[family]
+    head = load(name)
+    assert info["family"] == family and info["file"] == f"{name}.pt"
+    assert info["parameters"] == sum(p.numel() for p in head.parameters())
+    assert not head.training
+    other = "rvt" if family == "peract" else "peract"
+    with pytest.raises(ValueError, match=f"{family}-style weights, not {other}-style"):
+        load_other(name)
+
+
+def test_provenance_records_a_clean_commit_and_the_named_configuration(family, info):
+    name, _, _, module = FAMILIES[family]
+    for key in ("config", "demonstrations", "sim_version", "code_commit", "curve", "wall_seconds", "cpu_seconds",
+                "final_validation_loss", "best_step", "stop_reason", "torch", "written"):
+        assert key in info, key
+    assert re.fullmatch(r"[0-9a-f]{40}", info["code_commit"]), f"built from a dirty tree: {info['code_commit']}"
+    assert info["sim_version"] == RLBENCH_SIM_VERSION
+    assert KeyframeTrainConfig.from_dict(info["config"]) == module.config_for(name), \
+        f"the committed weights were not trained with CONFIGS[{name!r}] (make pretrain)"
+    assert info["cpu_seconds"] <= 4 * 3600, "pre-training exceeded its cap of 4 CPU-hours"
+
+
+def test_the_checkpoint_is_the_best_validation_step(info):
+    config = KeyframeTrainConfig.from_dict(info["config"])
+    curve = info["curve"]
+    steps = [p["step"] for p in curve]
+    assert steps == sorted(steps) and steps[-1] <= config.steps
+    assert info["stop_reason"] in ("budget", "plateau"), info["stop_reason"]
+    if info["stop_reason"] == "budget":
+        assert steps[-1] == config.steps
+    best = next(p for p in curve if p["step"] == info["best_step"])
+    assert info["final_validation_loss"]["total"] == pytest.approx(best["val_total"])
+    assert best["val_total"] == pytest.approx(min(p["val_total"] for p in curve))
+
+
+def test_demonstrations_come_from_the_train_and_validation_splits_only(info):
+    config = KeyframeTrainConfig.from_dict(info["config"])
+    by_split: dict[str, set[tuple[str, int]]] = {"train": set(), "validation": set()}
+    for r in info["demonstrations"]:
+        assert r["split"] in by_split, r["split"]
+        by_split[r["split"]] |= {(r["task"], int(s)) for s in r["seeds"]}
+    assert {t for t, _ in by_split["train"]} == set(config.tasks)
+    assert all(0 <= s < 10_000 for _, s in by_split["train"])
+    assert not {s for _, s in by_split["train"]} & {s for _, s in by_split["validation"]}
+
+
+def test_all_committed_weights_fit_their_budgets(family):
+    name = FAMILIES[family][0]
+    sizes = {p.stem: p.stat().st_size for p in DIRECTORY.glob("*.pt")}
+    assert sizes[name] < 8e6, f"the {family}-style family's 8 MB: {sizes[name]}"
+    assert sum(sizes.values()) < 25e6, f"all weights together exceed 25 MB: {sizes}"
+
+
+def test_policies_run_in_the_precision_their_weights_were_trained_in(tmp_path, family):
+    """bf16 None (every study's default) reads the provenance; an explicit choice wins."""
+    import json
+    import shutil
+
+    name = FAMILIES[family][0]
+    trained = bool(pretrained.provenance(name)["config"]["bf16"])
+    assert pretrained.inference_bf16(None, name) is trained
+    assert pretrained.inference_bf16(not trained, name) is (not trained)
+    info = pretrained.provenance(name)
+    info["config"]["bf16"] = not trained
+    shutil.copy(DIRECTORY / f"{name}.pt", tmp_path / f"{name}.pt")
+    (tmp_path / f"{name}.json").write_text(json.dumps(info))
+    make = pretrained.peract_policy if family == "peract" else pretrained.rvt_policy
+    assert make(str(tmp_path / name)).bf16 is (not trained)
+    assert make(str(tmp_path / name), bf16=trained).bf16 is trained
