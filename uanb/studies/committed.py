@@ -263,6 +263,11 @@ class CommittedStudy(Study):
     def expert_rows(self, tasks: Sequence[str], n_seeds: int) -> list[dict[str, Any]]:
         return [r for r in self._extra("expert_rows", n_seeds=n_seeds) if r["task"] in tasks]
 
+    def target_comparison(self, tasks: Sequence[str], n_calibration: int) -> list[dict[str, Any]]:
+        """The committed Gaussian- against one-hot-target temperatures (the RVT-style study's
+        :meth:`~uanb.studies.rvt.RVTStudy.target_comparison`)."""
+        return [r for r in self._extra("target_comparison", n_calibration=n_calibration) if r["task"] in tasks]
+
     def heldout_rows(self, tasks: Sequence[str], n_calibration: int, n_holdout: int) -> list[dict[str, Any]]:
         """Held-out ECE, NLL and Brier (with bootstrap intervals) of ``tasks``, recomputed from the
         committed held-out tables (:func:`~uanb.studies.pipeline.heldout_metrics`), as a live study does."""

@@ -143,6 +143,9 @@ class KeyframeRun(StudyRun):
         self.stage("committed files")
         extras = {"expert_rows": {"arguments": {"n_seeds": self.s["n_greedy"]},
                                   "rows": self.study.expert_rows(self.tasks, self.s["n_greedy"])}}
+        own = getattr(self.study, "export_extras", None)  # a family's own tables (RVT: the target comparison)
+        if own is not None:
+            extras |= own(self.tasks, {k: self.s[k] for k in EXPORTED_SETTINGS})
         files = export(self.study, self.records_dir, self.records_prefix, self.tasks, self.tasks,
                        {k: self.s[k] for k in EXPORTED_SETTINGS}, extras)
         self.stage(f"committed files written: {', '.join(str(f) for k, f in files.items() if k != 'test')}")

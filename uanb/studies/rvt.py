@@ -22,10 +22,12 @@ What is RVT's, as the paper and the authors' code ran it:
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from functools import partial
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from ..evaluate import Method, gaussian, ua
 from ..heads.peract import GRIDS as VOXEL_GRIDS
@@ -39,6 +41,7 @@ from .pipeline import default_run_dir as _family_run_dir
 
 TASKS: tuple[str, ...] = tuple(task_names())
 PAPER_TASKS: tuple[str, ...] = tuple(t for t in PERACT_TASKS if t in TASKS)
+SEPARATE_TASKS: tuple[str, ...] = tuple(t for t in TASKS if t not in PAPER_TASKS)
 #: the authors' kernel, in cells on every head it blurs: σ = 3, a 3 × 3 (views) or width-3 (rotations) window
 AUTHORS_SIGMA_CELLS = 3.0
 AUTHORS_RADIUS = 1
@@ -111,3 +114,44 @@ class RVTStudy(Study):
         from ..heads.pretrained import DEFAULT_RVT, rvt_policy
 
         return partial(rvt_policy, self.weights or DEFAULT_RVT, self.bf16, self.calibration_target)
+
+    def one_hot_study(self) -> "RVTStudy":
+        """The same head calibrated against one-hot targets, in its own run directory beside
+        this one (``<run_dir>-onehot``: a run directory holds one kind of target)."""
+        return RVTStudy(self.run_dir.with_name(self.run_dir.name + "-onehot"), weights=self.weights,
+                        workers=self.workers, bf16=self.bf16, progress=self.progress, calibration_target="one_hot")
+
+    def target_comparison(self, tasks: Sequence[str], n_calibration: int) -> list[dict[str, Any]]:
+        """Per task the shared temperature fitted on the first ``n_calibration`` calibration
+        demonstrations with the translation's loss against RVT's Gaussian target heatmap
+        (σ = 1.5 px, this study's) and against a one-hot target (the expert's pixel per view),
+        and the translation's mean per-view NLL (nats) at T = 1 and at each fitted T."""
+        if self.calibration_target != "gaussian":
+            raise ValueError("the comparison is made from the Gaussian-target study")
+        other = self.one_hot_study()
+        t_gauss, fits_gauss = self.temperatures(tasks, n_calibration)
+        t_one, fits_one = other.temperatures(tasks, n_calibration)
+        rows = []
+        for task in tasks:
+            g, o = fits_gauss[task]["translation"], fits_one[task]["translation"]
+            rows.append({"task": task, "T_gaussian": float(t_gauss[task]["translation"]),
+                         "T_one_hot": float(t_one[task]["translation"]),
+                         "nll_gaussian_T1": float(g["nll_before"]), "nll_gaussian_fitted": float(g["nll_after"]),
+                         "nll_one_hot_T1": float(o["nll_before"]), "nll_one_hot_fitted": float(o["nll_after"])})
+        return rows
+
+    def export_extras(self, tasks: Sequence[str], settings: Mapping[str, Any]) -> dict[str, Any]:
+        """The RVT study's own committed tables: :meth:`target_comparison` on the study's
+        calibration demonstrations."""
+        n = int(settings["n_calibration"])
+        return {"target_comparison": {"arguments": {"n_calibration": n}, "rows": self.target_comparison(tasks, n)}}
+
+
+def target_shift(rows: Sequence[Mapping[str, Any]]) -> dict[str, float]:
+    """Summary of :meth:`RVTStudy.target_comparison`'s rows: the median ratio T(one-hot) /
+    T(Gaussian) and on how many tasks the two targets disagree on the direction (T above or
+    below 1)."""
+    ratio = [r["T_one_hot"] / r["T_gaussian"] for r in rows]
+    flips = sum((r["T_one_hot"] > 1) != (r["T_gaussian"] > 1) for r in rows)
+    return {"median_ratio": float(np.median(ratio)) if ratio else float("nan"), "direction_flips": int(flips),
+            "tasks": len(rows)}
