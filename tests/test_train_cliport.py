@@ -446,3 +446,32 @@ def test_pretrain_subcommand_forwards_its_options(monkeypatch, tmp_path):
     monkeypatch.setattr(cliport, "pretrain", lambda **kw: calls.append(kw))
     assert cli.main(["pretrain"]) == 0
     assert calls == [{"name": cliport.DEFAULT_NAME, "run_dir": None, "workers": 2, "stop_after_seconds": None}]
+
+
+def test_a_process_killed_between_evaluations_keeps_its_cpu_time_in_the_checkpoint(tmp_path):
+    """Every checkpoint holds the CPU time so far: a run killed before its first evaluation
+    resumes with that time counted (the cap of a head's pre-training counts every CPU-second)."""
+    from uanb.train.loop import train_loop
+
+    cfg = dataclasses.replace(MINI, steps=50, eval_every=50, checkpoint_seconds=0.0)
+    head = torch.nn.Linear(64, 1)
+
+    class Killed(Exception):
+        pass
+
+    def sample(rng):
+        if sample.calls == 5:
+            raise Killed
+        sample.calls += 1
+        x = torch.from_numpy(rng.standard_normal((256, 64)).astype("float32"))
+        for _ in range(20):  # some CPU work per step
+            x = torch.tanh(x @ torch.eye(64))
+        return x
+
+    sample.calls = 0
+    with pytest.raises(Killed):
+        train_loop(cfg, head, tmp_path, sample, lambda h, x: {"total": h(x).pow(2).mean()},
+                   lambda h: {"total": 0.0}, log=lambda line: None)
+    state = torch.load(tmp_path / "checkpoint.pt", map_location="cpu", weights_only=False)
+    assert state["step"] >= 4 and state["curve"] == []
+    assert state["plateau"]["cpu"] > 0, "the CPU time before the kill was not kept"

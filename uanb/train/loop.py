@@ -167,6 +167,12 @@ def train_loop(config: Any, head: torch.nn.Module, run_dir: str | os.PathLike[st
         log(f"resumed at step {step} ({elapsed / 60:.1f} min trained so far)")
 
     def save(parts: bool = False) -> None:
+        # the CPU time so far goes into the state, so a process killed between evaluations loses
+        # at most the CPU time since its last save (the work it redoes after resuming)
+        nonlocal cpu_start
+        now_cpu = time.process_time()
+        plateau["cpu"] += now_cpu - cpu_start
+        cpu_start = now_cpu
         tmp = ckpt_path.with_suffix(".tmp")
         state = {"config": config.to_dict(), "model": head.state_dict(), "optimizer": opt.state_dict(),
                  "step": step, "curve": curve, "best": best, "elapsed": elapsed, "window": window,
@@ -204,8 +210,9 @@ def train_loop(config: Any, head: torch.nn.Module, run_dir: str | os.PathLike[st
             head.train()
             w = np.mean(window, axis=0)
             window = []
-            plateau["cpu"] += time.process_time() - cpu_start
-            cpu_start = time.process_time()
+            save_cpu = time.process_time()
+            plateau["cpu"] += save_cpu - cpu_start
+            cpu_start = save_cpu
             point = {"step": step, **{f"train_{n}": float(v) for n, v in zip(names, w)},
                      **{f"val_{n}": float(val[n]) for n in names if n in val}, "val_total": val["total"],
                      "lr": learning_rate(config, step - 1, plateau["decays"]), "minutes": elapsed / 60,
@@ -239,7 +246,6 @@ def train_loop(config: Any, head: torch.nn.Module, run_dir: str | os.PathLike[st
             last_save = now
         if stop_after_seconds is not None and time.perf_counter() - session_start > stop_after_seconds:
             elapsed += time.perf_counter() - start
-            plateau["cpu"] += time.process_time() - cpu_start
             save(parts=True)
             log(f"stopped after {stop_after_seconds:.0f} s at step {step}; run again to resume")
             interrupted = True
