@@ -211,3 +211,20 @@ def test_unknown_modes_and_notebooks_are_refused() -> None:
         modes.notebook_parameters("99_missing", "quick")
     with pytest.raises(ValueError, match="valid modes"):
         cliport_run.settings("fast")
+
+
+def test_paper_mode_skips_a_notebook_whose_committed_study_is_missing_and_says_why(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    spec = NotebookSpec(name="00_tiny", path=tmp_path / "never-run.ipynb",
+                        parameters={"quick": {}, "paper": {"source": "committed"}}, figures=("00_fig.png",),
+                        paper_cost="run its study first", paper_requires=("figures/paper/00_nowhere.json",))
+    assert spec.missing_for_paper(tmp_path) == ["figures/paper/00_nowhere.json"]
+    code = reproduce.main(["--mode", "paper"], manifest=(spec,), figures_root=tmp_path / "f",
+                          runs_root=tmp_path / "r", log_progress=False)
+    out = capsys.readouterr().out
+    assert code == 0 and "SKIPPED" in out and "figures/paper/00_nowhere.json" in out and "run its study" in out
+    assert "skipped (their studies' committed files are missing): 00_tiny" in out
+    (tmp_path / "figures" / "paper").mkdir(parents=True)
+    (tmp_path / "figures" / "paper" / "00_nowhere.json").write_text("{}")
+    assert spec.missing_for_paper(tmp_path) == []
+

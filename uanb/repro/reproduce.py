@@ -42,10 +42,18 @@ class NotebookSpec:
     path: Path | None = None  # defaults to notebooks/<name>.ipynb
     #: why paper mode cannot run inside the test budget (None: it can)
     paper_cost: str | None = None
+    #: files (from the repository root) that paper mode reads from the committed study; while
+    #: one is missing, a paper reproduction skips the notebook and says why
+    paper_requires: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.path is None:
             object.__setattr__(self, "path", Path("notebooks") / f"{self.name}.ipynb")
+
+    def missing_for_paper(self, root: Path | None = None) -> list[str]:
+        """The :attr:`paper_requires` files not in the checkout at ``root`` (default: this one)."""
+        base = root or repo_root()
+        return [f for f in self.paper_requires if not (base / f).is_file()]
 
     def resolved_path(self) -> Path:
         """Absolute notebook path (relative paths are taken from the repository root)."""
@@ -68,6 +76,15 @@ PERACT_STUDY_COST = ("paper mode reads the PerAct-style study's committed record
                      "itself (25 calibration demonstrations, a τ sweep and 100 test episodes per task and method) "
                      "takes CPU hours: run it with `python -m uanb.studies.peract_run`, then "
                      "`make reproduce MODE=paper`")
+
+#: why notebook 06 cannot run its study inside the test budget
+RVT_STUDY_COST = ("paper mode reads the RVT-style study's committed records (figures/paper/06_*); the study "
+                  "itself (25 calibration demonstrations, a τ sweep and 100 test episodes per task and method) "
+                  "takes CPU hours: run it with `python -m uanb.studies.rvt_run`, then "
+                  "`make reproduce MODE=paper`")
+#: what notebook 06's paper mode reads (:class:`uanb.studies.committed.CommittedStudy`)
+RVT_STUDY_FILES = tuple(f"figures/paper/06_{n}" for n in (
+    "preregistration.json", "study.json", "calibration.json", "pairs.npz", "validation.jsonl.gz", "test.jsonl.gz"))
 
 #: the notebooks in order; their quick and paper parameters are :data:`uanb.modes.NOTEBOOK_PARAMETERS`
 MANIFEST: tuple[NotebookSpec, ...] = (
@@ -536,8 +553,16 @@ def main(argv: Sequence[str] | None = None, *, manifest: Sequence[NotebookSpec] 
     runs_dir = Path(runs_root or repo_root() / "runs").resolve() / args.mode
     staging_root = figures_dir / STAGING_NAME
     runs: list[NotebookRun] = []
+    skipped: list[str] = []
     for i, spec in enumerate(specs, start=1):
         print(f"[{i}/{len(specs)}] {spec.name} ({args.mode}) ...", flush=True)
+        missing = spec.missing_for_paper() if args.mode == "paper" and overrides[spec.name].get(
+            "source", "committed") == "committed" else []
+        if missing:
+            skipped.append(spec.name)
+            print(f"    SKIPPED: its study's committed files are not in this checkout yet ({', '.join(missing)}); "
+                  f"{spec.paper_cost or 'run its study first'}", flush=True)
+            continue
         staging = staging_root / spec.name
         if staging.exists():
             shutil.rmtree(staging)
@@ -557,6 +582,8 @@ def main(argv: Sequence[str] | None = None, *, manifest: Sequence[NotebookSpec] 
     with contextlib.suppress(OSError):
         staging_root.rmdir()
     _print_summary(runs)
+    if skipped:
+        print(f"skipped (their studies' committed files are missing): {', '.join(skipped)}")
     print(f"\nFigures and tables: {_display(figures_dir)}  executed notebooks: "
           f"{_display(runs_dir)}")
     if args.mode == "paper" and figures_root is None:  # the committed tables: README quotes them
