@@ -4,14 +4,27 @@ Measured in one run, one torch thread (as each evaluation worker and the pre-tra
 (1) per family, the forward pass of one keyframe and one training step of batch 4 (forward,
 backward, Adam), fp32 and bf16 autocast, with the bf16 / fp32 ratio, each head's architecture
 at random weights and a four-word vocabulary (the committed heads' larger vocabularies add
-embedding rows, not compute); (2) one decoding step of every PerAct-style method (the six heads: softmax at the
-method's T, the selector, the recorded entropy and neighbourhood mass) on the committed head's
-logits for a real first observation, as a ratio to greedy.
+embedding rows, not compute); (2) per family, one decoding step of every method of its study
+(the six heads: softmax at the method's T, the selector — for the RVT-style head on the five
+views with RVT's 3-D recovery — the recorded entropy and neighbourhood mass) on the committed
+head's logits for a real first observation, as a ratio to greedy.
 """
 
 from __future__ import annotations
 
 import argparse
+from collections.abc import Mapping
+from functools import partial
+from typing import Any
+
+
+def _decode(method: Any, temperatures: Mapping[str, float], heads: Mapping[str, Any], grids: Mapping[str, Any]) -> None:
+    """One keyframe's decoding by ``method``: every head in order, as the policy does."""
+    from ..evaluate import Decoder
+
+    d = Decoder(method, temperatures)
+    for h, z in heads.items():
+        d.choose(h, z, grids[h])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -20,17 +33,26 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--tau-cm", type=float, default=5.0)
     parser.add_argument("--temperature", type=float, default=1.5, help="T of the calibrated methods")
+    parser.add_argument("--rvt-weights", default=None, help="RVT-style weights NAME or DIR/NAME (default: committed)")
     args = parser.parse_args(argv)
 
     import torch
 
-    from ..evaluate import Decoder, greedy
+    from ..evaluate import greedy
     from ..heads import peract, rvt
-    from ..heads.pretrained import load_peract
+    from ..heads.pretrained import (
+        DEFAULT_PERACT,
+        DEFAULT_RVT,
+        inference_bf16,
+        load_peract,
+        load_rvt,
+        split_weights_name,
+    )
     from ..heads.timing import median_ms
     from ..sim import splits
     from ..sim.rlbench.registry import make
-    from ..studies import peract as st
+    from ..studies import peract as peract_study
+    from ..studies import rvt as rvt_study
 
     torch.set_num_threads(1)
     rows: list[tuple[str, float, str]] = []
@@ -42,22 +64,21 @@ def main(argv: list[str] | None = None) -> int:
             fp32 = next(k for k in keys if "fp32" in k)
             for k in keys:
                 rows.append((f"{family} {k}", measured[k], f"× {measured[k] / measured[fp32]:.2f} of fp32"))
-    policy = peract.PerActPolicy(load_peract(), bf16=True, memo=False)
-    with make(args.task, observe=("voxels",)) as env:
-        obs, _ = env.reset(seed=splits.validation_seeds("sweep", 1)[0])
-    heads = policy.logits(obs, 0)
-    temps = {h: args.temperature for h in peract.HEADS}
-    methods = [greedy()] + [st.ua_method(v.name, args.tau_cm) for v in st.VARIANTS]
-    decode_ms = {}
-    for m in methods:
-        def decode(method=m) -> None:
-            d = Decoder(method, temps)
-            for h in peract.HEADS:
-                d.choose(h, heads[h], peract.GRIDS[h])
-        decode_ms[m.name] = median_ms(decode, args.repeats)
-    for name, ms in decode_ms.items():
-        rows.append((f"PerAct-style decode ({name}, τ {args.tau_cm:g} cm)", ms,
-                     f"× {ms / decode_ms['greedy']:.2f} of greedy"))
+    peract_policy = peract.PerActPolicy(load_peract(), bf16=inference_bf16(None, DEFAULT_PERACT), memo=False)
+    rvt_name, rvt_dir = split_weights_name(args.rvt_weights or DEFAULT_RVT)
+    rvt_policy = rvt.RVTPolicy(load_rvt(rvt_name, rvt_dir), bf16=inference_bf16(None, rvt_name, rvt_dir), memo=False)
+    for family, policy, study, observe in (("PerAct-style", peract_policy, peract_study, "voxels"),
+                                           ("RVT-style", rvt_policy, rvt_study, "cloud")):
+        with make(args.task, observe=(observe,)) as env:
+            obs, _ = env.reset(seed=splits.validation_seeds("sweep", 1)[0])
+        heads = policy.logits(obs, 0)
+        temps = {h: args.temperature for h in peract.HEADS}
+        methods = [greedy()] + [study.ua_method(v.name, args.tau_cm) for v in study.VARIANTS]
+        decode_ms = {m.name: median_ms(partial(_decode, m, temps, heads, policy.grids), args.repeats)
+                     for m in methods}
+        for name, ms in decode_ms.items():
+            rows.append((f"{family} decode ({name}, τ {args.tau_cm:g} cm)", ms,
+                         f"× {ms / decode_ms['greedy']:.2f} of greedy"))
     width = max(len(r[0]) for r in rows)
     for label, ms, ratio in rows:
         print(f"{label:<{width}} {ms:9.2f} ms   {ratio}")

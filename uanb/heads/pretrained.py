@@ -106,7 +106,7 @@ def _load_keyframe_head(cls: type, name: str, directory: str | os.PathLike[str] 
     return head.eval()
 
 
-def _split(name: str) -> tuple[str, Path | None]:
+def split_weights_name(name: str) -> tuple[str, Path | None]:
     """``name`` or ``directory/name`` → (name, directory or None for the committed folder)."""
     where = Path(name)
     return where.name, (where.parent if str(where.parent) not in ("", ".") else None)
@@ -126,7 +126,7 @@ def peract_policy(name: str = DEFAULT_PERACT, bf16: bool | None = None):
     None: the precision they were trained in (:func:`inference_bf16`)."""
     from .peract import PerActPolicy
 
-    base, directory = _split(name)
+    base, directory = split_weights_name(name)
     return PerActPolicy(load_peract(base, directory), bf16=inference_bf16(bf16, base, directory),
                         name=f"PerAct-style head ({base})")
 
@@ -144,7 +144,7 @@ def rvt_policy(name: str = DEFAULT_RVT, bf16: bool | None = None, calibration_ta
     trained in (:func:`inference_bf16`)."""
     from .rvt import RVTPolicy
 
-    base, directory = _split(name)
+    base, directory = split_weights_name(name)
     return RVTPolicy(load_rvt(base, directory), bf16=inference_bf16(bf16, base, directory),
                      name=f"RVT-style head ({base})",
                      calibration_target=calibration_target)
