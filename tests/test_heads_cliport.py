@@ -234,13 +234,14 @@ def test_bf16_on_a_cpu_without_native_bf16_kernels_warns_that_it_is_slow(monkeyp
     import warnings
 
     from uanb.heads import cliport as hc
+    from uanb.heads import frozen
 
     head = hc.CLIPortHead(seed=0)
     with warnings.catch_warnings():
         warnings.simplefilter("error", hc.SlowBF16Warning)
-        monkeypatch.setattr(hc, "native_bf16", lambda: True)
+        monkeypatch.setattr(frozen, "native_bf16", lambda: True)
         hc.CLIPortPolicy(head, bf16=True)
-        monkeypatch.setattr(hc, "native_bf16", lambda: False)
+        monkeypatch.setattr(frozen, "native_bf16", lambda: False)
         hc.CLIPortPolicy(head, bf16=False)  # fp32 never warns
         with pytest.raises(hc.SlowBF16Warning, match="no native bf16 kernels"):
             hc.CLIPortPolicy(head, bf16=True)

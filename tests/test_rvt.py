@@ -379,3 +379,19 @@ def test_the_quick_study_runs_every_stage_on_a_mini_head(tmp_path):
     assert {r["task"] for r in records} == set(TASKS) and all(r["seed"] >= 12_000 for r in records)
     sweep = {r["method"] for r in read_compact(run_dir / "records" / "06_validation.jsonl.gz")}
     assert {"gaussian_cal@0.78125", "exact_cal@5"} <= sweep
+
+
+def test_the_keyframe_policies_warn_when_bf16_would_run_on_reference_kernels(monkeypatch):
+    import warnings
+
+    from uanb.heads import frozen
+    from uanb.heads.peract import PerActPolicy
+    from uanb.heads.rvt import RVTPolicy
+
+    monkeypatch.setattr(frozen, "native_bf16", lambda: False)
+    for make in (RVTPolicy, PerActPolicy):
+        with pytest.warns(frozen.SlowBF16Warning, match="no native bf16 kernels"):
+            make(seed=0, bf16=True)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", frozen.SlowBF16Warning)
+            make(seed=0, bf16=False)

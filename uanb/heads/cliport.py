@@ -57,7 +57,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import warnings
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -66,7 +65,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from .frozen import FrozenHeadPolicy, state_dict_sha256  # noqa: F401 (state_dict_sha256: re-exported)
+from .frozen import FrozenHeadPolicy, SlowBF16Warning, native_bf16, state_dict_sha256  # noqa: F401 (re-exported)
 from .language import TextEncoder, Tokenizer
 from .timing import median_ms
 
@@ -280,27 +279,6 @@ class CLIPortHead(nn.Module):
         return logits / math.sqrt(self.features * (self.crop // s) ** 2)
 
 
-class SlowBF16Warning(UserWarning):
-    """bf16 autocast was asked for on a CPU without native bf16 kernels."""
-
-
-def native_bf16() -> bool:
-    """Whether oneDNN has native bf16 kernels here (AVX-512 BF16 or AMX), honouring
-    ``ONEDNN_MAX_CPU_ISA``. Without them bf16 convolutions run on reference kernels: on the
-    development machine capped at AVX2, the pick forward took 365 ms in bf16 against 15.6 ms in
-    fp32, the place forward 436 ms against 51 ms."""
-    return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
-
-
-def _warn_if_slow_bf16() -> None:
-    if not native_bf16():
-        warnings.warn("bf16 autocast was requested, but this CPU has no native bf16 kernels (no "
-                      "AVX-512 BF16 or AMX): the head's convolutions will run about 20-40 times "
-                      "slower than in fp32. Pass bf16=False (e.g. CLIPortStudy(..., bf16=False)); "
-                      "episodes then agree with bf16 runs statistically, not bit for bit.",
-                      SlowBF16Warning, stacklevel=3)
-
-
 def _check_input(obs: torch.Tensor) -> None:
     if obs.ndim != 4 or obs.shape[1] != 6:
         raise ValueError(f"obs: expected a (B, 6, H, W) tensor, got shape {tuple(obs.shape)}")
@@ -324,8 +302,6 @@ class CLIPortPolicy(FrozenHeadPolicy):
     def __init__(self, head: CLIPortHead | None = None, seed: int = 0, bf16: bool = False,
                  name: str = "CLIPort-style head", memo: bool = True, memo_places: int = 12) -> None:
         super().__init__(head or CLIPortHead(seed=seed), bf16, name, memo)
-        if self.bf16:
-            _warn_if_slow_bf16()
         self.memo_places = int(memo_places)
 
     def _run(self, fn, *args) -> np.ndarray:

@@ -4,6 +4,7 @@ its checkpoint hash, and a memo of outputs that lives for one (task, seed)."""
 from __future__ import annotations
 
 import hashlib
+import warnings
 from collections import OrderedDict
 from typing import Any
 
@@ -21,6 +22,19 @@ def state_dict_sha256(module: nn.Module) -> str:
     return digest.hexdigest()
 
 
+class SlowBF16Warning(UserWarning):
+    """bf16 autocast was asked for on a CPU without native bf16 kernels."""
+
+
+def native_bf16() -> bool:
+    """Whether oneDNN has native bf16 kernels here (AVX-512 BF16 or AMX), honouring
+    ``ONEDNN_MAX_CPU_ISA``. Without them bf16 convolutions and matrix products run on reference
+    kernels: on a 2-core AMD EPYC with AVX2 only, one forward pass took 12.8 times as long in
+    bf16 as in fp32 for the PerAct-style head and 26.6 times for the RVT-style one (on a machine
+    capped at AVX2, the CLIPort-style pick forward 365 ms against 15.6 ms)."""
+    return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+
+
 class FrozenHeadPolicy:
     """Base of the kit's head policies: ``head`` in eval mode without gradients, run in bf16
     autocast or fp32, and a memo (``self._memo``) emptied whenever a new (task, seed) begins,
@@ -33,6 +47,11 @@ class FrozenHeadPolicy:
         for param in self.head.parameters():
             param.requires_grad_(False)
         self.bf16, self.name, self.memo = bool(bf16), name, bool(memo)
+        if self.bf16 and not native_bf16():
+            warnings.warn(f"{name}: bf16 autocast was requested, but this CPU has no native bf16 kernels (no "
+                          "AVX-512 BF16 or AMX): the head will run many times slower than in fp32. Pass "
+                          "bf16=False (e.g. to the study); episodes then agree with bf16 runs statistically, "
+                          "not bit for bit.", SlowBF16Warning, stacklevel=3)
         self._memo: OrderedDict[Any, Any] = OrderedDict()
         self._memo_episode: tuple[str, int] | None = None
 
