@@ -35,8 +35,9 @@ from uanb.train import demos as demo_io  # noqa: E402
 from uanb.train import keyframes, peract  # noqa: E402
 
 TASKS = ("reach_target", "slide_block_to_color_target")
+#: fp32, so the mini head runs as fast on a CPU without native bf16 kernels as on one with them
 MINI = peract.PerActTrainConfig(tasks=TASKS, demos_per_task=3, val_demos_per_task=2, steps=6, batch=2,
-                                warmup=2, eval_every=3, lr=1e-3, checkpoint_seconds=1e9)
+                                warmup=2, eval_every=3, lr=1e-3, checkpoint_seconds=1e9, bf16=False)
 
 
 pytestmark = pytest.mark.usefixtures("one_thread_and_tmp_demo_cache")

@@ -12,17 +12,25 @@ import pytest
 
 from uanb.heads import pretrained
 from uanb.sim.rlbench.physics import RLBENCH_SIM_VERSION
-from uanb.train import peract
+from uanb.train import peract, rvt
 from uanb.train.keyframe_heads import KeyframeTrainConfig
 
 DIRECTORY = pretrained.weights_dir()
 #: family → (weights name, loader, the other family's loader, training module)
 FAMILIES = {
     "peract": (pretrained.DEFAULT_PERACT, pretrained.load_peract, pretrained.load_rvt, peract),
+    "rvt": (pretrained.DEFAULT_RVT, pretrained.load_rvt, pretrained.load_peract, rvt),
 }
 
 
-@pytest.fixture(scope="module", params=sorted(FAMILIES))
+def _trained(family: str) -> bool:
+    return (DIRECTORY / f"{FAMILIES[family][0]}.json").is_file()
+
+
+@pytest.fixture(scope="module", params=[
+    pytest.param(f, marks=pytest.mark.skipif(not _trained(f), reason=(
+        f"the {f}-style head is not trained yet: make pretrain ARGS='--name {FAMILIES[f][0]}'")))
+    for f in sorted(FAMILIES)])
 def family(request) -> str:
     return request.param
 

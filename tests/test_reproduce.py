@@ -214,16 +214,27 @@ def test_unknown_modes_and_notebooks_are_refused() -> None:
 
 
 def test_paper_mode_skips_a_notebook_whose_committed_study_is_missing_and_says_why(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
     spec = NotebookSpec(name="00_tiny", path=tmp_path / "never-run.ipynb",
                         parameters={"quick": {}, "paper": {"source": "committed"}}, figures=("00_fig.png",),
                         paper_cost="run its study first", paper_requires=("figures/paper/00_nowhere.json",))
     assert spec.missing_for_paper(tmp_path) == ["figures/paper/00_nowhere.json"]
-    code = reproduce.main(["--mode", "paper"], manifest=(spec,), figures_root=tmp_path / "f",
+    ran = NotebookSpec(name="00_other", path=tmp_path / "other.ipynb", parameters={"quick": {}, "paper": {}})
+    def fake_run(spec, mode, staging, executed, **kwargs):
+        Path(staging).mkdir(parents=True)
+        return reproduce.NotebookRun(spec.name, 0.0, Path(executed), Path(staging))
+
+    monkeypatch.setattr(reproduce, "run_notebook", fake_run)
+    code = reproduce.main(["--mode", "paper"], manifest=(spec, ran), figures_root=tmp_path / "f",
                           runs_root=tmp_path / "r", log_progress=False)
     out = capsys.readouterr().out
     assert code == 0 and "SKIPPED" in out and "figures/paper/00_nowhere.json" in out and "run its study" in out
     assert "skipped (their studies' committed files are missing): 00_tiny" in out
+    # asked for alone, a skipped notebook is a failure; run live, or from other records, it is not skipped
+    assert reproduce.main(["--mode", "paper", "--only", "00_tiny"], manifest=(spec, ran), figures_root=tmp_path / "f",
+                          runs_root=tmp_path / "r", log_progress=False) == 1
+    assert spec.missing_for_paper(tmp_path, {"source": "live"}) == []
+    assert spec.missing_for_paper(tmp_path, {"records_dir": "/elsewhere"}) == []
     (tmp_path / "figures" / "paper").mkdir(parents=True)
     (tmp_path / "figures" / "paper" / "00_nowhere.json").write_text("{}")
     assert spec.missing_for_paper(tmp_path) == []

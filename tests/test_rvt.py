@@ -20,9 +20,10 @@ from uanb.train import keyframes, rvt  # noqa: E402
 from uanb.train.keyframe_heads import KeyframeTrainConfig  # noqa: E402
 
 TASKS = ("reach_target", "slide_block_to_color_target")
+#: fp32, so the mini head runs as fast on a CPU without native bf16 kernels as on one with them
 MINI = KeyframeTrainConfig(tasks=TASKS, demos_per_task=3, val_demos_per_task=2, steps=4, batch=2,
                            warmup=2, eval_every=2, lr=1e-3, checkpoint_seconds=1e9,
-                           architecture=(("view_depth", 1), ("cross_depth", 1)))
+                           architecture=(("view_depth", 1), ("cross_depth", 1)), bf16=False)
 
 
 pytestmark = pytest.mark.usefixtures("one_thread_and_tmp_demo_cache")
@@ -379,6 +380,38 @@ def test_the_quick_study_runs_every_stage_on_a_mini_head(tmp_path):
     assert {r["task"] for r in records} == set(TASKS) and all(r["seed"] >= 12_000 for r in records)
     sweep = {r["method"] for r in read_compact(run_dir / "records" / "06_validation.jsonl.gz")}
     assert {"gaussian_cal@0.78125", "exact_cal@5"} <= sweep
+
+    # the one-hot target's temperatures, fitted in their own run directory, are committed beside
+    # the Gaussian ones and read back by a committed study that writes nothing into its folder
+    from uanb.modes import RVT_STUDY
+    from uanb.studies.committed import CommittedStudy
+    from uanb.studies.rvt import RVT
+
+    n_cal = RVT_STUDY["quick"]["n_calibration"]
+    extra = json.loads((run_dir / "records" / "06_study.json").read_text())["extras"]["target_comparison"]
+    assert extra["arguments"] == {"n_calibration": n_cal}
+    assert (run_dir.with_name("run-onehot") / "calibration_target.txt").read_text().strip() == "one_hot"
+    before = sorted(p.name for p in (run_dir / "records").iterdir())
+    committed = CommittedStudy(RVT, run_dir / "records", "06", weights=str(tmp_path / "weights" / "rvt-mini"))
+    rows = committed.target_comparison(list(TASKS), n_cal)
+    assert [r["task"] for r in rows] == list(TASKS) and rows == extra["rows"]
+    fitted = committed.temperatures(list(TASKS), n_cal)[0]
+    assert all(r["T_gaussian"] == pytest.approx(fitted[r["task"]]["translation"]) for r in rows)
+    assert all(r["T_one_hot"] > 0 and np.isfinite(r["nll_one_hot_fitted"]) for r in rows)
+    assert committed.policy.calibration_target == "gaussian"
+    assert sorted(p.name for p in (run_dir / "records").iterdir()) == before
+    with pytest.raises(ValueError, match="used"):
+        committed.target_comparison(list(TASKS), n_cal + 1)
+
+
+def test_target_shift_summarises_the_one_hot_against_the_gaussian_temperatures():
+    from uanb.studies.rvt import target_shift
+
+    rows = [{"T_gaussian": 2.0, "T_one_hot": 1.0}, {"T_gaussian": 0.8, "T_one_hot": 1.6},
+            {"T_gaussian": 1.5, "T_one_hot": 3.0}]
+    assert target_shift(rows) == {"median_ratio": 2.0, "direction_flips": 2, "tasks": 3}
+    empty = target_shift([])
+    assert empty["tasks"] == 0 and empty["direction_flips"] == 0 and np.isnan(empty["median_ratio"])
 
 
 def test_the_keyframe_policies_warn_when_bf16_would_run_on_reference_kernels(monkeypatch):

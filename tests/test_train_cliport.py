@@ -450,7 +450,10 @@ def test_pretrain_subcommand_forwards_its_options(monkeypatch, tmp_path):
 
 def test_a_process_killed_between_evaluations_keeps_its_cpu_time_in_the_checkpoint(tmp_path):
     """Every checkpoint holds the CPU time so far: a run killed before its first evaluation
-    resumes with that time counted (the cap of a head's pre-training counts every CPU-second)."""
+    resumes with that time counted (only the CPU time since the last save, the work redone after
+    resuming, is not), and none is counted twice."""
+    import time
+
     from uanb.train.loop import train_loop
 
     cfg = dataclasses.replace(MINI, steps=50, eval_every=50, checkpoint_seconds=0.0)
@@ -469,9 +472,10 @@ def test_a_process_killed_between_evaluations_keeps_its_cpu_time_in_the_checkpoi
         return x
 
     sample.calls = 0
+    cpu_before = time.process_time()
     with pytest.raises(Killed):
         train_loop(cfg, head, tmp_path, sample, lambda h, x: {"total": h(x).pow(2).mean()},
                    lambda h: {"total": 0.0}, log=lambda line: None)
     state = torch.load(tmp_path / "checkpoint.pt", map_location="cpu", weights_only=False)
     assert state["step"] >= 4 and state["curve"] == []
-    assert state["plateau"]["cpu"] > 0, "the CPU time before the kill was not kept"
+    assert 0 < state["plateau"]["cpu"] <= time.process_time() - cpu_before, "the CPU time before the kill was not kept"

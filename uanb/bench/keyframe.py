@@ -64,11 +64,16 @@ def main(argv: list[str] | None = None) -> int:
             fp32 = next(k for k in keys if "fp32" in k)
             for k in keys:
                 rows.append((f"{family} {k}", measured[k], f"× {measured[k] / measured[fp32]:.2f} of fp32"))
-    peract_policy = peract.PerActPolicy(load_peract(), bf16=inference_bf16(None, DEFAULT_PERACT), memo=False)
     rvt_name, rvt_dir = split_weights_name(args.rvt_weights or DEFAULT_RVT)
-    rvt_policy = rvt.RVTPolicy(load_rvt(rvt_name, rvt_dir), bf16=inference_bf16(None, rvt_name, rvt_dir), memo=False)
-    for family, policy, study, observe in (("PerAct-style", peract_policy, peract_study, "voxels"),
-                                           ("RVT-style", rvt_policy, rvt_study, "cloud")):
+    families = (("PerAct-style", peract.PerActPolicy, load_peract, DEFAULT_PERACT, None, peract_study, "voxels"),
+                ("RVT-style", rvt.RVTPolicy, load_rvt, rvt_name, rvt_dir, rvt_study, "cloud"))
+    for family, policy_class, load, weights, directory, study, observe in families:
+        try:
+            head = load(weights, directory)
+        except FileNotFoundError as exc:  # a head not trained yet: its forward and step rows above still stand
+            print(f"{family} decoding not measured: {exc}")
+            continue
+        policy = policy_class(head, bf16=inference_bf16(None, weights, directory), memo=False)
         with make(args.task, observe=(observe,)) as env:
             obs, _ = env.reset(seed=splits.validation_seeds("sweep", 1)[0])
         heads = policy.logits(obs, 0)

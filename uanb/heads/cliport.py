@@ -65,7 +65,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from .frozen import FrozenHeadPolicy, SlowBF16Warning, native_bf16, state_dict_sha256  # noqa: F401 (re-exported)
+from .frozen import FrozenHeadPolicy, SlowBF16Warning, state_dict_sha256  # noqa: F401 (re-exported)
 from .language import TextEncoder, Tokenizer
 from .timing import median_ms
 

@@ -49,9 +49,11 @@ class FrozenHeadPolicy:
         self.bf16, self.name, self.memo = bool(bf16), name, bool(memo)
         if self.bf16 and not native_bf16():
             warnings.warn(f"{name}: bf16 autocast was requested, but this CPU has no native bf16 kernels (no "
-                          "AVX-512 BF16 or AMX): the head will run many times slower than in fp32. Pass "
-                          "bf16=False (e.g. to the study); episodes then agree with bf16 runs statistically, "
-                          "not bit for bit.", SlowBF16Warning, stacklevel=3)
+                          "AVX-512 BF16 or AMX): the head will run many times slower than in fp32. The results "
+                          "are the same, only slow; bf16=False (to the policy or a live study) runs in fp32, "
+                          "whose episodes are other configurations: they agree with the bf16 ones "
+                          "statistically, not bit for bit, and a live study runs them anew.",
+                          SlowBF16Warning, stacklevel=2)
         self._memo: OrderedDict[Any, Any] = OrderedDict()
         self._memo_episode: tuple[str, int] | None = None
 

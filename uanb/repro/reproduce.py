@@ -50,8 +50,14 @@ class NotebookSpec:
         if self.path is None:
             object.__setattr__(self, "path", Path("notebooks") / f"{self.name}.ipynb")
 
-    def missing_for_paper(self, root: Path | None = None) -> list[str]:
-        """The :attr:`paper_requires` files not in the checkout at ``root`` (default: this one)."""
+    def missing_for_paper(self, root: Path | None = None, overrides: Mapping[str, Any] | None = None) -> list[str]:
+        """The :attr:`paper_requires` files not in the checkout at ``root`` (default: this one);
+        none when ``overrides`` (or the paper parameters) run the study live or read its
+        committed files from another ``records_dir`` (then the notebook itself checks them)."""
+        paper, overrides = dict(self.parameters.get("paper", {})), dict(overrides or {})
+        if {**paper, **overrides}.get("source", "committed") != "committed" or (
+                "records_dir" in overrides and overrides["records_dir"] != paper.get("records_dir")):
+            return []
         base = root or repo_root()
         return [f for f in self.paper_requires if not (base / f).is_file()]
 
@@ -556,8 +562,7 @@ def main(argv: Sequence[str] | None = None, *, manifest: Sequence[NotebookSpec] 
     skipped: list[str] = []
     for i, spec in enumerate(specs, start=1):
         print(f"[{i}/{len(specs)}] {spec.name} ({args.mode}) ...", flush=True)
-        missing = spec.missing_for_paper() if args.mode == "paper" and overrides[spec.name].get(
-            "source", "committed") == "committed" else []
+        missing = spec.missing_for_paper(overrides=overrides[spec.name]) if args.mode == "paper" else []
         if missing:
             skipped.append(spec.name)
             print(f"    SKIPPED: its study's committed files are not in this checkout yet ({', '.join(missing)}); "
@@ -584,6 +589,9 @@ def main(argv: Sequence[str] | None = None, *, manifest: Sequence[NotebookSpec] 
     _print_summary(runs)
     if skipped:
         print(f"skipped (their studies' committed files are missing): {', '.join(skipped)}")
+        if not runs:
+            print("nothing was run", file=sys.stderr)
+            return 1
     print(f"\nFigures and tables: {_display(figures_dir)}  executed notebooks: "
           f"{_display(runs_dir)}")
     if args.mode == "paper" and figures_root is None:  # the committed tables: README quotes them

@@ -185,7 +185,11 @@ class CommittedStudy(Study):
     # -- what the files hold ----------------------------------------------------------------
     @property
     def policy(self):
-        policy = super().policy
+        # built here, not by Study.policy: that records the calibration-target kind in the run
+        # directory, and this class never writes into the committed folder
+        if self._policy is None:
+            self._policy = self.factory()
+        policy = self._policy
         if policy.checkpoint_hash != self.body["checkpoint_hash"]:
             raise ValueError(f"the committed study is of checkpoint {self.body['checkpoint_hash'][:16]}, the weights "
                              f"{self.weights!r} load as {policy.checkpoint_hash[:16]}")

@@ -76,7 +76,8 @@ CONFIGS: dict[str, KeyframeTrainConfig] = {
     # the head trains in fp32 (and its policy runs in fp32, the precision it was trained in). In
     # fp32 a step takes 1.43 CPU-s on one thread (0.89 s wall, 1.74 CPU-s on two) and an
     # evaluation of the 544 validation keyframes 119 CPU-s; the cap of 4 CPU-hours then holds
-    # 7000 steps on two threads (≈ 3.7 CPU-hours with the evaluations) — 15 000 would need ≈ 7.8.
+    # 7000 steps: ≈ 3.0 CPU-hours with the evaluations on one thread (make pretrain's default),
+    # ≈ 3.7 on two — 15 000 would need ≈ 6.5 on one.
     "rvt-rlbench11": KeyframeTrainConfig(steps=7_000, batch=4, lr=1e-3, warmup=200, eval_every=1000, bf16=False),
 }
 DEFAULT_NAME = "rvt-rlbench11"
