@@ -239,3 +239,9 @@ def test_paper_mode_skips_a_notebook_whose_committed_study_is_missing_and_says_w
     (tmp_path / "figures" / "paper" / "00_nowhere.json").write_text("{}")
     assert spec.missing_for_paper(tmp_path) == []
 
+
+def test_notebook_06_requires_every_file_its_committed_study_reads() -> None:
+    from uanb.studies import committed
+
+    spec = next(s for s in reproduce.MANIFEST if s.name == "06_rvt")
+    assert set(spec.paper_requires) == {f"figures/paper/06_{f}" for f in (*committed.FILES, "preregistration.json")}

@@ -206,6 +206,17 @@ MANIFEST: tuple[NotebookSpec, ...] = (
         paper_cost=PERACT_STUDY_COST,
     ),
     NotebookSpec(
+        name="06_rvt",
+        parameters=NOTEBOOK_PARAMETERS["06_rvt"],
+        figures=("06_training_curve.png", "06_views.png", "06_reliability_translation.png",
+                 "06_reliability_heldout.png", "06_tau_sweep.png", "06_calibration_size.png", "06_results.png",
+                 "06_entropy_gain.png", "06_failures.png"),
+        key_numbers=("parameters", "test_episodes_per_task", "mean_T", "greedy_mean_success",
+                     "gaussian_cal_mean_success", "gaussian_T1_mean_success", "tau_exact_cal_cm", "real_policy_tasks"),
+        paper_cost=RVT_STUDY_COST,
+        paper_requires=RVT_STUDY_FILES,
+    ),
+    NotebookSpec(
         name="07_distractors",
         parameters=NOTEBOOK_PARAMETERS["07_distractors"],
         figures=("07_distractor_case.png", "07_results.png"),
