@@ -14,10 +14,9 @@ Tolerances, by where a number comes from:
 - ``PHYSICS``: pybullet episodes (no BLAS: the same binary gives the same bits), and averages
   of them;
 - ``FP32``: the CLIPort-style head's fp32 probe loss (a sum over many pixels: about 1e-7 apart
-  between kernel paths);
-- ``BF16``: temperatures fitted on the head's bf16-autocast logits (8-bit mantissa; measured
-  3e-4 apart between this CPU's AMX kernels and oneDNN's AVX-512 ones);
-- ``EPISODES``: rewards of the head's quick-mode episodes. Each step is an argmax over bf16
+  between kernel paths), and temperatures fitted on the heads' fp32 logits (quick mode runs the
+  heads in fp32, ``uanb.modes.STUDY_INFERENCE``; the bf16 ones were 1e-3 away);
+- ``EPISODES``: rewards of the head's quick-mode episodes. Each step is an argmax over fp32
   maps; on every kernel path tried here every episode came out the same, so they are compared
   exactly. A near-tie that breaks the other way on some CPU would change one episode, and this
   test then names the number that moved (the README says why a live rerun agrees only
@@ -36,7 +35,6 @@ EXACT = 0.0
 CONVEX = 1e-6
 PHYSICS = 1e-9
 FP32 = 1e-5
-BF16 = 2e-3
 EPISODES = 0.0
 
 EXPECTED: dict[str, dict[str, tuple[float, float]]] = {
@@ -95,8 +93,8 @@ EXPECTED: dict[str, dict[str, tuple[float, float]]] = {
         "parameters": (1_385_239, EXACT),
         "probe_loss": (8.756671169, FP32),
         "test_episodes_per_task": (3, EXACT),
-        "mean_T_pick": (1.019289591, BF16),
-        "mean_T_place": (0.732480348, BF16),
+        "mean_T_pick": (1.020312194340, FP32),
+        "mean_T_place": (0.733934608125, FP32),
         "greedy_mean_reward": (0.888888888889, EPISODES + 1e-12),
         "ua_pick_cal_mean_reward": (0.772222222222, EPISODES + 1e-12),
         "tau_ua_pick_cal_px": (5.0, EXACT),
@@ -105,7 +103,7 @@ EXPECTED: dict[str, dict[str, tuple[float, float]]] = {
     "05_peract": {
         "parameters": (1_373_997, EXACT),
         "test_episodes_per_task": (2, EXACT),
-        "mean_T": (1.175691949369, BF16),
+        "mean_T": (1.176708674698, FP32),
         "greedy_mean_success": (0.5, EPISODES),
         "sparse_cal_mean_success": (0.5, EPISODES),
         "sparse_T1_mean_success": (0.0, EPISODES),

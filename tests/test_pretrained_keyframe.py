@@ -110,3 +110,19 @@ def test_policies_run_in_the_precision_their_weights_were_trained_in(tmp_path, f
     make = pretrained.peract_policy if family == "peract" else pretrained.rvt_policy
     assert make(str(tmp_path / name)).bf16 is (not trained)
     assert make(str(tmp_path / name), bf16=trained).bf16 is trained
+
+
+def test_a_notebook_names_the_precision_and_a_wrong_name_is_refused(tmp_path):
+    """Quick mode runs the heads in fp32 on every CPU, paper mode as they were trained; a live
+    study gets the ``bf16`` of the named precision; an unknown name fails with the choices."""
+    from uanb.modes import NOTEBOOK_PARAMETERS
+    from uanb.studies import cliport, keyframe_run
+
+    for name in ("04_cliport", "05_peract", "07_distractors"):
+        assert NOTEBOOK_PARAMETERS[name]["quick"]["precision"] == "fp32"
+        assert NOTEBOOK_PARAMETERS[name]["paper"]["precision"] == "trained"
+    assert [pretrained.bf16_for(p) for p in ("fp32", "bf16", "trained")] == [False, True, None]
+    assert cliport.study_for("live", tmp_path / "c", tmp_path, precision="fp32").bf16 is False
+    assert keyframe_run.study_for("peract", "live", tmp_path / "p", tmp_path, precision="bf16").bf16 is True
+    with pytest.raises(ValueError, match="unknown precision 'fp16'; choose one of 'fp32', 'bf16', 'trained'"):
+        cliport.study_for("live", tmp_path / "c", tmp_path, precision="fp16")

@@ -72,6 +72,12 @@ STUDY_SOURCE: dict[str, dict[str, str]] = {
 }
 SOURCES: tuple[str, ...] = ("live", "committed")
 
+#: How notebooks 04 to 07 run a committed head live (``uanb.heads.pretrained.PRECISIONS``): quick
+#: mode in fp32 on every CPU (where the CPU has no native bf16 kernels, bf16 autocast runs on
+#: reference kernels, 12 to 40 times slower); paper mode in the precision the weights were
+#: trained in, as the committed records were made.
+STUDY_INFERENCE: dict[str, dict[str, str]] = {"quick": {"precision": "fp32"}, "paper": {"precision": "trained"}}
+
 #: Notebook name → mode → the parameters papermill injects (besides ``mode`` and ``output_dir``).
 NOTEBOOK_PARAMETERS: dict[str, dict[str, dict[str, Any]]] = {
     "01_calibration_and_ece": {"quick": {"n_simulations": 200}, "paper": {"n_simulations": 2000}},
@@ -87,14 +93,16 @@ NOTEBOOK_PARAMETERS: dict[str, dict[str, dict[str, Any]]] = {
                           "paper": {"n_expert_seeds": 50, "max_frames": 8}},
     "03c_evaluation_engine": {"quick": {"n_calibration": 5, "n_episodes": 4},
                               "paper": {"n_calibration": 25, "n_episodes": 50}},
-    "04_cliport": {"quick": {**_study_for_notebook("quick"), "n_cases": 2, **STUDY_SOURCE["quick"]},
-                   "paper": {**_study_for_notebook("paper"), "n_cases": 3, **STUDY_SOURCE["paper"]}},
+    "04_cliport": {mode: {**_study_for_notebook(mode), "n_cases": n_cases, **STUDY_SOURCE[mode],
+                          **STUDY_INFERENCE[mode]}
+                   for mode, n_cases in (("quick", 2), ("paper", 3))},
     "07_distractors": {
         mode: {**_study_for_notebook(mode, ("run_dir", "n_calibration", "n_validation", "taus_px", "n_test")),
-               "n_cases": n_cases, **STUDY_SOURCE[mode]}
+               "n_cases": n_cases, **STUDY_SOURCE[mode], **STUDY_INFERENCE[mode]}
         for mode, n_cases in (("quick", 10), ("paper", 40))
     },
-    "05_peract": {mode: {**_study_for_notebook(mode, study=PERACT_STUDY), **STUDY_SOURCE[mode]}
+    "05_peract": {mode: {**_study_for_notebook(mode, study=PERACT_STUDY), **STUDY_SOURCE[mode],
+                         **STUDY_INFERENCE[mode]}
                   for mode in ("quick", "paper")},
 }
 

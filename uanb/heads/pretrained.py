@@ -65,6 +65,19 @@ def load_cliport(name: str = DEFAULT_CLIPORT,
     return head.eval()
 
 
+#: A head's inference precision by name: fp32, bf16 autocast, or as its weights were trained.
+PRECISIONS: dict[str, bool | None] = {"fp32": False, "bf16": True, "trained": None}
+
+
+def bf16_for(precision: str) -> bool | None:
+    """The ``bf16`` argument of the policies and live studies for ``precision``, one of
+    :data:`PRECISIONS` (``"trained"``: None, the precision the weights were trained in)."""
+    try:
+        return PRECISIONS[precision]
+    except (KeyError, TypeError):
+        raise ValueError(f"unknown precision {precision!r}; choose one of {', '.join(map(repr, PRECISIONS))}") from None
+
+
 def inference_bf16(bf16: bool | None, name: str, directory: str | os.PathLike[str] | None = None) -> bool:
     """Whether a policy over the weights ``name`` runs in bf16 autocast: ``bf16`` when given,
     else the precision the weights were trained in (their provenance's ``config["bf16"]``), so

@@ -196,13 +196,16 @@ def reporting_prefixes(path: str | os.PathLike[str] | None = None) -> tuple[int,
 
 
 def study_for(source: str, run_dir: str | os.PathLike[str] | None, records_dir: str | os.PathLike[str],
-              weights: str | None = None, workers: int | None = None) -> Study:
-    """The study a notebook reads: ``live`` runs it in ``run_dir``; ``committed`` reads the
-    committed files in ``records_dir`` (:class:`uanb.studies.committed.CommittedStudy`),
-    reporting only at the pre-registered prefixes."""
+              weights: str | None = None, workers: int | None = None, precision: str = "trained") -> Study:
+    """The study a notebook reads: ``live`` runs it in ``run_dir`` with the head in ``precision``
+    (:data:`uanb.heads.pretrained.PRECISIONS`); ``committed`` reads the committed files in
+    ``records_dir`` (:class:`uanb.studies.committed.CommittedStudy`, whose head runs as the
+    records were made), reporting only at the pre-registered prefixes."""
+    from ..heads.pretrained import bf16_for
     from ..modes import SOURCES
+    bf16 = bf16_for(precision)
     if source == "live":
-        return CLIPortStudy(run_dir, weights=weights, workers=workers)
+        return CLIPortStudy(run_dir, weights=weights, workers=workers, bf16=bf16)
     if source == "committed":
         return CommittedCLIPortStudy(CLIPORT, records_dir, RECORDS_PREFIX, prefixes=reporting_prefixes(),
                                      weights=weights)

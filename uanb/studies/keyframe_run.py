@@ -239,18 +239,20 @@ def main(family: str, description: str, argv: list[str] | None = None) -> int:
 
 
 def study_for(family: str, source: str, run_dir: str | os.PathLike[str] | None, records_dir: str | os.PathLike[str],
-              weights: str | None = None, workers: int | None = None):
-    """The study a keyframe notebook reads: ``live`` runs it in ``run_dir``; ``committed`` reads
-    the committed files in ``records_dir`` (:class:`uanb.studies.committed.CommittedStudy`),
-    reporting only at the prefixes the family's committed pre-registration names."""
+              weights: str | None = None, workers: int | None = None, precision: str = "trained"):
+    """The study a keyframe notebook reads: ``live`` runs it in ``run_dir`` with the head in
+    ``precision`` (:data:`uanb.heads.pretrained.PRECISIONS`); ``committed`` reads the committed files
+    in ``records_dir`` (:class:`uanb.studies.committed.CommittedStudy`, whose head runs as the
+    records were made), reporting only at the prefixes the family's committed pre-registration names."""
     import json
 
+    from ..heads.pretrained import bf16_for
     from ..modes import SOURCES
     from .committed import CommittedStudy
 
-    s = spec(family)
+    s, bf16 = spec(family), bf16_for(precision)
     if source == "live":
-        return s.study_class(run_dir, weights=weights, workers=workers)
+        return s.study_class(run_dir, weights=weights, workers=workers, bf16=bf16)
     if source == "committed":
         path = Path(s.module.PREREGISTRATION)
         prefixes = json.loads(path.read_text())["analysis"]["reporting_prefixes"] if path.is_file() else ()
