@@ -118,7 +118,7 @@ def test_a_notebook_names_the_precision_and_a_wrong_name_is_refused(tmp_path):
     from uanb.modes import NOTEBOOK_PARAMETERS
     from uanb.studies import cliport, keyframe_run
 
-    for name in ("04_cliport", "05_peract", "07_distractors"):
+    for name in ("04_cliport", "05_peract", "06_rvt", "07_distractors"):
         assert NOTEBOOK_PARAMETERS[name]["quick"]["precision"] == "fp32"
         assert NOTEBOOK_PARAMETERS[name]["paper"]["precision"] == "trained"
     assert [pretrained.bf16_for(p) for p in ("fp32", "bf16", "trained")] == [False, True, None]

@@ -104,7 +104,7 @@ NOTEBOOK_PARAMETERS: dict[str, dict[str, dict[str, Any]]] = {
     "05_peract": {mode: {**_study_for_notebook(mode, study=PERACT_STUDY), **STUDY_SOURCE[mode],
                          **STUDY_INFERENCE[mode]}
                   for mode in ("quick", "paper")},
-    "06_rvt": {mode: {**_study_for_notebook(mode, study=RVT_STUDY), **STUDY_SOURCE[mode]}
+    "06_rvt": {mode: {**_study_for_notebook(mode, study=RVT_STUDY), **STUDY_SOURCE[mode], **STUDY_INFERENCE[mode]}
                for mode in ("quick", "paper")},
 }
 
