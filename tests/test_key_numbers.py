@@ -16,6 +16,9 @@ Tolerances, by where a number comes from:
 - ``FP32``: the CLIPort-style head's fp32 probe loss (a sum over many pixels: about 1e-7 apart
   between kernel paths), and temperatures fitted on the heads' fp32 logits (quick mode runs the
   heads in fp32, ``uanb.modes.STUDY_INFERENCE``; the bf16 ones were 1e-3 away);
+- ``KEYFRAME_T``: the PerAct-style head's fp32 temperature: 1.1767087 on the default path of a
+  2-core AVX2 AMD EPYC, 1.1769770 on both alternative paths (which agree to 1e-7), measured;
+  where along the pipeline from point cloud to logits the paths part is not pinned down;
 - ``EPISODES``: rewards of the head's quick-mode episodes. Each step is an argmax over fp32
   maps; on every kernel path tried here every episode came out the same, so they are compared
   exactly. A near-tie that breaks the other way on some CPU would change one episode, and this
@@ -35,6 +38,7 @@ EXACT = 0.0
 CONVEX = 1e-6
 PHYSICS = 1e-9
 FP32 = 1e-5
+KEYFRAME_T = 1e-3
 EPISODES = 0.0
 
 EXPECTED: dict[str, dict[str, tuple[float, float]]] = {
@@ -103,7 +107,7 @@ EXPECTED: dict[str, dict[str, tuple[float, float]]] = {
     "05_peract": {
         "parameters": (1_373_997, EXACT),
         "test_episodes_per_task": (2, EXACT),
-        "mean_T": (1.176708674698, FP32),
+        "mean_T": (1.176708674698, KEYFRAME_T),
         "greedy_mean_success": (0.5, EPISODES),
         "sparse_cal_mean_success": (0.5, EPISODES),
         "sparse_T1_mean_success": (0.0, EPISODES),
