@@ -14,11 +14,12 @@ Tolerances, by where a number comes from:
 - ``PHYSICS``: pybullet episodes (no BLAS: the same binary gives the same bits), and averages
   of them;
 - ``FP32``: the CLIPort-style head's fp32 probe loss (a sum over many pixels: about 1e-7 apart
-  between kernel paths), and temperatures fitted on the heads' fp32 logits (quick mode runs the
-  heads in fp32, ``uanb.modes.STUDY_INFERENCE``; the bf16 ones were 1e-3 away);
-- ``KEYFRAME_T``: the PerAct-style head's fp32 temperature: 1.1767087 on the default path of a
-  2-core AVX2 AMD EPYC, 1.1769770 on both alternative paths (which agree to 1e-7), measured;
-  where along the pipeline from point cloud to logits the paths part is not pinned down;
+  between kernel paths) and its temperatures on fp32 logits (quick mode runs every head in
+  fp32, ``uanb.modes.STUDY_INFERENCE``; the bf16 temperatures were 1e-3 away);
+- ``KEYFRAME_T``: the PerAct- and RVT-style heads' fp32 temperatures. Measured: the PerAct-style
+  one is 1.1767087 on the default path of a 2-core AVX2 AMD EPYC and 1.1769770 on both
+  alternative paths (which agree to 1e-7); where between point cloud and logits the paths part
+  is not pinned down;
 - ``EPISODES``: rewards of the head's quick-mode episodes. Each step is an argmax over fp32
   maps; on every kernel path tried here every episode came out the same, so they are compared
   exactly. A near-tie that breaks the other way on some CPU would change one episode, and this
@@ -112,6 +113,16 @@ EXPECTED: dict[str, dict[str, tuple[float, float]]] = {
         "sparse_cal_mean_success": (0.5, EPISODES),
         "sparse_T1_mean_success": (0.0, EPISODES),
         "tau_sparse_cal_cm": (5.0, EXACT),
+        "real_policy_tasks": (0, EXACT),
+    },
+    "06_rvt": {
+        "parameters": (1_171_021, EXACT),
+        "test_episodes_per_task": (2, EXACT),
+        "mean_T": (1.017109096200, KEYFRAME_T),
+        "greedy_mean_success": (0.0, EPISODES),
+        "gaussian_cal_mean_success": (0.0, EPISODES),
+        "gaussian_T1_mean_success": (0.0, EPISODES),
+        "tau_exact_cal_cm": (5.0, EXACT),
         "real_policy_tasks": (0, EXACT),
     },
     "07_distractors": {
