@@ -126,3 +126,36 @@ def test_a_notebook_names_the_precision_and_a_wrong_name_is_refused(tmp_path):
     assert keyframe_run.study_for("peract", "live", tmp_path / "p", tmp_path, precision="bf16").bf16 is True
     with pytest.raises(ValueError, match="unknown precision 'fp16'; choose one of 'fp32', 'bf16', 'trained'"):
         cliport.study_for("live", tmp_path / "c", tmp_path, precision="fp16")
+
+
+def test_every_study_a_notebook_opens_gets_its_precision():
+    """A ``study_for(`` call in a notebook's code that forgets ``precision=`` would run its head
+    as trained (bf16 for CLIPort and PerAct) in quick mode."""
+    import json
+    from pathlib import Path
+
+    calls = 0
+    for path in sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("0[4-7]_*.ipynb")):
+        cells = json.loads(path.read_text(encoding="utf-8"))["cells"]
+        code = "\n".join("".join(c["source"]) for c in cells if c["cell_type"] == "code")
+        for call in code.split("study_for(")[1:]:
+            calls += 1
+            assert "precision=precision" in call[:call.index(")")], f"{path.name}: study_for({call[:120]}"
+    assert calls >= 6
+
+
+def test_a_run_directory_holds_one_precision(tmp_path):
+    """Spools and fits are keyed by checkpoint, not precision: a second precision is refused, and
+    caches from before the precision was recorded are reused with a warning."""
+    from uanb.studies.pipeline import INFERENCE_FILE, check_inference
+
+    check_inference(tmp_path, "fp32")
+    assert (tmp_path / INFERENCE_FILE).read_text().strip() == "fp32"
+    check_inference(tmp_path, "fp32")
+    with pytest.raises(ValueError, match="ran in fp32; this policy runs in bf16"):
+        check_inference(tmp_path, "bf16")
+    legacy = tmp_path / "legacy"
+    (legacy / "calibration").mkdir(parents=True)
+    with pytest.warns(UserWarning, match="from before the head's precision was recorded"):
+        check_inference(legacy, "fp32")
+    assert not (legacy / INFERENCE_FILE).exists()

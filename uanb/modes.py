@@ -63,7 +63,7 @@ def _study_for_notebook(mode: str, names: tuple[str, ...] | None = None,
     return {k: s[k] for k in (names or tuple(s))}
 
 
-#: Where notebooks 04, 05 and 07 take the study from: ``live`` runs it (resumably, in ``run_dir``),
+#: Where notebooks 04 to 07 take the study from: ``live`` runs it (resumably, in ``run_dir``),
 #: ``committed`` reads the committed records and fits in ``records_dir``
 #: (:mod:`uanb.studies.committed`); ``reproduce --rerun`` turns paper mode live.
 STUDY_SOURCE: dict[str, dict[str, str]] = {
@@ -74,7 +74,8 @@ SOURCES: tuple[str, ...] = ("live", "committed")
 
 #: How notebooks 04 to 07 run a committed head live (``uanb.heads.pretrained.PRECISIONS``): quick
 #: mode in fp32 on every CPU (where the CPU has no native bf16 kernels, bf16 autocast runs on
-#: reference kernels, 12 to 40 times slower); paper mode in the precision the weights were
+#: reference kernels: 10 to 27 times slower forward passes, measured by
+#: ``python -m uanb.bench keyframe``); paper mode in the precision the weights were
 #: trained in, as the committed records were made.
 STUDY_INFERENCE: dict[str, dict[str, str]] = {"quick": {"precision": "fp32"}, "paper": {"precision": "trained"}}
 

@@ -50,8 +50,8 @@ class FrozenHeadPolicy:
         if self.bf16 and not native_bf16():
             warnings.warn(f"{name}: bf16 autocast was requested, but this CPU has no native bf16 kernels (no "
                           "AVX-512 BF16 or AMX): the head will run many times slower than in fp32. The results "
-                          "are the same, only slow; bf16=False (to the policy or a live study; in notebooks 04 to 07 "
-                          "precision = 'fp32', quick mode's default) runs in fp32, "
+                          "are the same, only slow; bf16=False (to the policy or a live study; notebooks 04 to 07 "
+                          "run their live studies in fp32 in quick mode) runs in fp32, "
                           "whose episodes are other configurations: they agree with the bf16 ones "
                           "statistically, not bit for bit, and a live study runs them anew.",
                           SlowBF16Warning, stacklevel=2)

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import json
 import os
+import warnings
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -550,6 +551,34 @@ def check_target_kind(run_dir: Path, kind: str) -> None:
                          f"{kind or 'index'!r} ones: give each kind its own run directory")
 
 
+INFERENCE_FILE = "inference.txt"
+
+
+def check_inference(run_dir: Path, inference: str) -> None:
+    """One inference precision per run directory (its spooled logits, fits and held-out caches
+    are keyed by checkpoint, not by precision; episodes are keyed by both): the first policy
+    records its ``inference`` ("fp32" or "bf16") in :data:`INFERENCE_FILE`; a policy of another
+    precision is refused (ValueError). Caches from before the precision was recorded are reused
+    with a warning each time (the committed CLIPort- and PerAct-style heads ran in bf16 then)."""
+    path = Path(run_dir) / INFERENCE_FILE
+    if not inference:
+        return
+    if not path.is_file():
+        if (Path(run_dir) / "calibration.json").is_file() or (Path(run_dir) / "calibration").is_dir():
+            warnings.warn(f"{run_dir} holds calibration caches from before the head's precision was recorded "
+                          f"({INFERENCE_FILE}); they are reused as they were made (bf16 for the committed CLIPort- "
+                          f"and PerAct-style heads) while the head now runs in {inference}: delete "
+                          f"{Path(run_dir) / 'calibration'} and calibration.json there to refit them",
+                          stacklevel=3)
+            return
+        write_atomic(path, inference + "\n")
+        return
+    stored = path.read_text().strip()
+    if stored != inference:
+        raise ValueError(f"{run_dir} holds a study whose head ran in {stored}; this policy runs in {inference}: "
+                         "give each precision its own run directory")
+
+
 class Study:
     """One head family's study in one run directory; every stage is cached or resumable.
 
@@ -573,6 +602,7 @@ class Study:
         if self._policy is None:
             self._policy = self.factory()
             check_target_kind(self.run_dir, str(getattr(self._policy, "calibration_target", "")))
+            check_inference(self.run_dir, str(getattr(self._policy, "inference", "")))
         return self._policy
 
     @property
