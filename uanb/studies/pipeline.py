@@ -534,47 +534,47 @@ def completed_seeds(store: EpisodeStore, tasks: Sequence[str], method_names: Seq
 
 
 TARGET_KIND_FILE = "calibration_target.txt"
+INFERENCE_FILE = "inference.txt"
+
+
+def _recorded_setting(path: Path, value: str) -> str | None:
+    """The setting a run directory recorded in ``path``; None when it recorded none yet, and
+    then ``value`` (if any) is recorded. The guards below refuse a run directory's second
+    setting: its spools, fits and held-out caches are keyed by checkpoint alone."""
+    if path.is_file():
+        return path.read_text().strip()
+    if value:
+        write_atomic(path, value + "\n")
+    return None
 
 
 def check_target_kind(run_dir: Path, kind: str) -> None:
-    """One kind of calibration target per run directory (its spools, fits and held-out caches
-    are keyed by checkpoint, not by target kind): the first policy with a kind records it in
-    :data:`TARGET_KIND_FILE`; a policy of another kind is refused (ValueError)."""
-    path = Path(run_dir) / TARGET_KIND_FILE
-    if not path.is_file():
-        if kind:
-            write_atomic(path, kind + "\n")
-        return
-    stored = path.read_text().strip()
-    if stored != kind:
+    """One kind of calibration target per run directory: the first policy with a kind records
+    it in :data:`TARGET_KIND_FILE`; a policy of another kind is refused (ValueError)."""
+    stored = _recorded_setting(Path(run_dir) / TARGET_KIND_FILE, kind)
+    if stored is not None and stored != kind:
         raise ValueError(f"{run_dir} holds a study calibrated against {stored!r} targets; this policy uses "
                          f"{kind or 'index'!r} ones: give each kind its own run directory")
 
 
-INFERENCE_FILE = "inference.txt"
-
-
 def check_inference(run_dir: Path, inference: str) -> None:
-    """One inference precision per run directory (its spooled logits, fits and held-out caches
-    are keyed by checkpoint, not by precision; episodes are keyed by both): the first policy
-    records its ``inference`` ("fp32" or "bf16") in :data:`INFERENCE_FILE`; a policy of another
-    precision is refused (ValueError). Caches from before the precision was recorded are reused
-    with a warning each time (the committed CLIPort- and PerAct-style heads ran in bf16 then)."""
-    path = Path(run_dir) / INFERENCE_FILE
+    """One inference precision per run directory (episodes are keyed by it, the caches are not):
+    the first policy records its ``inference`` ("fp32" or "bf16") in :data:`INFERENCE_FILE`; a
+    policy of another precision is refused (ValueError). Caches from before the precision was
+    recorded are reused with a warning each time (the committed CLIPort- and PerAct-style heads
+    ran in bf16 then)."""
+    run_dir = Path(run_dir)
     if not inference:
         return
-    if not path.is_file():
-        if (Path(run_dir) / "calibration.json").is_file() or (Path(run_dir) / "calibration").is_dir():
-            warnings.warn(f"{run_dir} holds calibration caches from before the head's precision was recorded "
-                          f"({INFERENCE_FILE}); they are reused as they were made (bf16 for the committed CLIPort- "
-                          f"and PerAct-style heads) while the head now runs in {inference}: delete "
-                          f"{Path(run_dir) / 'calibration'} and calibration.json there to refit them",
-                          stacklevel=3)
-            return
-        write_atomic(path, inference + "\n")
+    if not (run_dir / INFERENCE_FILE).is_file() and (
+            (run_dir / "calibration.json").is_file() or (run_dir / "calibration").is_dir()):
+        warnings.warn(f"{run_dir} holds calibration caches from before the head's precision was recorded "
+                      f"({INFERENCE_FILE}); they are reused as they were made (bf16 for the committed CLIPort- "
+                      f"and PerAct-style heads) while the head now runs in {inference}: delete "
+                      f"{run_dir / 'calibration'} and calibration.json there to refit them", stacklevel=3)
         return
-    stored = path.read_text().strip()
-    if stored != inference:
+    stored = _recorded_setting(run_dir / INFERENCE_FILE, inference)
+    if stored is not None and stored != inference:
         raise ValueError(f"{run_dir} holds a study whose head ran in {stored}; this policy runs in {inference}: "
                          "give each precision its own run directory")
 
