@@ -95,3 +95,25 @@ def test_nbgrader_autograde_gives_the_instructor_solutions_full_marks():
     for name, (score, total) in scores.items():
         expected = sum(e.points for e in cw.exercises(cw.repo_root() / "notebooks" / f"{name}.ipynb"))
         assert total == expected and score == total, (name, score, total)
+
+
+def test_the_readme_lists_every_notebook_s_exercises_with_their_points():
+    import re
+
+    from uanb.artifacts import repo_root
+
+    readme = (repo_root() / "README.md").read_text(encoding="utf-8")
+    header = "| notebook | exercises (points) | what they teach | time |"
+    assert header in readme, "README's instructors' table is missing"
+    rows = {}
+    for line in readme.split(header, 1)[1].splitlines()[2:]:
+        if not line.startswith("|"):
+            break
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        rows[cells[0]] = [float(p) for p in re.findall(r"\((\d+(?:\.\d+)?)\)", cells[1])]
+    for path in NOTEBOOKS:
+        label = path.stem.split("_", 1)[0]
+        points = [e.points for e in cw.exercises(path)]
+        assert label in rows, f"README's instructors' table has no row for notebook {path.name}"
+        assert rows[label] == points, (f"README's row for {path.name} lists points {rows[label]}, "
+                                       f"the notebook's exercises have {points}")
