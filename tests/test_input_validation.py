@@ -328,6 +328,20 @@ def test_every_manifest_parameter_is_declared_by_its_notebook_with_its_type():
                 check_override(name, value, declared, f"{spec.name} ({mode})")
 
 
+def test_an_override_outside_its_parameter_s_choices_is_refused_before_any_notebook_runs():
+    from uanb.repro.reproduce import MANIFEST, check_override, notebook_parameters, parameter_choices
+
+    spec = next(s for s in MANIFEST if s.name == "06_rvt")
+    declared = notebook_parameters(spec.resolved_path())
+    with pytest.raises(ValueError, match=r"precision as one of 'fp32', 'bf16', 'trained'"):
+        check_override("precision", "fp16", declared, spec.name)
+    with pytest.raises(ValueError, match=r"source as one of 'live', 'committed'"):
+        check_override("source", "cached", declared, spec.name)
+    for name, choices in parameter_choices().items():
+        for value in choices:
+            check_override(name, value, declared, spec.name)
+
+
 # ----------------------------------------------------------------------------- τ
 PLACE_LIKE = Grid(shape=(6, 40, 20), spacing=(60.0, 0.003125, 0.003125), periodic=(True, False, False))
 

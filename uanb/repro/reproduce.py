@@ -378,7 +378,8 @@ def _fits(value: Any, default: Any) -> bool:
 
 
 def check_override(name: str, value: Any, declared: Mapping[str, Any], notebook: str) -> None:
-    """ValueError unless ``name`` is a parameter of ``declared`` and ``value`` fits its default."""
+    """ValueError unless ``name`` is a parameter of ``declared`` and ``value`` fits its default
+    (and, for a parameter of :func:`parameter_choices`, is one of its choices)."""
     if name in DRIVER_PARAMETERS:
         raise ValueError(f"--set {name}: {name!r} is set by the reproduction driver (use --mode); "
                          f"it cannot be overridden")
@@ -391,6 +392,19 @@ def check_override(name: str, value: Any, declared: Mapping[str, Any], notebook:
         raise ValueError(
             f"--set {name}={json.dumps(value)}: notebook {notebook} declares {name} = {default!r} "
             f"({_kind(default)}), got a {_kind(value)}{hint}")
+    choices = parameter_choices().get(name)
+    if choices is not None and value not in choices:
+        raise ValueError(f"--set {name}={json.dumps(value)}: notebook {notebook} takes {name} as one of "
+                         f"{', '.join(map(repr, choices))}")
+
+
+def parameter_choices() -> dict[str, tuple[str, ...]]:
+    """The notebooks' parameters that name one of a fixed set: the heads' inference ``precision``
+    (:data:`uanb.heads.pretrained.PRECISIONS`) and the study ``source`` (:data:`uanb.modes.SOURCES`)."""
+    from uanb.heads.pretrained import PRECISIONS
+    from uanb.modes import SOURCES
+
+    return {"precision": tuple(PRECISIONS), "source": tuple(SOURCES)}
 
 
 def _unknown_message(name: str, declared: Mapping[str, Mapping[str, Any]]) -> str:
