@@ -48,6 +48,9 @@ def test_notebook_run_in_quick_mode_matches_stored_outputs_and_writes_its_promis
     numbers = json.loads((out / spec.key_numbers_file).read_text())
     assert all(math.isfinite(numbers["numbers"][k]) for k in spec.key_numbers)
     assert numbers["provenance"]["mode"] == "quick"
+    for name in ("source", "precision"):  # how a study notebook ran its head
+        if name in spec.parameters["quick"]:
+            assert numbers["provenance"][name] == spec.parameters["quick"][name], (spec.name, name)
     index = json.loads((out / "provenance.json").read_text())
     assert set(spec.figures) <= set(index)
 
