@@ -229,7 +229,7 @@ def test_paper_mode_skips_a_notebook_whose_committed_study_is_missing_and_says_w
                           runs_root=tmp_path / "r", log_progress=False)
     out = capsys.readouterr().out
     assert code == 0 and "SKIPPED" in out and "figures/paper/00_nowhere.json" in out and "run its study" in out
-    assert "skipped (their studies' committed files are missing): 00_tiny" in out
+    assert "skipped (their studies' committed files are missing or fall short): 00_tiny" in out
     # asked for alone, a skipped notebook is a failure; run live, or from other records, it is not skipped
     assert reproduce.main(["--mode", "paper", "--only", "00_tiny"], manifest=(spec, ran), figures_root=tmp_path / "f",
                           runs_root=tmp_path / "r", log_progress=False) == 1
@@ -245,3 +245,52 @@ def test_notebook_06_requires_every_file_its_committed_study_reads() -> None:
 
     spec = next(s for s in reproduce.MANIFEST if s.name == "06_rvt")
     assert set(spec.paper_requires) == {f"figures/paper/06_{f}" for f in (*committed.FILES, "preregistration.json")}
+
+
+def test_paper_mode_skips_a_notebook_whose_committed_test_records_fall_short_of_every_prefix(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    from uanb.evaluate.records import write_compact
+
+    paper = tmp_path / "figures" / "paper"
+    paper.mkdir(parents=True)
+    tasks, methods, seeds = ("a", "b"), ("greedy", "ua"), list(range(100, 104))
+    (paper / "00_preregistration.json").write_text(json.dumps(
+        {"plan": {"seeds": {t: seeds for t in tasks}, "methods": [{"name": m} for m in methods]},
+         "analysis": {"reporting_prefixes": [2, 4]}}))
+
+    def episodes(n_seeds: int, skip: tuple[str, int, str] | None = None) -> list[dict]:
+        return [{"task": t, "seed": s, "method": m, "reward": 1.0, "success": True, "step_records": []}
+                for t in tasks for s in seeds[:n_seeds] for m in methods if (t, s, m) != skip]
+
+    spec = NotebookSpec(name="00_tiny", path=tmp_path / "never-run.ipynb",
+                        parameters={"quick": {}, "paper": {"source": "committed"}}, figures=("00_fig.png",),
+                        paper_cost="run its study first", paper_records=("00", "figures/paper/00_preregistration.json"))
+    assert "completes 0 of the registered test seeds" in spec.paper_shortfall(tmp_path)
+    # seed 101 lacks one (task, method): only seed 100 is complete, short of the prefix 2
+    write_compact(paper / "00_test.jsonl.gz", episodes(3, skip=("b", 101, "ua")))
+    assert "completes 1 of the registered test seeds" in spec.paper_shortfall(tmp_path)
+    assert spec.paper_shortfall(tmp_path, {"source": "live"}) is None
+    write_compact(paper / "00_test.jsonl.gz", episodes(2))
+    assert spec.paper_shortfall(tmp_path) is None
+
+    write_compact(paper / "00_test.jsonl.gz", episodes(1))
+    monkeypatch.setattr(reproduce, "repo_root", lambda: tmp_path)
+    ran = NotebookSpec(name="00_other", path=tmp_path / "other.ipynb", parameters={"quick": {}, "paper": {}})
+
+    def fake_run(spec, mode, staging, executed, **kwargs):
+        assert spec.name == "00_other", "a study short of every prefix must not run"
+        Path(staging).mkdir(parents=True)
+        return reproduce.NotebookRun(spec.name, 0.0, Path(executed), Path(staging))
+
+    monkeypatch.setattr(reproduce, "run_notebook", fake_run)
+    code = reproduce.main(["--mode", "paper"], manifest=(spec, ran), figures_root=tmp_path / "f",
+                          runs_root=tmp_path / "r", log_progress=False)
+    out = capsys.readouterr().out
+    assert code == 0 and "SKIPPED: 00_test.jsonl.gz completes 1 of the registered test seeds" in out
+    assert "smallest pre-registered reporting prefix, 2" in out
+
+
+def test_notebook_06_reports_only_once_its_test_records_reach_a_prefix() -> None:
+    spec = next(s for s in reproduce.MANIFEST if s.name == "06_rvt")
+    assert spec.paper_records == ("06", "figures/paper/06_preregistration.json")
+    assert spec.paper_records[1] in spec.paper_requires

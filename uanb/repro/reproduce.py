@@ -45,6 +45,10 @@ class NotebookSpec:
     #: files (from the repository root) that paper mode reads from the committed study; while
     #: one is missing, a paper reproduction skips the notebook and says why
     paper_requires: tuple[str, ...] = ()
+    #: the committed study's (records prefix, pre-registration file from the repository root):
+    #: while its test records fall short of the smallest pre-registered reporting prefix, a
+    #: paper reproduction skips the notebook and says why
+    paper_records: tuple[str, str] | None = None
 
     def __post_init__(self) -> None:
         if self.path is None:
@@ -54,12 +58,27 @@ class NotebookSpec:
         """The :attr:`paper_requires` files not in the checkout at ``root`` (default: this one);
         none when ``overrides`` (or the paper parameters) run the study live or read its
         committed files from another ``records_dir`` (then the notebook itself checks them)."""
-        paper, overrides = dict(self.parameters.get("paper", {})), dict(overrides or {})
-        if {**paper, **overrides}.get("source", "committed") != "committed" or (
-                "records_dir" in overrides and overrides["records_dir"] != paper.get("records_dir")):
+        if not self._reads_committed(overrides):
             return []
         base = root or repo_root()
         return [f for f in self.paper_requires if not (base / f).is_file()]
+
+    def paper_shortfall(self, root: Path | None = None, overrides: Mapping[str, Any] | None = None) -> str | None:
+        """Why the committed test records cannot be reported yet (:attr:`paper_records`,
+        :func:`uanb.studies.committed.reporting_shortfall`), or None; None too under the
+        overrides for which :meth:`missing_for_paper` checks nothing."""
+        if self.paper_records is None or not self._reads_committed(overrides):
+            return None
+        from ..studies.committed import reporting_shortfall
+
+        prefix, preregistration = self.paper_records
+        base = root or repo_root()
+        return reporting_shortfall(base / "figures" / "paper", prefix, base / preregistration)
+
+    def _reads_committed(self, overrides: Mapping[str, Any] | None) -> bool:
+        paper, overrides = dict(self.parameters.get("paper", {})), dict(overrides or {})
+        return {**paper, **overrides}.get("source", "committed") == "committed" and (
+            "records_dir" not in overrides or overrides["records_dir"] == paper.get("records_dir"))
 
     def resolved_path(self) -> Path:
         """Absolute notebook path (relative paths are taken from the repository root)."""
@@ -204,6 +223,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
         key_numbers=("parameters", "test_episodes_per_task", "mean_T", "greedy_mean_success",
                      "sparse_cal_mean_success", "sparse_T1_mean_success", "tau_sparse_cal_cm", "real_policy_tasks"),
         paper_cost=PERACT_STUDY_COST,
+        paper_records=("05", "figures/paper/05_preregistration.json"),
     ),
     NotebookSpec(
         name="06_rvt",
@@ -215,6 +235,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
                      "gaussian_cal_mean_success", "gaussian_T1_mean_success", "tau_exact_cal_cm", "real_policy_tasks"),
         paper_cost=RVT_STUDY_COST,
         paper_requires=RVT_STUDY_FILES,
+        paper_records=("06", "figures/paper/06_preregistration.json"),
     ),
     NotebookSpec(
         name="07_distractors",
@@ -593,6 +614,11 @@ def main(argv: Sequence[str] | None = None, *, manifest: Sequence[NotebookSpec] 
             print(f"    SKIPPED: its study's committed files are not in this checkout yet ({', '.join(missing)}); "
                   f"{spec.paper_cost or 'run its study first'}", flush=True)
             continue
+        shortfall = spec.paper_shortfall(overrides=overrides[spec.name]) if args.mode == "paper" else None
+        if shortfall:
+            skipped.append(spec.name)
+            print(f"    SKIPPED: {shortfall}; {spec.paper_cost or 'run its study first'}", flush=True)
+            continue
         staging = staging_root / spec.name
         if staging.exists():
             shutil.rmtree(staging)
@@ -613,7 +639,7 @@ def main(argv: Sequence[str] | None = None, *, manifest: Sequence[NotebookSpec] 
         staging_root.rmdir()
     _print_summary(runs)
     if skipped:
-        print(f"skipped (their studies' committed files are missing): {', '.join(skipped)}")
+        print(f"skipped (their studies' committed files are missing or fall short): {', '.join(skipped)}")
         if not runs:
             print("nothing was run", file=sys.stderr)
             return 1

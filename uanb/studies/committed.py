@@ -354,6 +354,29 @@ class CommittedStudy(Study):
         return [r for r in records if int(r["seed"]) in keep]
 
 
+def reporting_shortfall(dest: str | os.PathLike[str], prefix: str,
+                        preregistration: str | os.PathLike[str]) -> str | None:
+    """Why the committed test records in ``dest`` cannot be reported yet, or None when they can:
+    every pre-registered (task, method) must have completed the smallest pre-registered
+    reporting prefix of the registered test seeds (``<prefix>_test.jsonl.gz`` and the
+    pre-registration's plan and ``reporting_prefixes``)."""
+    from ..evaluate.records import read_compact
+
+    test_file = paths(dest, prefix)["test"]
+    registered = json.loads(Path(preregistration).read_text(encoding="utf-8"))
+    plan, prefixes = registered["plan"], [int(n) for n in registered["analysis"]["reporting_prefixes"]]
+    records = read_compact(test_file) if test_file.is_file() else []
+    tasks, methods = list(plan["seeds"]), [m["name"] for m in plan["methods"]]
+    seed_lists = {tuple(int(s) for s in seeds) for seeds in plan["seeds"].values()}
+    if len(seed_lists) != 1:
+        raise ValueError(f"{preregistration} registers different test seeds per task; expected one list")
+    done = completed_seeds(_ListStore(records), tasks, methods, sorted(seed_lists)[0])
+    if largest_prefix(len(done), prefixes):
+        return None
+    return (f"{test_file.name} completes {len(done)} of the registered test seeds for every task and method, "
+            f"fewer than the smallest pre-registered reporting prefix, {min(prefixes)}; continue the test stage")
+
+
 class _ListStore:
     """The ``records()`` interface of an episode store over a list (for :func:`completed_seeds`)."""
 
