@@ -213,25 +213,34 @@ def test_unknown_modes_and_notebooks_are_refused() -> None:
         cliport_run.settings("fast")
 
 
+def _paper_run_beside_another_notebook(spec: NotebookSpec, tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                       monkeypatch: pytest.MonkeyPatch) -> tuple[int, str]:
+    """A paper reproduction of ``spec`` and one plain notebook (neither executed: only the plain
+    one may reach run_notebook); its exit code and output."""
+    ran = NotebookSpec(name="00_other", path=tmp_path / "other.ipynb", parameters={"quick": {}, "paper": {}})
+
+    def fake_run(run_spec, mode, staging, executed, **kwargs):
+        assert run_spec.name == "00_other", f"{run_spec.name} should have been skipped"
+        Path(staging).mkdir(parents=True)
+        return reproduce.NotebookRun(run_spec.name, 0.0, Path(executed), Path(staging))
+
+    monkeypatch.setattr(reproduce, "run_notebook", fake_run)
+    code = reproduce.main(["--mode", "paper"], manifest=(spec, ran), figures_root=tmp_path / "f",
+                          runs_root=tmp_path / "r", log_progress=False)
+    return code, capsys.readouterr().out
+
+
 def test_paper_mode_skips_a_notebook_whose_committed_study_is_missing_and_says_why(
         tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
     spec = NotebookSpec(name="00_tiny", path=tmp_path / "never-run.ipynb",
                         parameters={"quick": {}, "paper": {"source": "committed"}}, figures=("00_fig.png",),
                         paper_cost="run its study first", paper_requires=("figures/paper/00_nowhere.json",))
     assert spec.missing_for_paper(tmp_path) == ["figures/paper/00_nowhere.json"]
-    ran = NotebookSpec(name="00_other", path=tmp_path / "other.ipynb", parameters={"quick": {}, "paper": {}})
-    def fake_run(spec, mode, staging, executed, **kwargs):
-        Path(staging).mkdir(parents=True)
-        return reproduce.NotebookRun(spec.name, 0.0, Path(executed), Path(staging))
-
-    monkeypatch.setattr(reproduce, "run_notebook", fake_run)
-    code = reproduce.main(["--mode", "paper"], manifest=(spec, ran), figures_root=tmp_path / "f",
-                          runs_root=tmp_path / "r", log_progress=False)
-    out = capsys.readouterr().out
+    code, out = _paper_run_beside_another_notebook(spec, tmp_path, capsys, monkeypatch)
     assert code == 0 and "SKIPPED" in out and "figures/paper/00_nowhere.json" in out and "run its study" in out
     assert "skipped (their studies' committed files are missing or fall short): 00_tiny" in out
     # asked for alone, a skipped notebook is a failure; run live, or from other records, it is not skipped
-    assert reproduce.main(["--mode", "paper", "--only", "00_tiny"], manifest=(spec, ran), figures_root=tmp_path / "f",
+    assert reproduce.main(["--mode", "paper", "--only", "00_tiny"], manifest=(spec,), figures_root=tmp_path / "f",
                           runs_root=tmp_path / "r", log_progress=False) == 1
     assert spec.missing_for_paper(tmp_path, {"source": "live"}) == []
     assert spec.missing_for_paper(tmp_path, {"records_dir": "/elsewhere"}) == []
@@ -275,17 +284,7 @@ def test_paper_mode_skips_a_notebook_whose_committed_test_records_fall_short_of_
 
     write_compact(paper / "00_test.jsonl.gz", episodes(1))
     monkeypatch.setattr(reproduce, "repo_root", lambda: tmp_path)
-    ran = NotebookSpec(name="00_other", path=tmp_path / "other.ipynb", parameters={"quick": {}, "paper": {}})
-
-    def fake_run(spec, mode, staging, executed, **kwargs):
-        assert spec.name == "00_other", "a study short of every prefix must not run"
-        Path(staging).mkdir(parents=True)
-        return reproduce.NotebookRun(spec.name, 0.0, Path(executed), Path(staging))
-
-    monkeypatch.setattr(reproduce, "run_notebook", fake_run)
-    code = reproduce.main(["--mode", "paper"], manifest=(spec, ran), figures_root=tmp_path / "f",
-                          runs_root=tmp_path / "r", log_progress=False)
-    out = capsys.readouterr().out
+    code, out = _paper_run_beside_another_notebook(spec, tmp_path, capsys, monkeypatch)
     assert code == 0 and "SKIPPED: 00_test.jsonl.gz completes 1 of the registered test seeds" in out
     assert "smallest pre-registered reporting prefix, 2" in out
 
