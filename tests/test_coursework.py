@@ -97,12 +97,10 @@ def test_nbgrader_autograde_gives_the_instructor_solutions_full_marks():
         assert total == expected and score == total, (name, score, total)
 
 
-def test_the_readme_lists_every_notebook_s_exercises_with_their_points():
+def test_the_readme_lists_every_notebook_s_exercises_with_their_points() -> None:
     import re
 
-    from uanb.artifacts import repo_root
-
-    readme = (repo_root() / "README.md").read_text(encoding="utf-8")
+    readme = (cw.repo_root() / "README.md").read_text(encoding="utf-8")
     header = "| notebook | exercises (points) | what they teach | time |"
     assert header in readme, "README's instructors' table is missing"
     rows = {}
@@ -117,3 +115,6 @@ def test_the_readme_lists_every_notebook_s_exercises_with_their_points():
         assert label in rows, f"README's instructors' table has no row for notebook {path.name}"
         assert rows[label] == points, (f"README's row for {path.name} lists points {rows[label]}, "
                                        f"the notebook's exercises have {points}")
+    labels = {path.stem.split("_", 1)[0] for path in NOTEBOOKS}
+    assert set(rows) == labels, f"README's instructors' table has rows for notebooks without exercises: " \
+                                f"{set(rows) - labels}"

@@ -249,13 +249,6 @@ def test_paper_mode_skips_a_notebook_whose_committed_study_is_missing_and_says_w
     assert spec.missing_for_paper(tmp_path) == []
 
 
-def test_notebook_06_requires_every_file_its_committed_study_reads() -> None:
-    from uanb.studies import committed
-
-    spec = next(s for s in reproduce.MANIFEST if s.name == "06_rvt")
-    assert set(spec.paper_requires) == {f"figures/paper/06_{f}" for f in (*committed.FILES, "preregistration.json")}
-
-
 def test_paper_mode_skips_a_notebook_whose_committed_test_records_fall_short_of_every_prefix(
         tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
     from uanb.evaluate.records import write_compact
@@ -273,7 +266,9 @@ def test_paper_mode_skips_a_notebook_whose_committed_test_records_fall_short_of_
 
     spec = NotebookSpec(name="00_tiny", path=tmp_path / "never-run.ipynb",
                         parameters={"quick": {}, "paper": {"source": "committed"}}, figures=("00_fig.png",),
-                        paper_cost="run its study first", paper_records=("00", "figures/paper/00_preregistration.json"))
+                        paper_cost="run its study first",
+                        paper_records=reproduce.CommittedTestRecords("00", "figures/paper/00_preregistration.json",
+                                                                     "python -m tiny --stage test"))
     assert "completes 0 of the registered test seeds" in spec.paper_shortfall(tmp_path)
     # seed 101 lacks one (task, method): only seed 100 is complete, short of the prefix 2
     write_compact(paper / "00_test.jsonl.gz", episodes(3, skip=("b", 101, "ua")))
@@ -286,10 +281,18 @@ def test_paper_mode_skips_a_notebook_whose_committed_test_records_fall_short_of_
     monkeypatch.setattr(reproduce, "repo_root", lambda: tmp_path)
     code, out = _paper_run_beside_another_notebook(spec, tmp_path, capsys, monkeypatch)
     assert code == 0 and "SKIPPED: 00_test.jsonl.gz completes 1 of the registered test seeds" in out
-    assert "smallest pre-registered reporting prefix, 2" in out
+    assert "smallest pre-registered reporting prefix, 2; continue the test stage: python -m tiny --stage test" in out
+    (paper / "00_preregistration.json").unlink()
+    assert "there is no pre-registration 00_preregistration.json" in spec.paper_shortfall(tmp_path)
 
 
-def test_notebook_06_reports_only_once_its_test_records_reach_a_prefix() -> None:
-    spec = next(s for s in reproduce.MANIFEST if s.name == "06_rvt")
-    assert spec.paper_records == ("06", "figures/paper/06_preregistration.json")
-    assert spec.paper_records[1] in spec.paper_requires
+def test_notebooks_05_and_06_report_only_once_their_test_records_reach_a_prefix() -> None:
+    from uanb.studies import committed, peract, rvt
+
+    for name, study in (("05_peract", peract), ("06_rvt", rvt)):
+        spec = next(s for s in reproduce.MANIFEST if s.name == name)
+        records = spec.paper_records
+        assert records is not None and records.prefix == study.RECORDS_PREFIX
+        assert reproduce.repo_root() / records.preregistration == study.PREREGISTRATION
+        assert set(spec.paper_requires) == {f"figures/paper/{records.prefix}_{f}"
+                                            for f in (*committed.FILES, "preregistration.json")}

@@ -31,6 +31,21 @@ from uanb.repro import readme_tables
 STAGING_NAME = ".staging"
 
 
+#: where a committed study's files lie, from the repository root
+PAPER_RECORDS_DIR = "figures/paper"
+
+
+@dataclass(frozen=True)
+class CommittedTestRecords:
+    """A committed study's test records (``<PAPER_RECORDS_DIR>/<prefix>_test.jsonl.gz``), the
+    pre-registration they are reported under (from the repository root) and the command that
+    continues its test stage."""
+
+    prefix: str
+    preregistration: str
+    resume: str
+
+
 @dataclass(frozen=True)
 class NotebookSpec:
     """One notebook of the reproduction and what it promises to write into ``output_dir``."""
@@ -45,10 +60,9 @@ class NotebookSpec:
     #: files (from the repository root) that paper mode reads from the committed study; while
     #: one is missing, a paper reproduction skips the notebook and says why
     paper_requires: tuple[str, ...] = ()
-    #: the committed study's (records prefix, pre-registration file from the repository root):
-    #: while its test records fall short of the smallest pre-registered reporting prefix, a
-    #: paper reproduction skips the notebook and says why
-    paper_records: tuple[str, str] | None = None
+    #: the committed study's test records that paper mode reports: while they fall short of the
+    #: smallest pre-registered reporting prefix, a paper reproduction skips the notebook and says why
+    paper_records: CommittedTestRecords | None = None
 
     def __post_init__(self) -> None:
         if self.path is None:
@@ -71,9 +85,9 @@ class NotebookSpec:
             return None
         from ..studies.committed import reporting_shortfall
 
-        prefix, preregistration = self.paper_records
-        base = root or repo_root()
-        return reporting_shortfall(base / "figures" / "paper", prefix, base / preregistration)
+        r, base = self.paper_records, root or repo_root()
+        return reporting_shortfall(base / PAPER_RECORDS_DIR, r.prefix, base / r.preregistration,
+                                   resume=f"continue the test stage: {r.resume}")
 
     def _reads_committed(self, overrides: Mapping[str, Any] | None) -> bool:
         paper, overrides = dict(self.parameters.get("paper", {})), dict(overrides or {})
@@ -107,9 +121,10 @@ RVT_STUDY_COST = ("paper mode reads the RVT-style study's committed records (fig
                   "itself (25 calibration demonstrations, a τ sweep and 100 test episodes per task and method) "
                   "takes CPU hours: run it with `python -m uanb.studies.rvt_run`, then "
                   "`make reproduce MODE=paper`")
-#: what notebook 06's paper mode reads (:class:`uanb.studies.committed.CommittedStudy`)
-RVT_STUDY_FILES = tuple(f"figures/paper/06_{n}" for n in (
+#: what notebook 05's and 06's paper modes read (:class:`uanb.studies.committed.CommittedStudy`)
+PERACT_STUDY_FILES, RVT_STUDY_FILES = (tuple(f"{PAPER_RECORDS_DIR}/{prefix}_{n}" for n in (
     "preregistration.json", "study.json", "calibration.json", "pairs.npz", "validation.jsonl.gz", "test.jsonl.gz"))
+    for prefix in ("05", "06"))
 
 #: the notebooks in order; their quick and paper parameters are :data:`uanb.modes.NOTEBOOK_PARAMETERS`
 MANIFEST: tuple[NotebookSpec, ...] = (
@@ -223,7 +238,9 @@ MANIFEST: tuple[NotebookSpec, ...] = (
         key_numbers=("parameters", "test_episodes_per_task", "mean_T", "greedy_mean_success",
                      "sparse_cal_mean_success", "sparse_T1_mean_success", "tau_sparse_cal_cm", "real_policy_tasks"),
         paper_cost=PERACT_STUDY_COST,
-        paper_records=("05", "figures/paper/05_preregistration.json"),
+        paper_requires=PERACT_STUDY_FILES,
+        paper_records=CommittedTestRecords("05", f"{PAPER_RECORDS_DIR}/05_preregistration.json",
+                                           "python -m uanb.studies.peract_run --stage test"),
     ),
     NotebookSpec(
         name="06_rvt",
@@ -235,7 +252,8 @@ MANIFEST: tuple[NotebookSpec, ...] = (
                      "gaussian_cal_mean_success", "gaussian_T1_mean_success", "tau_exact_cal_cm", "real_policy_tasks"),
         paper_cost=RVT_STUDY_COST,
         paper_requires=RVT_STUDY_FILES,
-        paper_records=("06", "figures/paper/06_preregistration.json"),
+        paper_records=CommittedTestRecords("06", f"{PAPER_RECORDS_DIR}/06_preregistration.json",
+                                           "python -m uanb.studies.rvt_run --stage test"),
     ),
     NotebookSpec(
         name="07_distractors",
@@ -617,7 +635,7 @@ def main(argv: Sequence[str] | None = None, *, manifest: Sequence[NotebookSpec] 
         shortfall = spec.paper_shortfall(overrides=overrides[spec.name]) if args.mode == "paper" else None
         if shortfall:
             skipped.append(spec.name)
-            print(f"    SKIPPED: {shortfall}; {spec.paper_cost or 'run its study first'}", flush=True)
+            print(f"    SKIPPED: {shortfall}", flush=True)
             continue
         staging = staging_root / spec.name
         if staging.exists():

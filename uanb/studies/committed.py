@@ -345,8 +345,7 @@ class CommittedStudy(Study):
         methods = [m.name for m in self.family.final_methods(taus)]
         seeds = splits.seeds(split, n_episodes)
         records = [r for r in self.records("test") if r["task"] in tasks and r["method"] in methods]
-        done = completed_seeds(_ListStore(records), tasks, methods, seeds)
-        n = largest_prefix(len(done), self.prefixes) if self.prefixes else len(done)
+        done, n = reportable_seeds(records, tasks, methods, seeds, self.prefixes)
         if n == 0:
             raise RuntimeError(f"the committed test records complete {len(done)} seeds per task, fewer than the "
                                f"smallest pre-registered prefix {min(self.prefixes, default=0)}")
@@ -354,27 +353,37 @@ class CommittedStudy(Study):
         return [r for r in records if int(r["seed"]) in keep]
 
 
-def reporting_shortfall(dest: str | os.PathLike[str], prefix: str,
-                        preregistration: str | os.PathLike[str]) -> str | None:
+def reportable_seeds(records: Sequence[Mapping[str, Any]], tasks: Sequence[str], methods: Sequence[str],
+                     seeds: Sequence[int], prefixes: Sequence[int] = ()) -> tuple[list[int], int]:
+    """(the longest prefix of ``seeds`` every (task, method) of ``records`` completed, how many
+    of them may be reported: the largest of ``prefixes`` within it, 0 when none is; all of
+    them when no prefixes are registered)."""
+    done = completed_seeds(_ListStore(list(records)), tasks, methods, seeds)
+    return done, (largest_prefix(len(done), prefixes) if prefixes else len(done))
+
+
+def reporting_shortfall(dest: str | os.PathLike[str], prefix: str, preregistration: str | os.PathLike[str],
+                        resume: str = "continue the study's test stage") -> str | None:
     """Why the committed test records in ``dest`` cannot be reported yet, or None when they can:
     every pre-registered (task, method) must have completed the smallest pre-registered
-    reporting prefix of the registered test seeds (``<prefix>_test.jsonl.gz`` and the
-    pre-registration's plan and ``reporting_prefixes``)."""
-    from ..evaluate.records import read_compact
-
-    test_file = paths(dest, prefix)["test"]
-    registered = json.loads(Path(preregistration).read_text(encoding="utf-8"))
+    reporting prefix of the registered test seeds (``<prefix>_test.jsonl.gz`` against the
+    pre-registration's plan and ``reporting_prefixes``); ``resume`` ends the reason."""
+    registered_file, test_file = Path(preregistration), paths(dest, prefix)["test"]
+    if not registered_file.is_file():
+        return f"there is no pre-registration {registered_file.name} yet; {resume}"
+    registered = json.loads(registered_file.read_text(encoding="utf-8"))
     plan, prefixes = registered["plan"], [int(n) for n in registered["analysis"]["reporting_prefixes"]]
-    records = read_compact(test_file) if test_file.is_file() else []
-    tasks, methods = list(plan["seeds"]), [m["name"] for m in plan["methods"]]
     seed_lists = {tuple(int(s) for s in seeds) for seeds in plan["seeds"].values()}
-    if len(seed_lists) != 1:
-        raise ValueError(f"{preregistration} registers different test seeds per task; expected one list")
-    done = completed_seeds(_ListStore(records), tasks, methods, sorted(seed_lists)[0])
-    if largest_prefix(len(done), prefixes):
+    if not prefixes or len(seed_lists) != 1:
+        raise ValueError(f"{registered_file} must register reporting prefixes and one list of test seeds for "
+                         f"every task; it has prefixes {prefixes} and {len(seed_lists)} seed lists")
+    records = read_compact(test_file) if test_file.is_file() else []
+    done, n = reportable_seeds(records, list(plan["seeds"]), [m["name"] for m in plan["methods"]],
+                               next(iter(seed_lists)), prefixes)
+    if n:
         return None
     return (f"{test_file.name} completes {len(done)} of the registered test seeds for every task and method, "
-            f"fewer than the smallest pre-registered reporting prefix, {min(prefixes)}; continue the test stage")
+            f"fewer than the smallest pre-registered reporting prefix, {min(prefixes)}; {resume}")
 
 
 class _ListStore:
