@@ -267,8 +267,7 @@ def test_paper_mode_skips_a_notebook_whose_committed_test_records_fall_short_of_
     spec = NotebookSpec(name="00_tiny", path=tmp_path / "never-run.ipynb",
                         parameters={"quick": {}, "paper": {"source": "committed"}}, figures=("00_fig.png",),
                         paper_cost="run its study first",
-                        paper_records=reproduce.CommittedTestRecords("00", "figures/paper/00_preregistration.json",
-                                                                     "python -m tiny --stage test"))
+                        paper_records=reproduce.CommittedTestRecords("00", "python -m tiny --stage test"))
     assert "completes 0 of the registered test seeds" in spec.paper_shortfall(tmp_path)
     # seed 101 lacks one (task, method): only seed 100 is complete, short of the prefix 2
     write_compact(paper / "00_test.jsonl.gz", episodes(3, skip=("b", 101, "ua")))

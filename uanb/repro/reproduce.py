@@ -37,13 +37,16 @@ PAPER_RECORDS_DIR = "figures/paper"
 
 @dataclass(frozen=True)
 class CommittedTestRecords:
-    """A committed study's test records (``<PAPER_RECORDS_DIR>/<prefix>_test.jsonl.gz``), the
-    pre-registration they are reported under (from the repository root) and the command that
-    continues its test stage."""
+    """A committed study's test records (``<PAPER_RECORDS_DIR>/<prefix>_test.jsonl.gz``) and the
+    command that continues its test stage."""
 
     prefix: str
-    preregistration: str
     resume: str
+
+    @property
+    def preregistration(self) -> str:
+        """The pre-registration the records are reported under, from the repository root."""
+        return f"{PAPER_RECORDS_DIR}/{self.prefix}_preregistration.json"
 
 
 @dataclass(frozen=True)
@@ -239,8 +242,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
                      "sparse_cal_mean_success", "sparse_T1_mean_success", "tau_sparse_cal_cm", "real_policy_tasks"),
         paper_cost=PERACT_STUDY_COST,
         paper_requires=PERACT_STUDY_FILES,
-        paper_records=CommittedTestRecords("05", f"{PAPER_RECORDS_DIR}/05_preregistration.json",
-                                           "python -m uanb.studies.peract_run --stage test"),
+        paper_records=CommittedTestRecords("05", "python -m uanb.studies.peract_run --stage test"),
     ),
     NotebookSpec(
         name="06_rvt",
@@ -252,8 +254,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
                      "gaussian_cal_mean_success", "gaussian_T1_mean_success", "tau_exact_cal_cm", "real_policy_tasks"),
         paper_cost=RVT_STUDY_COST,
         paper_requires=RVT_STUDY_FILES,
-        paper_records=CommittedTestRecords("06", f"{PAPER_RECORDS_DIR}/06_preregistration.json",
-                                           "python -m uanb.studies.rvt_run --stage test"),
+        paper_records=CommittedTestRecords("06", "python -m uanb.studies.rvt_run --stage test"),
     ),
     NotebookSpec(
         name="07_distractors",
