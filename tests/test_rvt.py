@@ -428,3 +428,13 @@ def test_the_keyframe_policies_warn_when_bf16_would_run_on_reference_kernels(mon
         with warnings.catch_warnings():
             warnings.simplefilter("error", frozen.SlowBF16Warning)
             make(seed=0, bf16=False)
+
+
+def test_the_rvt_style_study_runs_on_the_peract_style_study_s_tasks():
+    """Both keyframe heads are studied on one task list, with reach_target reported apart."""
+    from uanb.studies import peract
+    from uanb.studies import rvt as rvt_study
+
+    assert (rvt_study.TASKS, rvt_study.PAPER_TASKS, rvt_study.SEPARATE_TASKS) == (
+        peract.TASKS, peract.PAPER_TASKS, peract.SEPARATE_TASKS)
+    assert rvt_study.SEPARATE_TASKS == ("reach_target",) and len(rvt_study.PAPER_TASKS) == 10

@@ -33,15 +33,14 @@ from ..evaluate import Method, gaussian, ua
 from ..heads.peract import GRIDS as VOXEL_GRIDS
 from ..heads.rvt import translation_space
 from ..sim.rlbench.geometry import VIEW_PIXEL
-from ..sim.rlbench.registry import PERACT_TASKS, task_names
 from ..sim.rlbench.registry import make as make_rlbench
+from .peract import PAPER_TASKS as PAPER_TASKS
+from .peract import SEPARATE_TASKS as SEPARATE_TASKS
+from .peract import TASKS as TASKS
 from .peract import keyframe_family
 from .pipeline import Study, Variant
 from .pipeline import default_run_dir as _family_run_dir
 
-TASKS: tuple[str, ...] = tuple(task_names())
-PAPER_TASKS: tuple[str, ...] = tuple(t for t in PERACT_TASKS if t in TASKS)
-SEPARATE_TASKS: tuple[str, ...] = tuple(t for t in TASKS if t not in PAPER_TASKS)
 #: the authors' kernel, in cells on every head it blurs: σ = 3, a 3 × 3 (views) or width-3 (rotations) window
 AUTHORS_SIGMA_CELLS = 3.0
 AUTHORS_RADIUS = 1
