@@ -125,3 +125,22 @@ def test_the_committed_heldout_table_is_regenerated_from_the_committed_pairs():
     with open(paper / "04_heldout_calibration.csv", newline="", encoding="utf-8") as fh:
         committed_rows = list(csv.DictReader(fh))
     assert [{k: str(v) for k, v in r.items()} for r in rows] == committed_rows
+
+
+@pytest.mark.parametrize("family", ["cliport", "peract", "rvt"])
+def test_a_committed_study_runs_its_live_pictures_in_the_precision_asked_for(family):
+    """What a committed study computes live (step-by-step cases, views) runs the head in the
+    ``precision`` the notebook names; ``"trained"`` leaves it to the weights, as the records were
+    made. The policy itself is not built: its factory carries the choice."""
+    from uanb.artifacts import repo_root
+    from uanb.studies import keyframe_run
+
+    paper = repo_root() / "figures" / "paper"
+    if family == "cliport":
+        make = lambda precision: st.study_for("committed", None, paper, precision=precision)  # noqa: E731
+    else:
+        make = lambda precision: keyframe_run.study_for(family, "committed", None, paper,  # noqa: E731
+                                                        precision=precision)
+    assert [make(p).bf16 for p in ("fp32", "bf16", "trained")] == [False, True, None]
+    with pytest.raises(ValueError, match="unknown precision"):
+        make("fp16")

@@ -199,8 +199,9 @@ def study_for(source: str, run_dir: str | os.PathLike[str] | None, records_dir: 
               weights: str | None = None, workers: int | None = None, precision: str = "trained") -> Study:
     """The study a notebook reads: ``live`` runs it in ``run_dir`` with the head in ``precision``
     (:data:`uanb.heads.pretrained.PRECISIONS`); ``committed`` reads the committed files in
-    ``records_dir`` (:class:`uanb.studies.committed.CommittedStudy`, whose head runs as the
-    records were made), reporting only at the pre-registered prefixes."""
+    ``records_dir`` (:class:`uanb.studies.committed.CommittedStudy`; what it computes live, the
+    step-by-step cases, runs the head in ``precision`` too, and ``"trained"`` is how the records
+    were made), reporting only at the pre-registered prefixes."""
     from ..heads.pretrained import bf16_for
     from ..modes import SOURCES
     bf16 = bf16_for(precision)
@@ -208,5 +209,5 @@ def study_for(source: str, run_dir: str | os.PathLike[str] | None, records_dir: 
         return CLIPortStudy(run_dir, weights=weights, workers=workers, bf16=bf16)
     if source == "committed":
         return CommittedCLIPortStudy(CLIPORT, records_dir, RECORDS_PREFIX, prefixes=reporting_prefixes(),
-                                     weights=weights)
+                                     weights=weights, bf16=bf16)
     raise ValueError(f"unknown study source {source!r}; sources: {', '.join(SOURCES)}")

@@ -164,7 +164,8 @@ class CommittedStudy(Study):
     """
 
     def __init__(self, family: StudyFamily, dest: str | os.PathLike[str], prefix: str,
-                 prefixes: Sequence[int] = (), weights: str | None = None, progress: bool = False) -> None:
+                 prefixes: Sequence[int] = (), weights: str | None = None, progress: bool = False,
+                 bf16: bool | None = None) -> None:
         self.paths = paths(dest, prefix)
         missing = [str(v) for k, v in self.paths.items() if k != "test" and not v.is_file()]
         if missing:
@@ -178,7 +179,9 @@ class CommittedStudy(Study):
         self.family = family
         self.run_dir = Path(dest)  # read only: nothing of this class writes there
         self.weights = self.body["weights"]
-        self.workers, self.bf16, self.progress = None, None, progress  # as the weights were trained
+        # the head's inference for what is computed live (pictures, step-by-step cases); None: the
+        # precision the weights were trained in, the one the committed records were made with
+        self.workers, self.bf16, self.progress = None, bf16, progress
         self._policy = None
         self._records: dict[str, list[dict[str, Any]]] = {}
 

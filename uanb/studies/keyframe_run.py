@@ -242,8 +242,9 @@ def study_for(family: str, source: str, run_dir: str | os.PathLike[str] | None, 
               weights: str | None = None, workers: int | None = None, precision: str = "trained"):
     """The study a keyframe notebook reads: ``live`` runs it in ``run_dir`` with the head in
     ``precision`` (:data:`uanb.heads.pretrained.PRECISIONS`); ``committed`` reads the committed files
-    in ``records_dir`` (:class:`uanb.studies.committed.CommittedStudy`, whose head runs as the
-    records were made), reporting only at the prefixes the family's committed pre-registration names."""
+    in ``records_dir`` (:class:`uanb.studies.committed.CommittedStudy`; what it computes live, the
+    pictures and step-by-step cases, runs the head in ``precision`` too, and ``"trained"`` is how
+    the records were made), reporting only at the prefixes the family's committed pre-registration names."""
     import json
 
     from ..heads.pretrained import bf16_for
@@ -257,5 +258,5 @@ def study_for(family: str, source: str, run_dir: str | os.PathLike[str] | None, 
         path = Path(s.module.PREREGISTRATION)
         prefixes = json.loads(path.read_text())["analysis"]["reporting_prefixes"] if path.is_file() else ()
         return CommittedStudy(s.module.__dict__[family.upper()], records_dir, s.module.RECORDS_PREFIX,
-                              prefixes=prefixes, weights=weights)
+                              prefixes=prefixes, weights=weights, bf16=bf16)
     raise ValueError(f"unknown study source {source!r}; sources: {', '.join(SOURCES)}")
