@@ -440,7 +440,7 @@ def test_the_quick_study_runs_every_stage_on_a_mini_head(mini_run, tmp_path, cap
     fits = json.loads((run_dir / "records" / "05_calibration.json").read_text())
     assert {f["task"] for f in fits.values()} == set(TASKS)
     assert all(len(set(f["temperatures"].values())) == 1 and f["shared"] for f in fits.values())
-    records = read_compact(run_dir / "records" / "05_test.jsonl.gz")
+    records = read_compact(run_dir / "records" / "05_peract_test.jsonl.gz")
     assert {r["method"] for r in records} == {"greedy", "sparse_T1", "sparse_cal", "exact_T1", "exact_cal",
                                               "authors_division"}
     assert {r["task"] for r in records} == set(TASKS) and all(r["seed"] >= 12_000 for r in records)
@@ -449,7 +449,7 @@ def test_the_quick_study_runs_every_stage_on_a_mini_head(mini_run, tmp_path, cap
     assert {r["task"] for r in study["extras"]["expert_rows"]["rows"]} == set(TASKS)
 
     # on another machine: an empty run directory resumes the test stage from the committed files
-    committed = (run_dir / "records" / "05_test.jsonl.gz").read_bytes()
+    committed = (run_dir / "records" / "05_peract_test.jsonl.gz").read_bytes()
     capsys.readouterr()
     moved = tmp_path / "moved"
     peract_run.run("quick", moved, workers=1, weights=str(tmp_path / "weights" / "peract-mini"), stage="test",

@@ -267,19 +267,19 @@ def test_paper_mode_skips_a_notebook_whose_committed_test_records_fall_short_of_
     spec = NotebookSpec(name="00_tiny", path=tmp_path / "never-run.ipynb",
                         parameters={"quick": {}, "paper": {"source": "committed"}}, figures=("00_fig.png",),
                         paper_cost="run its study first",
-                        paper_records=reproduce.CommittedTestRecords("00", "python -m tiny --stage test"))
+                        paper_records=reproduce.CommittedTestRecords("00", "tiny", "python -m tiny --stage test"))
     assert "completes 0 of the registered test seeds" in spec.paper_shortfall(tmp_path)
     # seed 101 lacks one (task, method): only seed 100 is complete, short of the prefix 2
-    write_compact(paper / "00_test.jsonl.gz", episodes(3, skip=("b", 101, "ua")))
+    write_compact(paper / "00_tiny_test.jsonl.gz", episodes(3, skip=("b", 101, "ua")))
     assert "completes 1 of the registered test seeds" in spec.paper_shortfall(tmp_path)
     assert spec.paper_shortfall(tmp_path, {"source": "live"}) is None
-    write_compact(paper / "00_test.jsonl.gz", episodes(2))
+    write_compact(paper / "00_tiny_test.jsonl.gz", episodes(2))
     assert spec.paper_shortfall(tmp_path) is None
 
-    write_compact(paper / "00_test.jsonl.gz", episodes(1))
+    write_compact(paper / "00_tiny_test.jsonl.gz", episodes(1))
     monkeypatch.setattr(reproduce, "repo_root", lambda: tmp_path)
     code, out = _paper_run_beside_another_notebook(spec, tmp_path, capsys, monkeypatch)
-    assert code == 0 and "SKIPPED: 00_test.jsonl.gz completes 1 of the registered test seeds" in out
+    assert code == 0 and "SKIPPED: 00_tiny_test.jsonl.gz completes 1 of the registered test seeds" in out
     assert "smallest pre-registered reporting prefix, 2; continue the test stage: python -m tiny --stage test" in out
     (paper / "00_preregistration.json").unlink()
     assert "there is no pre-registration 00_preregistration.json" in spec.paper_shortfall(tmp_path)
@@ -288,10 +288,12 @@ def test_paper_mode_skips_a_notebook_whose_committed_test_records_fall_short_of_
 def test_notebooks_05_and_06_report_only_once_their_test_records_reach_a_prefix() -> None:
     from uanb.studies import committed, peract, rvt
 
-    for name, study in (("05_peract", peract), ("06_rvt", rvt)):
+    for name, study, family in (("05_peract", peract, peract.PERACT), ("06_rvt", rvt, rvt.RVT)):
         spec = next(s for s in reproduce.MANIFEST if s.name == name)
         records = spec.paper_records
         assert records is not None and records.prefix == study.RECORDS_PREFIX
+        assert records.family == family.name
         assert reproduce.repo_root() / records.preregistration == study.PREREGISTRATION
-        assert set(spec.paper_requires) == {f"figures/paper/{records.prefix}_{f}"
-                                            for f in (*committed.FILES, "preregistration.json")}
+        assert set(spec.paper_requires) == {
+            f"figures/paper/{committed.file_name(records.prefix, records.family, f)}" for f in committed.FILES
+        } | {f"figures/paper/{records.prefix}_preregistration.json"}

@@ -374,11 +374,11 @@ def test_the_quick_study_runs_every_stage_on_a_mini_head(tmp_path):
     fits = json.loads((run_dir / "records" / "06_calibration.json").read_text())
     assert {f["task"] for f in fits.values()} == set(TASKS)
     assert all(len(set(f["temperatures"].values())) == 1 and f["shared"] for f in fits.values())
-    records = read_compact(run_dir / "records" / "06_test.jsonl.gz")
+    records = read_compact(run_dir / "records" / "06_rvt_test.jsonl.gz")
     assert {r["method"] for r in records} == {"greedy", "gaussian_T1", "gaussian_cal", "gaussian_cal_circular",
                                               "exact_cal"}
     assert {r["task"] for r in records} == set(TASKS) and all(r["seed"] >= 12_000 for r in records)
-    sweep = {r["method"] for r in read_compact(run_dir / "records" / "06_validation.jsonl.gz")}
+    sweep = {r["method"] for r in read_compact(run_dir / "records" / "06_rvt_validation.jsonl.gz")}
     assert {"gaussian_cal@0.78125", "exact_cal@5"} <= sweep
 
     # the one-hot target's temperatures, fitted in their own run directory, are committed beside

@@ -37,10 +37,11 @@ PAPER_RECORDS_DIR = "figures/paper"
 
 @dataclass(frozen=True)
 class CommittedTestRecords:
-    """A committed study's test records (``<PAPER_RECORDS_DIR>/<prefix>_test.jsonl.gz``) and the
-    command that continues its test stage."""
+    """A committed study's test records (``<PAPER_RECORDS_DIR>/<prefix>_<family>_test.jsonl.gz``,
+    :func:`uanb.studies.committed.file_name`) and the command that continues its test stage."""
 
     prefix: str
+    family: str
     resume: str
 
     @property
@@ -89,7 +90,7 @@ class NotebookSpec:
         from ..studies.committed import reporting_shortfall
 
         r, base = self.paper_records, root or repo_root()
-        return reporting_shortfall(base / PAPER_RECORDS_DIR, r.prefix, base / r.preregistration,
+        return reporting_shortfall(base / PAPER_RECORDS_DIR, r.prefix, r.family, base / r.preregistration,
                                    resume=f"continue the test stage: {r.resume}")
 
     def _reads_committed(self, overrides: Mapping[str, Any] | None) -> bool:
@@ -124,10 +125,13 @@ RVT_STUDY_COST = ("paper mode reads the RVT-style study's committed records (fig
                   "itself (25 calibration demonstrations, a τ sweep and 100 test episodes per task and method) "
                   "takes CPU hours: run it with `python -m uanb.studies.rvt_run`, then "
                   "`make reproduce MODE=paper`")
-#: what notebook 05's and 06's paper modes read (:class:`uanb.studies.committed.CommittedStudy`)
-PERACT_STUDY_FILES, RVT_STUDY_FILES = (tuple(f"{PAPER_RECORDS_DIR}/{prefix}_{n}" for n in (
-    "preregistration.json", "study.json", "calibration.json", "pairs.npz", "validation.jsonl.gz", "test.jsonl.gz"))
-    for prefix in ("05", "06"))
+#: what notebook 05's and 06's paper modes read (:class:`uanb.studies.committed.CommittedStudy`; the
+#: episode records are named by the head family, :func:`uanb.studies.committed.file_name`)
+PERACT_STUDY_FILES, RVT_STUDY_FILES = (tuple(
+    [f"{PAPER_RECORDS_DIR}/{prefix}_{n}" for n in ("preregistration.json", "study.json", "calibration.json",
+                                                   "pairs.npz")]
+    + [f"{PAPER_RECORDS_DIR}/{prefix}_{family}_{n}" for n in ("validation.jsonl.gz", "test.jsonl.gz")])
+    for prefix, family in (("05", "peract"), ("06", "rvt")))
 
 #: the notebooks in order; their quick and paper parameters are :data:`uanb.modes.NOTEBOOK_PARAMETERS`
 MANIFEST: tuple[NotebookSpec, ...] = (
@@ -242,7 +246,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
                      "sparse_cal_mean_success", "sparse_T1_mean_success", "tau_sparse_cal_cm", "real_policy_tasks"),
         paper_cost=PERACT_STUDY_COST,
         paper_requires=PERACT_STUDY_FILES,
-        paper_records=CommittedTestRecords("05", "python -m uanb.studies.peract_run --stage test"),
+        paper_records=CommittedTestRecords("05", "peract", "python -m uanb.studies.peract_run --stage test"),
     ),
     NotebookSpec(
         name="06_rvt",
@@ -254,7 +258,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
                      "gaussian_cal_mean_success", "gaussian_T1_mean_success", "tau_exact_cal_cm", "real_policy_tasks"),
         paper_cost=RVT_STUDY_COST,
         paper_requires=RVT_STUDY_FILES,
-        paper_records=CommittedTestRecords("06", "python -m uanb.studies.rvt_run --stage test"),
+        paper_records=CommittedTestRecords("06", "rvt", "python -m uanb.studies.rvt_run --stage test"),
     ),
     NotebookSpec(
         name="07_distractors",

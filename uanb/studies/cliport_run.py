@@ -17,7 +17,7 @@ does):
     to the family's file; commit it before the test stage.
 ``test``
     the test seeds in seed-major chunks of ``test_chunk`` seeds, after each chunk the compact
-    test records (``04_test.jsonl.gz``); ``--max-hours`` stops after the chunk that crosses it
+    test records (``04_cliport_test.jsonl.gz``); ``--max-hours`` stops after the chunk that crosses it
     (a run is resumed by starting it again).
 """
 

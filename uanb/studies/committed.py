@@ -4,7 +4,8 @@ A live :class:`~uanb.studies.pipeline.Study` keeps gigabytes of spooled logits a
 records in its run directory. What its tables and figures need is small, and :func:`export`
 writes it beside the figures (``<dest>/<prefix>_*``), to be committed:
 
-* ``_validation.jsonl.gz`` and ``_test.jsonl.gz``: every episode as a compact record
+* ``_<family>_validation.jsonl.gz`` and ``_<family>_test.jsonl.gz`` (``04_cliport_test.jsonl.gz``,
+  named by the head family, whose episodes they hold): every episode as a compact record
   (:mod:`uanb.evaluate.records`);
 * ``_calibration.json``: every temperature fit of the head (a :class:`~uanb.calibration.CalibrationStore`);
 * ``_pairs.npz``: the (confidence, correct) pairs of the reliability diagrams and, per held-out
@@ -49,11 +50,23 @@ from .pipeline import (
 #: the settings that name a study's τ grid: pixels (CLIPort-style), centimetres (keyframe heads)
 TAU_GRID_SETTINGS = ("taus_px", "taus_cm")
 FILES = ("validation.jsonl.gz", "test.jsonl.gz", "calibration.json", "pairs.npz", "study.json")
+#: the files of :data:`FILES` that hold episodes, named by the head family too
+RECORD_FILES = ("validation.jsonl.gz", "test.jsonl.gz")
 
 
-def paths(dest: str | os.PathLike[str], prefix: str) -> dict[str, Path]:
-    """{file kind: path} of a study's committed files."""
-    return {f.split(".")[0]: Path(dest) / f"{prefix}_{f}" for f in FILES}
+def file_name(prefix: str, family: str, file: str) -> str:
+    """The committed name of ``file`` (one of :data:`FILES`): ``<prefix>_<family>_<file>`` for
+    the episode records, ``<prefix>_<file>`` for the rest."""
+    if file not in FILES:
+        raise ValueError(f"unknown committed study file {file!r}; files: {', '.join(FILES)}")
+    if not family:
+        raise ValueError("the records' file names need the head family's name")
+    return f"{prefix}_{family}_{file}" if file in RECORD_FILES else f"{prefix}_{file}"
+
+
+def paths(dest: str | os.PathLike[str], prefix: str, family: str) -> dict[str, Path]:
+    """{file kind: path} of the committed files of ``family``'s study (:func:`file_name`)."""
+    return {f.split(".")[0]: Path(dest) / file_name(prefix, family, f) for f in FILES}
 
 
 def _pair_key(*parts: str) -> str:
@@ -67,7 +80,7 @@ def export(study: Study, dest: str | os.PathLike[str], prefix: str, tasks: Seque
     n_calibration, calibration_sizes, n_holdout, n_validation and the τ grid (``taus_px`` for
     CLIPort's pixels, ``taus_cm`` for the keyframe heads' centimetres); ``extras``: a family's
     own tables ({name: {"arguments": ..., "rows": ...}}), served by its committed study."""
-    p = paths(dest, prefix)
+    p = paths(dest, prefix, study.family.name)
     checkpoint = study.policy.checkpoint_hash
     n_cal, n_hold = int(settings["n_calibration"]), int(settings["n_holdout"])
     cal_rows, pairs = study.calibration_table(tasks, n_cal)
@@ -107,7 +120,7 @@ def restore_run_state(study: Study, dest: str | os.PathLike[str], prefix: str, s
     bytes). Only what is missing is written; returns what was restored. ValueError when the
     committed files are of another checkpoint, other ``settings`` (the exported ones: demo
     counts, τ grid) or other ``tasks``: their τ and temperatures must not be reused."""
-    p = paths(dest, prefix)
+    p = paths(dest, prefix, study.family.name)
     if not p["study"].is_file():
         return []
     body = json.loads(p["study"].read_text(encoding="utf-8"))
@@ -166,7 +179,7 @@ class CommittedStudy(Study):
     def __init__(self, family: StudyFamily, dest: str | os.PathLike[str], prefix: str,
                  prefixes: Sequence[int] = (), weights: str | None = None, progress: bool = False,
                  bf16: bool | None = None) -> None:
-        self.paths = paths(dest, prefix)
+        self.paths = paths(dest, prefix, family.name)
         missing = [str(v) for k, v in self.paths.items() if k != "test" and not v.is_file()]
         if missing:
             raise FileNotFoundError(f"the committed study files are missing: {', '.join(missing)}; run the "
@@ -365,13 +378,14 @@ def reportable_seeds(records: Sequence[Mapping[str, Any]], tasks: Sequence[str],
     return done, (largest_prefix(len(done), prefixes) if prefixes else len(done))
 
 
-def reporting_shortfall(dest: str | os.PathLike[str], prefix: str, preregistration: str | os.PathLike[str],
+def reporting_shortfall(dest: str | os.PathLike[str], prefix: str, family: str,
+                        preregistration: str | os.PathLike[str],
                         resume: str = "continue the study's test stage") -> str | None:
     """Why the committed test records in ``dest`` cannot be reported yet, or None when they can:
     every pre-registered (task, method) must have completed the smallest pre-registered
-    reporting prefix of the registered test seeds (``<prefix>_test.jsonl.gz`` against the
+    reporting prefix of the registered test seeds (``<prefix>_<family>_test.jsonl.gz`` against the
     pre-registration's plan and ``reporting_prefixes``); ``resume`` ends the reason."""
-    registered_file, test_file = Path(preregistration), paths(dest, prefix)["test"]
+    registered_file, test_file = Path(preregistration), paths(dest, prefix, family)["test"]
     if not registered_file.is_file():
         return f"there is no pre-registration {registered_file.name} yet; {resume}"
     registered = json.loads(registered_file.read_text(encoding="utf-8"))

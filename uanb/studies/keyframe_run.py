@@ -13,7 +13,7 @@ Stages, in order (each cached or resumable in the run directory):
 ``preregister``
     writes the family's pre-registration file (commit it before the test stage).
 ``test``
-    the test seeds in seed-major chunks, the compact records (``<prefix>_test.jsonl.gz``) after
+    the test seeds in seed-major chunks, the compact records (``<prefix>_<family>_test.jsonl.gz``) after
     each chunk; ``--max-hours`` stops after the chunk that crosses it.
 
 A family is a :class:`KeyframeStudySpec` (:func:`spec`): its study class and module constants,

@@ -69,7 +69,8 @@ class StudyRun:
         while n < n_total:
             n = min(n_total, n + chunk)
             records = self.study.test(self.tasks, n, taus, temps, split=self.split, preregistration=preregistration)
-            path = write_compact(paths(self.records_dir, self.records_prefix)["test"], records)
+            path = write_compact(paths(self.records_dir, self.records_prefix, self.study.family.name)["test"],
+                                 records)
             self.stage(f"test: {n} seeds per task stored, {len(records)} records in {path}")
             hours = (time.perf_counter() - start) / 3600
             if max_hours is not None and hours >= max_hours and n < n_total:
