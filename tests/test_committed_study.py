@@ -144,3 +144,23 @@ def test_a_committed_study_runs_its_live_pictures_in_the_precision_asked_for(fam
     assert [make(p).bf16 for p in ("fp32", "bf16", "trained")] == [False, True, None]
     with pytest.raises(ValueError, match="unknown precision"):
         make("fp16")
+
+
+def test_committed_episode_records_are_named_by_their_head_family():
+    """Each study's committed test and validation records carry its head family's name; its other
+    files (pre-registration, fits, pairs, settings) only the notebook's number."""
+    from uanb.artifacts import repo_root
+    from uanb.studies import peract, rvt
+
+    assert committed.file_name("06", "rvt", "test.jsonl.gz") == "06_rvt_test.jsonl.gz"
+    assert committed.file_name("06", "rvt", "calibration.json") == "06_calibration.json"
+    with pytest.raises(ValueError, match="unknown committed study file"):
+        committed.file_name("06", "rvt", "records.jsonl.gz")
+    with pytest.raises(ValueError, match="family"):
+        committed.file_name("06", "", "test.jsonl.gz")
+    paper = repo_root() / "figures" / "paper"
+    for prefix, family in ((st.RECORDS_PREFIX, st.CLIPORT), (peract.RECORDS_PREFIX, peract.PERACT),
+                           (rvt.RECORDS_PREFIX, rvt.RVT)):
+        p = committed.paths(paper, prefix, family.name)
+        assert all(p[k].is_file() and family.name in p[k].name for k in ("test", "validation"))
+        assert all(p[k].is_file() for k in p), prefix
