@@ -162,5 +162,5 @@ def test_committed_episode_records_are_named_by_their_head_family():
     for prefix, family in ((st.RECORDS_PREFIX, st.CLIPORT), (peract.RECORDS_PREFIX, peract.PERACT),
                            (rvt.RECORDS_PREFIX, rvt.RVT)):
         p = committed.paths(paper, prefix, family.name)
-        assert all(p[k].is_file() and family.name in p[k].name for k in ("test", "validation"))
+        assert all(family.name in p[k].name for k in ("test", "validation"))
         assert all(p[k].is_file() for k in p), prefix

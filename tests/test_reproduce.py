@@ -259,6 +259,8 @@ def test_paper_mode_skips_a_notebook_whose_committed_test_records_fall_short_of_
     (paper / "00_preregistration.json").write_text(json.dumps(
         {"plan": {"seeds": {t: seeds for t in tasks}, "methods": [{"name": m} for m in methods]},
          "analysis": {"reporting_prefixes": [2, 4]}}))
+    for name in ("00_study.json", "00_calibration.json", "00_pairs.npz", "00_tiny_validation.jsonl.gz"):
+        (paper / name).write_bytes(b"")  # the study's other committed files: only the test records fall short
 
     def episodes(n_seeds: int, skip: tuple[str, int, str] | None = None) -> list[dict]:
         return [{"task": t, "seed": s, "method": m, "reward": 1.0, "success": True, "step_records": []}
@@ -294,6 +296,6 @@ def test_notebooks_05_and_06_report_only_once_their_test_records_reach_a_prefix(
         assert records is not None and records.prefix == study.RECORDS_PREFIX
         assert records.family == family.name
         assert reproduce.repo_root() / records.preregistration == study.PREREGISTRATION
-        assert set(spec.paper_requires) == {
+        assert set(records.files) == {
             f"figures/paper/{committed.file_name(records.prefix, records.family, f)}" for f in committed.FILES
         } | {f"figures/paper/{records.prefix}_preregistration.json"}

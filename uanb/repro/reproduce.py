@@ -49,6 +49,15 @@ class CommittedTestRecords:
         """The pre-registration the records are reported under, from the repository root."""
         return f"{PAPER_RECORDS_DIR}/{self.prefix}_preregistration.json"
 
+    @property
+    def files(self) -> tuple[str, ...]:
+        """Every file the committed study reads (:data:`uanb.studies.committed.FILES`, named by
+        :func:`~uanb.studies.committed.file_name`) and the pre-registration, from the repository root."""
+        from ..studies.committed import FILES, file_name  # numpy and scipy: only when asked
+
+        return (self.preregistration,
+                *(f"{PAPER_RECORDS_DIR}/{file_name(self.prefix, self.family, f)}" for f in FILES))
+
 
 @dataclass(frozen=True)
 class NotebookSpec:
@@ -61,11 +70,12 @@ class NotebookSpec:
     path: Path | None = None  # defaults to notebooks/<name>.ipynb
     #: why paper mode cannot run inside the test budget (None: it can)
     paper_cost: str | None = None
-    #: files (from the repository root) that paper mode reads from the committed study; while
-    #: one is missing, a paper reproduction skips the notebook and says why
+    #: files (from the repository root) that paper mode reads beside :attr:`paper_records`' study;
+    #: while one is missing, a paper reproduction skips the notebook and says why
     paper_requires: tuple[str, ...] = ()
-    #: the committed study's test records that paper mode reports: while they fall short of the
-    #: smallest pre-registered reporting prefix, a paper reproduction skips the notebook and says why
+    #: the committed study that paper mode reports: while one of its files is missing, or its test
+    #: records fall short of the smallest pre-registered reporting prefix, a paper reproduction
+    #: skips the notebook and says why
     paper_records: CommittedTestRecords | None = None
 
     def __post_init__(self) -> None:
@@ -73,13 +83,14 @@ class NotebookSpec:
             object.__setattr__(self, "path", Path("notebooks") / f"{self.name}.ipynb")
 
     def missing_for_paper(self, root: Path | None = None, overrides: Mapping[str, Any] | None = None) -> list[str]:
-        """The :attr:`paper_requires` files not in the checkout at ``root`` (default: this one);
-        none when ``overrides`` (or the paper parameters) run the study live or read its
+        """The :attr:`paper_requires` and :attr:`paper_records` files not in the checkout at ``root``
+        (default: this one); none when ``overrides`` (or the paper parameters) run the study live or read its
         committed files from another ``records_dir`` (then the notebook itself checks them)."""
         if not self._reads_committed(overrides):
             return []
         base = root or repo_root()
-        return [f for f in self.paper_requires if not (base / f).is_file()]
+        study = self.paper_records.files if self.paper_records is not None else ()
+        return [f for f in (*self.paper_requires, *study) if not (base / f).is_file()]
 
     def paper_shortfall(self, root: Path | None = None, overrides: Mapping[str, Any] | None = None) -> str | None:
         """Why the committed test records cannot be reported yet (:attr:`paper_records`,
@@ -125,13 +136,6 @@ RVT_STUDY_COST = ("paper mode reads the RVT-style study's committed records (fig
                   "itself (25 calibration demonstrations, a τ sweep and 100 test episodes per task and method) "
                   "takes CPU hours: run it with `python -m uanb.studies.rvt_run`, then "
                   "`make reproduce MODE=paper`")
-#: what notebook 05's and 06's paper modes read (:class:`uanb.studies.committed.CommittedStudy`; the
-#: episode records are named by the head family, :func:`uanb.studies.committed.file_name`)
-PERACT_STUDY_FILES, RVT_STUDY_FILES = (tuple(
-    [f"{PAPER_RECORDS_DIR}/{prefix}_{n}" for n in ("preregistration.json", "study.json", "calibration.json",
-                                                   "pairs.npz")]
-    + [f"{PAPER_RECORDS_DIR}/{prefix}_{family}_{n}" for n in ("validation.jsonl.gz", "test.jsonl.gz")])
-    for prefix, family in (("05", "peract"), ("06", "rvt")))
 
 #: the notebooks in order; their quick and paper parameters are :data:`uanb.modes.NOTEBOOK_PARAMETERS`
 MANIFEST: tuple[NotebookSpec, ...] = (
@@ -245,7 +249,6 @@ MANIFEST: tuple[NotebookSpec, ...] = (
         key_numbers=("parameters", "test_episodes_per_task", "mean_T", "greedy_mean_success",
                      "sparse_cal_mean_success", "sparse_T1_mean_success", "tau_sparse_cal_cm", "real_policy_tasks"),
         paper_cost=PERACT_STUDY_COST,
-        paper_requires=PERACT_STUDY_FILES,
         paper_records=CommittedTestRecords("05", "peract", "python -m uanb.studies.peract_run --stage test"),
     ),
     NotebookSpec(
@@ -257,7 +260,6 @@ MANIFEST: tuple[NotebookSpec, ...] = (
         key_numbers=("parameters", "test_episodes_per_task", "mean_T", "greedy_mean_success",
                      "gaussian_cal_mean_success", "gaussian_T1_mean_success", "tau_exact_cal_cm", "real_policy_tasks"),
         paper_cost=RVT_STUDY_COST,
-        paper_requires=RVT_STUDY_FILES,
         paper_records=CommittedTestRecords("06", "rvt", "python -m uanb.studies.rvt_run --stage test"),
     ),
     NotebookSpec(
