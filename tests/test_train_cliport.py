@@ -476,6 +476,6 @@ def test_a_process_killed_between_evaluations_keeps_its_cpu_time_in_the_checkpoi
     with pytest.raises(Killed):
         train_loop(cfg, head, tmp_path, sample, lambda h, x: {"total": h(x).pow(2).mean()},
                    lambda h: {"total": 0.0}, log=lambda line: None)
-    state = torch.load(tmp_path / "checkpoint.pt", map_location="cpu", weights_only=False)
+    state = torch.load(tmp_path / "checkpoint.pt", map_location="cpu", weights_only=True)
     assert state["step"] >= 4 and state["curve"] == []
     assert 0 < state["plateau"]["cpu"] <= time.process_time() - cpu_before, "the CPU time before the kill was not kept"

@@ -39,7 +39,7 @@ from ..artifacts import code_commit, repo_root, write_atomic
 from ..heads.cliport import COLOR_MEAN, COLOR_STD, HEIGHT_MEAN, HEIGHT_STD, TRAIN_TASKS, CLIPortHead, state_dict_sha256
 from . import augment
 from . import demos as demo_io
-from .loop import check_config, learning_rate, train_loop  # noqa: F401 (learning_rate: re-exported, the schedule of this head too)
+from .loop import check_config, learning_rate, load_parent, train_loop  # noqa: F401 (learning_rate: re-exported, the schedule of this head too)
 
 
 @dataclass(frozen=True)
@@ -68,6 +68,10 @@ class TrainConfig:
     lr_schedule: str = "cosine"  # or "plateau" (see the module docstring)
     patience: int = 0  # evaluations without a new best before the plateau decay (0: never stop early)
     lr_decay: float = 0.3  # plateau: lr multiplier after each plateau
+    parent: str = ""  # a continuation: the committed weights it starts from (name or folder/name)
+    parent_sha256: str = ""  # their file sha256, as their provenance records it
+    snapshot_every: int = 0  # keep every N-th step's weights (0: none)
+    label_smoothing: float = 0.0  # of the pick and place cross-entropies of the training loss
 
     def __post_init__(self) -> None:
         check_config(self)
@@ -103,18 +107,19 @@ def normalise(raw: torch.Tensor) -> torch.Tensor:
     return torch.cat([color, height], dim=1).contiguous()
 
 
-def losses(head: CLIPortHead, batch: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor]:
-    """Mean pick and place cross-entropy (nats) of a batch (inputs already normalised)."""
+def losses(head: CLIPortHead, batch: dict[str, Any], label_smoothing: float = 0.0) -> tuple[torch.Tensor, torch.Tensor]:
+    """Mean pick and place cross-entropy (nats) of a batch (inputs already normalised);
+    ``label_smoothing`` ε: each target is (1 − ε) one-hot + ε uniform over the head's cells."""
     x, text = batch["x"], list(batch["instruction"])
     pick = head.pick_logits(x, text).float()
     b, h, w = pick.shape
     pick_target = torch.as_tensor(batch["pick_rc"][:, 0] * w + batch["pick_rc"][:, 1], dtype=torch.int64)
-    pick_loss = F.cross_entropy(pick.reshape(b, -1), pick_target)
+    pick_loss = F.cross_entropy(pick.reshape(b, -1), pick_target, label_smoothing=label_smoothing)
     place = head.place_logits(x, text, batch["pick_rc"]).float()
     r = place.shape[1]
     place_target = torch.as_tensor((batch["rotation"] * h + batch["place_rc"][:, 0]) * w
                                    + batch["place_rc"][:, 1], dtype=torch.int64)
-    place_loss = F.cross_entropy(place.reshape(b, r * h * w), place_target)
+    place_loss = F.cross_entropy(place.reshape(b, r * h * w), place_target, label_smoothing=label_smoothing)
     return pick_loss, place_loss
 
 
@@ -214,14 +219,21 @@ def load_demos(config: TrainConfig, split: str, cache: Path | None = None, worke
 
 
 def head_for(config: TrainConfig) -> CLIPortHead:
-    """The untrained head ``config`` starts from (its seed and architecture options)."""
+    """The head ``config`` starts from: the untrained one of its seed and architecture options,
+    or for a continuation the parent's weights (:func:`uanb.train.loop.load_parent`)."""
+    if config.parent:
+        from ..heads.pretrained import load_cliport, provenance
+
+        return load_parent(config, load_cliport, provenance)
     return CLIPortHead(seed=config.head_seed, film_all=config.film_all, text_encoder=config.text_encoder)
 
 
 def train(config: TrainConfig, run_dir: str | os.PathLike[str], cache: Path | None = None,
           workers: int = 1, progress: bool = True, log: Callable[[str], None] = print,
-          stop_after_seconds: float | None = None) -> TrainResult:
-    """Train (or resume) ``config`` in ``run_dir``; returns the best-validation weights.
+          stop_after_seconds: float | None = None,
+          on_snapshot: Callable[[int, Path], None] | None = None) -> TrainResult:
+    """Train (or resume) ``config`` in ``run_dir``; returns the best-validation weights
+    (``on_snapshot``: see :func:`uanb.train.loop.train_loop`).
 
     ``stop_after_seconds`` ends this call early (the checkpoint keeps the state; call again to
     go on): the budget itself is ``config.steps`` and does not depend on it.
@@ -237,11 +249,12 @@ def train(config: TrainConfig, run_dir: str | os.PathLike[str], cache: Path | No
         return make_batch(train_data, idx, rng if config.augment else None, config.max_shift)
 
     def terms(head: CLIPortHead, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
-        pick_loss, place_loss = losses(head, batch)
+        pick_loss, place_loss = losses(head, batch, config.label_smoothing)
         return {"pick": pick_loss, "place": place_loss}
 
     out = train_loop(config, head_for(config), run_dir, sample, terms,
-                     lambda head: evaluate_loss(head, val_data, config.bf16), log, stop_after_seconds)
+                     lambda head: evaluate_loss(head, val_data, config.bf16), log, stop_after_seconds,
+                     on_snapshot=on_snapshot)
     return TrainResult(out.head, out.best_step, out.best_val, out.curve, out.wall_seconds, config,
                        train_records + val_records, out.stop_reason, out.cpu_seconds)
 

@@ -34,7 +34,7 @@ from ..sim.rlbench.registry import task_names
 from . import demos as demo_io
 from .cliport import file_sha256, weights_dir
 from .keyframes import MAX_SHIFT, MAX_YAW, Keyframes
-from .loop import LoopResult, check_config, train_loop
+from .loop import LoopResult, check_config, load_parent, train_loop
 
 #: every RLBench-style task of the kit (PerAct's tasks that the kit has, and reach_target)
 TRAIN_TASKS: tuple[str, ...] = tuple(task_names())
@@ -67,6 +67,10 @@ class KeyframeTrainConfig:
     patience: int = 2
     lr_decay: float = 0.3
     architecture: tuple[tuple[str, int], ...] = ()  # the head's keyword overrides (name, value)
+    parent: str = ""  # a continuation: the committed weights it starts from (name or folder/name)
+    parent_sha256: str = ""  # their file sha256, as their provenance records it
+    snapshot_every: int = 0  # keep every N-th step's weights (0: none)
+    label_smoothing: float = 0.0  # of every cross-entropy term of the training loss (not of validation)
 
     def __post_init__(self) -> None:
         check_config(self)
@@ -106,7 +110,10 @@ class KeyframeFamily:
     name: str
     head_for: Callable[[KeyframeTrainConfig, list[str]], nn.Module]
     make_batch: BatchMaker
-    per_sample_losses: Callable[[nn.Module, Mapping[str, Any]], dict[str, torch.Tensor]]
+    #: per_sample_losses(head, batch, label_smoothing=0.0)
+    per_sample_losses: Callable[..., dict[str, torch.Tensor]]
+    #: load_weights(name, folder or None): committed weights of this family, checked against their provenance
+    load_weights: Callable[[str, Path | None], nn.Module]
 
 
 def evaluate_loss(family: KeyframeFamily, head: nn.Module, data: Keyframes, config: KeyframeTrainConfig,
@@ -153,9 +160,11 @@ def load_keyframes(config: KeyframeTrainConfig, split: str, cache: Path | None =
 
 def train(family: KeyframeFamily, config: KeyframeTrainConfig, run_dir: str | os.PathLike[str],
           cache: Path | None = None, workers: int = 1, progress: bool = True, log: Callable[[str], None] = print,
-          stop_after_seconds: float | None = None, resume_dir: Path | None = None) -> KeyframeTrainResult:
+          stop_after_seconds: float | None = None, resume_dir: Path | None = None,
+          on_snapshot: Callable[[int, Path], None] | None = None) -> KeyframeTrainResult:
     """Train (or resume) ``config`` in ``run_dir``; returns the best-validation weights
-    (``resume_dir``: see :func:`uanb.train.loop.train_loop`).
+    (``resume_dir``, ``on_snapshot``: see :func:`uanb.train.loop.train_loop`). A continuation
+    (``config.parent``) starts from those weights, their vocabulary included.
 
     The head's vocabulary is every word of every description of the training episodes'
     variations (what the environment can say), so it is fixed by the training seeds.
@@ -164,7 +173,13 @@ def train(family: KeyframeFamily, config: KeyframeTrainConfig, run_dir: str | os
 
     train_data, train_records = load_keyframes(config, "train", cache, workers, progress)
     val_data, val_records = load_keyframes(config, "validation", cache, workers, progress)
-    head = family.head_for(config, vocabulary_of(train_data.descriptions))
+    if config.parent:
+        from ..heads.pretrained import provenance
+
+        head = load_parent(config, family.load_weights, provenance)
+        log(f"continuing from the weights {config.parent} ({config.parent_sha256[:12]}…)")
+    else:
+        head = family.head_for(config, vocabulary_of(train_data.descriptions))
     n = len(train_data)
     log(f"{n} training keyframes from {sum(r['kept'] for r in train_records)} demonstrations; "
         f"{len(val_data)} validation keyframes")
@@ -174,10 +189,10 @@ def train(family: KeyframeFamily, config: KeyframeTrainConfig, run_dir: str | os
         return family.make_batch(train_data, idx, rng if config.augment else None, head, config)
 
     def terms(h: nn.Module, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
-        return {k: v.mean() for k, v in family.per_sample_losses(h, batch).items()}
+        return {k: v.mean() for k, v in family.per_sample_losses(h, batch, config.label_smoothing).items()}
 
     out = train_loop(config, head, run_dir, sample, terms, lambda h: evaluate_loss(family, h, val_data, config),
-                     log, stop_after_seconds, resume_dir)
+                     log, stop_after_seconds, resume_dir, on_snapshot)
     return KeyframeTrainResult(out.head, out, config, train_records + val_records, family.name)
 
 

@@ -8,18 +8,28 @@ losses (the same names and ``"total"``) on the demonstrations reserved for check
 selection, without augmentation.
 
 Learning rate: a linear warm-up over ``warmup`` steps, then ``cosine`` decay to ``lr_final``
-over ``steps``, or ``plateau``: ``lr`` is kept until ``patience`` evaluations in a row bring no
-new best validation loss, then multiplied by ``lr_decay``; training stops once it would fall
-below ``lr_final`` (validation loss has stopped improving) or at ``steps``. The weights of the
-evaluation with the lowest validation total are the result. A checkpoint (weights, optimiser,
-curve, best weights, schedule state) is written atomically every ``checkpoint_seconds`` and at
-every evaluation; calling the loop again with the same configuration resumes from it.
+over ``steps``, ``constant`` (``lr`` throughout), or ``plateau``: ``lr`` is kept until
+``patience`` evaluations in a row bring no new best validation loss, then multiplied by
+``lr_decay``; training stops once it would fall below ``lr_final`` (validation loss has stopped
+improving) or at ``steps``. The weights of the evaluation with the lowest validation total are
+the result. A checkpoint (weights, optimiser, curve, best weights, schedule state) is written
+atomically every ``checkpoint_seconds`` and at every evaluation; calling the loop again with the
+same configuration resumes from it. Every file the loop reads back is loaded with
+``torch.load(weights_only=True)``: a resume state holds tensors, dicts, lists and numbers only,
+so a crafted file is refused instead of running code.
+
+A continuation (``config.parent``, a committed weights name, with ``config.parent_sha256``, the
+file sha256 its provenance records) starts from those weights instead of a fresh head: the family
+builds the head with :func:`load_parent`, which refuses weights whose provenance names another
+file. ``config.snapshot_every`` = N > 0 keeps the weights of every N-th step as
+``<run_dir>/snapshots/step-<step>.pt`` beside the best ones (:func:`snapshot_path`).
 """
 
 from __future__ import annotations
 
 import math
 import os
+import pickle
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -30,11 +40,17 @@ import numpy as np
 import torch
 
 
+#: the learning-rate schedules :func:`learning_rate` knows
+LR_SCHEDULES = ("cosine", "plateau", "constant")
+
+
 def learning_rate(config: Any, step: int, decays: int = 0) -> float:
     """Linear warm-up to ``lr`` over ``warmup`` steps, then cosine decay to ``lr_final`` over
-    ``steps``, or (plateau schedule) ``lr · lr_decay^decays``."""
+    ``steps``, ``lr`` itself (constant schedule), or (plateau schedule) ``lr · lr_decay^decays``."""
     if step < config.warmup:
         return config.lr * (step + 1) / config.warmup
+    if config.lr_schedule == "constant":
+        return config.lr
     if config.lr_schedule == "plateau":
         return config.lr * config.lr_decay ** decays
     frac = (step - config.warmup) / max(1, config.steps - config.warmup)
@@ -48,8 +64,20 @@ def check_config(config: Any) -> None:
     from ..sim.demos import tries_for
     from ..sim.splits import VALIDATION_RANGES
 
-    if config.lr_schedule not in ("cosine", "plateau"):
-        raise ValueError(f"lr_schedule must be 'cosine' or 'plateau', got {config.lr_schedule!r}")
+    if config.lr_schedule not in LR_SCHEDULES:
+        raise ValueError(f"lr_schedule must be one of {', '.join(map(repr, LR_SCHEDULES))}, "
+                         f"got {config.lr_schedule!r}")
+    snapshot_every = getattr(config, "snapshot_every", 0)
+    if isinstance(snapshot_every, bool) or not isinstance(snapshot_every, int) or snapshot_every < 0:
+        raise ValueError(f"snapshot_every must be a whole number of steps >= 0 (0: no snapshots), "
+                         f"got {snapshot_every!r}")
+    parent, parent_sha = getattr(config, "parent", ""), getattr(config, "parent_sha256", "")
+    if bool(parent) != bool(parent_sha):
+        raise ValueError("a continuation names both parent (the committed weights it starts from) and "
+                         f"parent_sha256 (their file sha256); got parent={parent!r}, parent_sha256={parent_sha!r}")
+    smoothing = getattr(config, "label_smoothing", 0.0)
+    if not (isinstance(smoothing, (int, float)) and 0.0 <= smoothing < 1.0):
+        raise ValueError(f"label_smoothing must be a number in [0, 1), got {smoothing!r}")
     if config.lr_schedule == "plateau" and not (config.patience >= 1 and 0 < config.lr_decay < 1):
         raise ValueError("the plateau schedule needs patience >= 1 and 0 < lr_decay < 1")
     reserved = VALIDATION_RANGES["checkpoint"]
@@ -105,10 +133,23 @@ def write_resume_parts(state: Mapping[str, Any], dest: str | os.PathLike[str]) -
     return dest
 
 
+def load_state_file(path: str | os.PathLike[str]) -> Any:
+    """``torch.load(path, weights_only=True)``: tensors, dicts, lists, tuples, strings and numbers
+    only. A file holding anything else (a pickled object, code) is refused with a ValueError
+    naming it; nothing in it runs."""
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as err:
+        raise ValueError(f"{path}: refused, it holds more than tensors, dicts, lists and numbers (the only "
+                         f"contents of a training state); delete it and resume from another copy "
+                         f"({str(err).splitlines()[0]})") from None
+
+
 def read_resume_parts(src: str | os.PathLike[str]) -> dict[str, Any]:
-    """The checkpoint state that :func:`write_resume_parts` split into ``src``."""
+    """The checkpoint state that :func:`write_resume_parts` split into ``src`` (each part loaded
+    by :func:`load_state_file`)."""
     src = Path(src)
-    load = {n: torch.load(src / f"{n}.pt", map_location="cpu", weights_only=False) for n in RESUME_PARTS}
+    load = {n: load_state_file(src / f"{n}.pt") for n in RESUME_PARTS}
     state = dict(load["state"])
     opt = state.pop("optimizer")
     state["optimizer"] = {"param_groups": opt["param_groups"],
@@ -120,12 +161,41 @@ def read_resume_parts(src: str | os.PathLike[str]) -> dict[str, Any]:
     return state
 
 
+def load_parent(config: Any, load: Callable[[str, Path | None], torch.nn.Module],
+                provenance: Callable[[str, Path | None], Mapping[str, Any]]) -> torch.nn.Module:
+    """The head a continuation starts from: the weights ``config.parent`` (a committed name, or
+    ``folder/name``), loaded by ``load(name, folder)`` (which checks the file against its
+    provenance), after checking that their provenance ``provenance(name, folder)`` records the
+    file sha256 ``config.parent_sha256``."""
+    from ..heads.pretrained import split_weights_name
+
+    name, folder = split_weights_name(config.parent)
+    recorded = provenance(name, folder).get("file_sha256")
+    if recorded != config.parent_sha256:
+        raise ValueError(f"parent {config.parent!r}: its provenance records file sha256 {recorded}, the "
+                         f"configuration names {config.parent_sha256}; the continuation starts only from "
+                         f"the weights its configuration names")
+    return load(name, folder)
+
+
+def snapshot_path(run_dir: str | os.PathLike[str], step: int) -> Path:
+    """Where :func:`train_loop` keeps the weights (a plain state dict) after ``step`` steps."""
+    return Path(run_dir) / "snapshots" / f"step-{step:06d}.pt"
+
+
+def snapshots(run_dir: str | os.PathLike[str]) -> list[tuple[int, Path]]:
+    """(step, path) of every snapshot in ``run_dir``, in step order."""
+    found = sorted(Path(run_dir).glob("snapshots/step-*.pt"))
+    return [(int(p.stem.split("-")[1]), p) for p in found]
+
+
 def train_loop(config: Any, head: torch.nn.Module, run_dir: str | os.PathLike[str],
                sample: Callable[[np.random.Generator], Any],
                loss_terms: Callable[[torch.nn.Module, Any], Mapping[str, torch.Tensor]],
                validate: Callable[[torch.nn.Module], Mapping[str, float]],
                log: Callable[[str], None] = print, stop_after_seconds: float | None = None,
-               resume_dir: str | os.PathLike[str] | None = None) -> LoopResult:
+               resume_dir: str | os.PathLike[str] | None = None,
+               on_snapshot: Callable[[int, Path], None] | None = None) -> LoopResult:
     """Train (or resume) ``head`` under ``config`` in ``run_dir`` (see the module docstring).
 
     ``config`` is a frozen dataclass with ``to_dict``/``from_dict`` and the fields steps, lr,
@@ -134,7 +204,10 @@ def train_loop(config: Any, head: torch.nn.Module, run_dir: str | os.PathLike[st
     state): the budget itself is ``config.steps`` and does not depend on it. ``resume_dir``: the
     state is also written there in parts at every evaluation and interruption
     (:func:`write_resume_parts`, small enough to commit), and read from there when ``run_dir``
-    holds no checkpoint; the parts are deleted when training ends.
+    holds no checkpoint; the parts are deleted when training ends. ``config.snapshot_every`` = N:
+    the weights after every N-th step go to :func:`snapshot_path` (written before the checkpoint
+    that passes that step, so a resumed run never skips one), and ``on_snapshot(step, path)`` is
+    called for each new one.
     """
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -147,7 +220,7 @@ def train_loop(config: Any, head: torch.nn.Module, run_dir: str | os.PathLike[st
     window: list[tuple[float, ...]] = []
     state = None
     if ckpt_path.is_file():
-        state = torch.load(ckpt_path, map_location="cpu", weights_only=False)
+        state = load_state_file(ckpt_path)
     elif resume is not None and all((resume / f"{n}.pt").is_file() for n in RESUME_PARTS):
         state = read_resume_parts(resume)
         log(f"reading the resume state in {resume}")
@@ -187,6 +260,7 @@ def train_loop(config: Any, head: torch.nn.Module, run_dir: str | os.PathLike[st
     cpu_start = time.process_time()
     interrupted = False
     names: list[str] | None = None
+    snapshot_every = getattr(config, "snapshot_every", 0)
     while step < config.steps and not plateau["stopped"]:
         batch = sample(np.random.default_rng([config.seed, step]))
         for g in opt.param_groups:
@@ -200,6 +274,19 @@ def train_loop(config: Any, head: torch.nn.Module, run_dir: str | os.PathLike[st
         opt.step()
         step += 1
         window.append(tuple(float(t.detach()) for t in terms.values()))
+        if snapshot_every and step % snapshot_every == 0:
+            snap = snapshot_path(run_dir, step)
+            snap.parent.mkdir(parents=True, exist_ok=True)
+            tmp = snap.with_suffix(".tmp")
+            torch.save(head.state_dict(), tmp)
+            os.replace(tmp, snap)
+            now = time.perf_counter()
+            elapsed += now - start
+            start = now
+            save()  # the checkpoint now passes this step: a resumed run does not write it again
+            last_save = now
+            if on_snapshot is not None:
+                on_snapshot(step, snap)
         now = time.perf_counter()
         if step % config.eval_every == 0 or step == config.steps:
             elapsed += now - start

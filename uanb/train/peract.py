@@ -35,20 +35,21 @@ PerActTrainConfig = KeyframeTrainConfig
 PerActTrainResult = KeyframeTrainResult
 
 
-def per_sample_losses(head: PerActHead, batch: Mapping[str, Any]) -> dict[str, torch.Tensor]:
+def per_sample_losses(head: PerActHead, batch: Mapping[str, Any],
+                      label_smoothing: float = 0.0) -> dict[str, torch.Tensor]:
     """(B,) cross-entropies (nats) per loss term: translation, rotation (the three axes
-    summed), gripper, collision."""
+    summed), gripper, collision; ``label_smoothing`` ε: each target is (1 − ε) one-hot + ε uniform."""
     x, p = torch.from_numpy(batch["voxels"]), torch.from_numpy(batch["proprio"])
     out = head(x, p, batch["instruction"])
     b = x.shape[0]
-    rot = F.cross_entropy(out["rotation"].float().reshape(b * 3, -1),
-                          torch.as_tensor(batch["rotation"]).reshape(-1), reduction="none").reshape(b, 3).sum(1)
-    return {"translation": F.cross_entropy(out["translation"].float().reshape(b, -1),
-                                           torch.as_tensor(batch["translation"]), reduction="none"),
-            "rotation": rot,
-            "gripper": F.cross_entropy(out["gripper"].float(), torch.as_tensor(batch["gripper"]), reduction="none"),
-            "collision": F.cross_entropy(out["collision"].float(), torch.as_tensor(batch["collision"]),
-                                         reduction="none")}
+
+    def ce(logits: torch.Tensor, target: Any) -> torch.Tensor:
+        return F.cross_entropy(logits.float(), torch.as_tensor(target), reduction="none",
+                               label_smoothing=label_smoothing)
+
+    rot = ce(out["rotation"].reshape(b * 3, -1), np.asarray(batch["rotation"]).reshape(-1)).reshape(b, 3).sum(1)
+    return {"translation": ce(out["translation"].reshape(b, -1), batch["translation"]), "rotation": rot,
+            "gripper": ce(out["gripper"], batch["gripper"]), "collision": ce(out["collision"], batch["collision"])}
 
 
 def head_for(config: KeyframeTrainConfig, vocabulary: list[str]) -> PerActHead:
@@ -61,7 +62,13 @@ def _batch(data: Keyframes, idx: Sequence[int], rng: np.random.Generator | None,
     return make_batch(data, idx, rng, head.voxels, config.max_shift, config.max_yaw)
 
 
-FAMILY = shared.KeyframeFamily("peract", head_for, _batch, per_sample_losses)
+def _load(name: str, folder: Path | None) -> PerActHead:
+    from ..heads.pretrained import load_peract
+
+    return load_peract(name, folder)
+
+
+FAMILY = shared.KeyframeFamily("peract", head_for, _batch, per_sample_losses, _load)
 
 
 def evaluate_loss(head: PerActHead, data: Keyframes, bf16: bool, batch: int = 8,

@@ -26,19 +26,22 @@ from .keyframe_heads import KeyframeTrainConfig, KeyframeTrainResult
 from .keyframes import Keyframes, make_view_batch
 
 
-def per_sample_losses(head: RVTHead, batch: Mapping[str, Any]) -> dict[str, torch.Tensor]:
+def per_sample_losses(head: RVTHead, batch: Mapping[str, Any], label_smoothing: float = 0.0) -> dict[str, torch.Tensor]:
     """(B,) losses (nats) per term: translation (per-view Gaussian-target cross-entropy, mean
-    over views), rotation (the three axes summed), gripper, collision."""
+    over views), rotation (the three axes summed), gripper, collision; ``label_smoothing`` ε
+    smooths the one-hot terms (rotation, gripper, collision), not the Gaussian translation target."""
     x, p = torch.from_numpy(batch["views"]), torch.from_numpy(batch["proprio"])
     out = head(x, p, batch["instruction"])
     b = x.shape[0]
     target = gaussian_target(torch.from_numpy(np.asarray(batch["pixels"])), head.size, TARGET_SIGMA_PX)
-    rot = F.cross_entropy(out["rotation"].float().reshape(b * 3, -1),
-                          torch.as_tensor(batch["rotation"]).reshape(-1), reduction="none").reshape(b, 3).sum(1)
+
+    def ce(logits: torch.Tensor, labels: Any) -> torch.Tensor:
+        return F.cross_entropy(logits.float(), torch.as_tensor(labels), reduction="none",
+                               label_smoothing=label_smoothing)
+
+    rot = ce(out["rotation"].reshape(b * 3, -1), np.asarray(batch["rotation"]).reshape(-1)).reshape(b, 3).sum(1)
     return {"translation": translation_loss(out["translation"], target), "rotation": rot,
-            "gripper": F.cross_entropy(out["gripper"].float(), torch.as_tensor(batch["gripper"]), reduction="none"),
-            "collision": F.cross_entropy(out["collision"].float(), torch.as_tensor(batch["collision"]),
-                                         reduction="none")}
+            "gripper": ce(out["gripper"], batch["gripper"]), "collision": ce(out["collision"], batch["collision"])}
 
 
 def head_for(config: KeyframeTrainConfig, vocabulary: list[str]) -> RVTHead:
@@ -51,7 +54,13 @@ def _batch(data: Keyframes, idx: Sequence[int], rng: np.random.Generator | None,
     return make_view_batch(data, idx, rng, head.size, config.max_shift, config.max_yaw)
 
 
-FAMILY = shared.KeyframeFamily("rvt", head_for, _batch, per_sample_losses)
+def _load(name: str, folder: Path | None) -> RVTHead:
+    from ..heads.pretrained import load_rvt
+
+    return load_rvt(name, folder)
+
+
+FAMILY = shared.KeyframeFamily("rvt", head_for, _batch, per_sample_losses, _load)
 
 
 def train(config: KeyframeTrainConfig, run_dir: str | os.PathLike[str], cache: Path | None = None,
