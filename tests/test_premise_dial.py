@@ -1,0 +1,77 @@
+"""The premise dial's design, level rule and snapshot rows."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from uanb.studies import premise_dial as dial
+
+
+def _rows(temps):
+    return [{"step": 1000 * (i + 1), "median_T": t} for i, t in enumerate(temps)]
+
+
+def test_the_level_rule_takes_the_nearest_snapshot_to_each_target():
+    assert dial.choose_levels(_rows([1.1, 1.6, 2.8, 4.0, 6.5])) == {1: 2000, 2: 3000, 3: 5000}
+
+
+def test_a_tie_goes_to_the_earlier_snapshot():
+    assert dial.choose_levels(_rows([1.0, 2.0]), targets=(1.5,)) == {1: 1000}
+
+
+def test_a_higher_target_whose_snapshot_is_taken_takes_the_next_later_one():
+    # every snapshot is nearest 1.5: level 2 and 3 move on to the next later free ones
+    got = dial.choose_levels(_rows([1.2, 1.3, 1.4]))
+    assert got[1] == 3000 and 2 not in got and 3 not in got, got
+    got = dial.choose_levels(_rows([1.5, 1.6, 1.7]))
+    assert got == {1: 1000, 2: 3000}, got
+
+
+def test_the_design_is_frozen_once_written(tmp_path):
+    path = tmp_path / "design.json"
+    dial.write_design(path)
+    assert dial.write_design(path) == path  # unchanged: accepted
+    entry = dial.registered("peract", path)
+    assert entry["config"]["parent"] == "peract-rlbench11" and entry["config"]["augment"] is False
+    assert dial.registered("peract-control", path)["config"]["label_smoothing"] == 0.1
+    edited = json.loads(path.read_text())
+    edited["runs"]["peract"]["config"]["lr"] = 1e-2
+    path.write_text(json.dumps(edited))
+    with pytest.raises(ValueError, match="frozen"):
+        dial.write_design(path)
+
+
+def test_the_committed_design_is_the_one_this_code_makes():
+    assert dial.design_path().is_file(), "figures/paper/09_design.json is not committed"
+    assert json.loads(dial.design_path().read_text()) == json.loads(json.dumps(dial.design()))
+
+
+def test_nll_at_a_higher_temperature_of_an_overconfident_head_is_lower():
+    rng = np.random.default_rng(0)
+    z = rng.standard_normal((200, 10)).astype(np.float32) * 20  # sharp, random: over-confident
+    t = rng.integers(0, 10, 200)
+    assert dial.nll({"h": z}, {"h": t}, 5.0) < dial.nll({"h": z}, {"h": t}, 1.0)
+    lp = torch.log_softmax(torch.from_numpy(z), 1)[torch.arange(200), torch.from_numpy(t)]
+    assert dial.nll({"h": z}, {"h": t}, 1.0) == pytest.approx(float(-lp.mean()), rel=1e-6)
+
+
+@pytest.mark.usefixtures("one_thread_and_tmp_demo_cache")
+def test_a_snapshot_row_fits_one_shared_temperature_per_task_and_measures_the_gap():
+    from uanb.heads.pretrained import load_peract
+    from uanb.train import demos as demo_io
+    from uanb.train.keyframes import Keyframes
+    from uanb.train.peract import FAMILY, PerActTrainConfig
+
+    config = PerActTrainConfig(tasks=("reach_target",), bf16=False)
+    sets = {split: Keyframes(demo_io.ensure_all([demo_io.DemoSet("reach_target", split, 2)], progress=False))
+            for split in ("calibration", "validation", "train")}
+    row = dial.keyframe_snapshot_row(7, load_peract(), FAMILY, config, sets)
+    assert row["step"] == 7 and set(row["temperatures"]) == {"reach_target"}
+    assert row["median_T"] == row["temperatures"]["reach_target"] > 0
+    assert row["calibration_nll_fitted"] <= row["calibration_nll_T1"] + 1e-6, "the fit did not lower its own NLL"
+    assert row["gap"] == pytest.approx(row["heldout_nll_T1"] - row["train_nll_T1"])
