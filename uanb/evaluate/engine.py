@@ -20,6 +20,7 @@ from .._validate import check_seeds
 from ..artifacts import code_commit
 from .executors import Job, WorkerError, check_not_bootstrapping, run_inline, run_processes, run_ray
 from .methods import Method, check_unique
+from .registration import Registration, check_test_seeds
 from .store import EpisodeStore, episode_key
 
 EXECUTORS = ("inline", "local", "ray")
@@ -51,6 +52,17 @@ def config_id(policy_hash: str, sim_version: str, method: Method, temperatures: 
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
+def config_ids(policy: Any, tasks: Sequence[str], methods: Sequence[Method],
+               temperatures: Mapping[str, Mapping[str, float]], unregistered: bool = False
+               ) -> dict[tuple[str, str], str]:
+    """{(task, method name): :func:`config_id`} of ``policy``'s episodes as :func:`evaluate`
+    stores them (its checkpoint hash and inference setting, the engine's simulator version)."""
+    inference = str(getattr(policy, "inference", "")) + ("|unregistered" if unregistered else "")
+    policy_hash = str(getattr(policy, "checkpoint_hash", "unknown"))
+    return {(task, m.name): config_id(policy_hash, _sim_version(), m, temperatures.get(task, {}), inference)
+            for task in tasks for m in methods}
+
+
 def evaluate(
     policy_factory: Callable[[], Any],
     tasks: Sequence[str],
@@ -65,6 +77,9 @@ def evaluate(
     torch_threads: int = 1,
     address: str | None = None,
     progress: bool = True,
+    registration: Registration | None = None,
+    unregistered: bool = False,
+    read_only: bool = False,
 ) -> list[dict[str, Any]]:
     """Run every (task, seed, method) episode not yet in ``store``; return this config's records.
 
@@ -78,6 +93,13 @@ def evaluate(
     (:meth:`EpisodeStore.exclusive`): a second evaluation with episodes to run on the same
     store fails at once, naming this one's pid. A worker that cannot start, raises or dies
     stops the run with a WorkerError; the episodes finished before it stay in the store.
+
+    Test-split seeds run only with a ``registration`` (what
+    :func:`uanb.studies.preregistration.require_preregistered` returns for a committed plan that
+    registers them) or ``unregistered=True`` (exploratory: the records carry
+    ``"unregistered": true`` and a configuration id of their own, so they never count for a
+    pre-registered table). ``read_only=True`` never runs an episode: it returns the stored
+    records and raises RuntimeError if any asked-for episode is missing.
     """
     check_not_bootstrapping()
     methods = list(methods)
@@ -89,6 +111,9 @@ def evaluate(
         raise ValueError("evaluate needs at least one task, one method and one seed")
     if len(set(seeds)) != len(seeds):
         raise ValueError("seeds must be distinct: a repeated seed would repeat an episode")
+    check_workers(workers)
+    if not read_only:
+        check_test_seeds(tasks, seeds, registration, unregistered)
     store = store if isinstance(store, EpisodeStore) else EpisodeStore(store)
     temperatures = {t: dict(v) for t, v in (temperatures or {}).items()}
     for m in methods:
@@ -101,16 +126,18 @@ def evaluate(
     policy_hash = str(getattr(probe, "checkpoint_hash", "unknown"))
     policy_name = str(getattr(probe, "name", type(probe).__name__))
     synthetic = bool(getattr(probe, "synthetic", False))
-    inference = str(getattr(probe, "inference", ""))  # e.g. bf16 autocast: other logits, other episodes
+    # the inference setting (e.g. bf16 autocast: other logits, other episodes) enters the ids
+    ids = config_ids(probe, tasks, methods, temperatures, unregistered)
     del probe
     sim_version, commit = _sim_version(), code_commit()
-
-    ids = {(task, m.name): config_id(policy_hash, sim_version, m, temperatures.get(task, {}), inference)
-           for task in tasks for m in methods}
 
     with contextlib.ExitStack() as held:
         done = store.keys()
         jobs = _missing_jobs(done, seeds, tasks, methods, ids, temperatures)
+        if jobs and read_only:
+            raise RuntimeError(f"{sum(len(j.methods) for j in jobs)} of the asked-for episodes are not in "
+                               f"{store.path} (first: task {jobs[0].task}, seed {jobs[0].seed}); a read-only "
+                               "evaluation never runs one")
         if jobs:  # checked writable and held before any episode runs
             held.enter_context(store.exclusive())
             done = store.keys()  # another run may have finished some meanwhile
@@ -124,7 +151,7 @@ def evaluate(
                 for rec in batch:
                     rec.update(config_id=ids[(rec["task"], rec["method"])], policy=policy_name,
                                checkpoint_hash=policy_hash, synthetic=synthetic, sim_version=sim_version,
-                               code_commit=commit)
+                               code_commit=commit, **({"unregistered": True} if unregistered else {}))
                 store.append(batch)
                 stored += len(batch)
                 if bar is not None:
@@ -142,6 +169,14 @@ def evaluate(
     seed_set = {int(s) for s in seeds}
     return [r for r in store.records() if r["config_id"] in wanted and r["task"] in tasks
             and r["seed"] in seed_set]
+
+
+def check_workers(workers: Any) -> None:
+    """Refuse a worker count that is not a whole number >= 1 (None: one per core)."""
+    if workers is None:
+        return
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers must be a whole number >= 1 (or None: one per core), got {workers!r}")
 
 
 def _missing_jobs(done: set[str], seeds: Sequence[int], tasks: Sequence[str], methods: Sequence[Method],

@@ -520,11 +520,15 @@ def choose_taus(family: StudyFamily, rows: Sequence[Mapping[str, Any]], taus: Se
 
 
 def completed_seeds(store: EpisodeStore, tasks: Sequence[str], method_names: Sequence[str],
-                    seeds: Sequence[int], checkpoint_hash: str | None = None) -> list[int]:
+                    seeds: Sequence[int], checkpoint_hash: str | None = None,
+                    config_ids: Mapping[tuple[str, str], str] | None = None) -> list[int]:
     """The longest prefix of ``seeds`` for which every (task, method) episode is stored (of the
-    head with ``checkpoint_hash`` when given: a store may hold episodes of several heads)."""
+    head with ``checkpoint_hash`` when given: a store may hold episodes of several heads; of the
+    configuration ``config_ids[(task, method)]`` when given: an episode stored under another
+    configuration — other temperatures, τ, precision or simulator — does not count)."""
     have = {(r["task"], int(r["seed"]), r["method"]) for r in store.records()
-            if checkpoint_hash is None or r.get("checkpoint_hash") == checkpoint_hash}
+            if (checkpoint_hash is None or r.get("checkpoint_hash") == checkpoint_hash)
+            and (config_ids is None or config_ids.get((r["task"], r["method"])) == r.get("config_id"))}
     out = []
     for s in seeds:
         if not all((t, int(s), m) in have for t in tasks for m in method_names):
@@ -835,14 +839,18 @@ class Study:
             raise ValueError(f"the test stage runs on development or test seeds, not {split!r}")
         seeds = splits.seeds(split, n_episodes)
         methods = self.family.final_methods(taus)
-        if split == "test" and run_missing:
-            require_preregistered(preregistration or self.family.preregistration,
-                                  self.test_plan(tasks, n_episodes, taus, temperatures, split))
+        registration = None
+        if split == "test":  # reading test records needs the committed plan as much as running them
+            registration = require_preregistered(preregistration or self.family.preregistration,
+                                                 self.test_plan(tasks, n_episodes, taus, temperatures, split))
         if not run_missing:
+            from ..evaluate.engine import config_ids
+
+            ids = config_ids(self.policy, tasks, methods, temperatures)
             seeds = completed_seeds(self.test_store(), tasks, [m.name for m in methods], seeds,
-                                    self.policy.checkpoint_hash)
+                                    self.policy.checkpoint_hash, ids)
             if not seeds:
                 raise RuntimeError(f"no complete test seed in {self.test_store().path}; run the test step first")
         return evaluate(self.factory, list(tasks), methods, seeds, self.test_store(),
                         temperatures=temperatures, workers=self.workers, progress=self.progress,
-                        **self.family.engine_options)
+                        registration=registration, read_only=not run_missing, **self.family.engine_options)

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from ..artifacts import write_atomic
+from ..evaluate.registration import Registration
 
 PLAN_FIELDS = ("checkpoint_sha256", "sim_version", "temperatures", "methods", "seeds")
 
@@ -83,8 +84,10 @@ def _is_committed(path: Path) -> str | None:
     return None if changed.returncode == 0 else "it has changes that are not committed"
 
 
-def require_preregistered(path: str | Path, plan: Mapping[str, Any]) -> None:
-    """Refuse (PreregistrationError) unless ``path`` is committed and pre-registers ``plan`` exactly.
+def require_preregistered(path: str | Path, plan: Mapping[str, Any]) -> Registration:
+    """Refuse (PreregistrationError) unless ``path`` is committed and pre-registers ``plan`` exactly;
+    return the :class:`~uanb.evaluate.registration.Registration` the engine asks for before it
+    runs a test-split seed.
 
     The test seeds of ``plan`` may be a prefix of the registered ones per task (a resumable run
     stopped early); everything else must be equal.
@@ -107,3 +110,4 @@ def require_preregistered(path: str | Path, plan: Mapping[str, Any]) -> None:
     differ = _differences(registered, wanted)
     if differ:
         raise PreregistrationError(f"the run differs from pre-registration {path} in: {', '.join(differ)}")
+    return Registration.of(str(path), plan.get("seeds", {}))
