@@ -47,7 +47,7 @@ def cmd_student(args: argparse.Namespace) -> int:
     """Write the student editions of the notebooks (nbgrader)."""
     from uanb.repro import coursework
 
-    return coursework.main(["--dest", str(args.dest)] if args.dest else [])
+    return coursework.main((["--dest", str(args.dest)] if args.dest else []) + (["--force"] if args.force else []))
 
 
 def _pytest(arguments: list[str], extra_env: dict[str, str] | None = None) -> int:
@@ -238,7 +238,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("student", help="write the student editions of the notebooks (nbgrader) to student/")
-    p.add_argument("--dest", type=Path, default=None, metavar="DIR", help="default: student/ (git-ignored)")
+    p.add_argument("--dest", type=Path, default=None, metavar="DIR",
+                   help="default: student/ (git-ignored); never inside notebooks/")
+    p.add_argument("--force", action="store_true", help="overwrite student editions already in DIR")
     p.set_defaults(func=cmd_student)
 
     p = sub.add_parser("test", help="run the test suite and the notebooks (nbval)")

@@ -17,6 +17,7 @@ method's rule (:meth:`uanb.evaluate.Method.temperature_for`); this object only h
 from __future__ import annotations
 
 import json
+import math
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -56,6 +57,13 @@ class PolicyCalibration:
         per head, the trailing axes of one softmax where a head holds several per sample (RVT's
         views); their cross-entropies are averaged per sample."""
         ndim = dict(event_ndim or {})
+        if isinstance(self.heads, str):
+            raise ValueError(f"heads must be a tuple of head names, got the string {self.heads!r}; "
+                             f"write heads=({self.heads!r},)")
+        missing = [h for h in (self.heads or ()) if h not in data]
+        if missing:
+            raise ValueError(f"task {self.task!r}: heads {missing} were asked for but have no data "
+                             f"(data holds {sorted(data)})")
         names = [h for h in data if self.heads is None or h in self.heads]
         if not names:
             raise ValueError(f"task {self.task!r}: no head to calibrate among {sorted(data)} "
@@ -67,22 +75,28 @@ class PolicyCalibration:
 
         if self.shared:
             pairs = [args(h) for h in names]
+        # the fitted state is set only once every head has fitted: a fit that raises part-way
+        # leaves the object as it was
+        temps: dict[str, float] = {}
+        diags: dict[str, dict[str, Any]] = {}
+        if self.shared:
+            pairs = [args(h) for h in names]
             fit = fit_temperature([lg for lg, _ in pairs], [tg for _, tg in pairs],
                                   event_ndim=[ndim.get(h) for h in names])
-            self.temperatures_ = {h: fit.temperature for h in names}
+            temps = {h: fit.temperature for h in names}
             # each head's own NLL at T = 1 and at the shared T (the fit minimised their sum)
-            self.diagnostics_ = {"shared": _diagnostics(fit)}
+            diags = {"shared": _diagnostics(fit)}
             for h, (lg, tg) in zip(names, pairs):
                 before, after = nll_profile(lg, tg, (1.0, fit.temperature), event_ndim=ndim.get(h))
-                self.diagnostics_[h] = {"nll_before": float(before), "nll_after": float(after),
-                                        "rows": int(fit.n_samples), "converged": bool(fit.converged),
-                                        "at_bound": bool(fit.at_bound), "shared": True}
+                diags[h] = {"nll_before": float(before), "nll_after": float(after),
+                            "rows": int(fit.n_samples), "converged": bool(fit.converged),
+                            "at_bound": bool(fit.at_bound), "shared": True}
         else:
-            self.temperatures_, self.diagnostics_ = {}, {}
             for h in names:
                 fit = fit_temperature(*args(h), event_ndim=ndim.get(h))
-                self.temperatures_[h] = fit.temperature
-                self.diagnostics_[h] = _diagnostics(fit)
+                temps[h] = fit.temperature
+                diags[h] = _diagnostics(fit)
+        self.temperatures_, self.diagnostics_ = temps, diags
         return self
 
     def temperature(self, head: str) -> float:
@@ -110,12 +124,26 @@ class PolicyCalibration:
                             "diagnostics": self.diagnostics_})
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> "PolicyCalibration":
+    def from_dict(cls, d: Mapping[str, Any], where: str = "a calibration entry") -> "PolicyCalibration":
+        """The calibration ``d`` holds (as :meth:`to_dict` wrote it); a ValueError naming ``where``
+        for an entry that is not one: not a dict, ``shared`` not a JSON boolean, a temperature that
+        is not a finite number > 0."""
+        if not isinstance(d, Mapping):
+            raise ValueError(f"{where}: expected a JSON object, got {type(d).__name__}")
+        shared = d.get("shared", False)
+        if not isinstance(shared, bool):
+            raise ValueError(f"{where}: 'shared' must be true or false, got {shared!r}")
+        temps = d.get("temperatures")
+        if not isinstance(temps, Mapping) or not temps:
+            raise ValueError(f"{where}: 'temperatures' must be an object of head: T, got {temps!r}")
+        for k, v in temps.items():
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise ValueError(f"{where}: temperature of head {k!r} must be a finite number > 0, got {v!r}")
         heads = d.get("heads")
         out = cls(d["checkpoint_hash"], d["task"], int(d["n_demos"]), d.get("split", "calibration"),
-                  bool(d.get("shared", False)), tuple(heads) if heads is not None else None,
+                  shared, tuple(heads) if heads is not None else None,
                   [int(s) for s in d.get("seeds", [])])
-        out.temperatures_ = {k: float(v) for k, v in d["temperatures"].items()}
+        out.temperatures_ = {k: float(v) for k, v in temps.items()}
         out.diagnostics_ = {k: dict(v) for k, v in d.get("diagnostics", {}).items()}
         return out
 
@@ -128,26 +156,47 @@ def _diagnostics(fit: TemperatureFit) -> dict[str, Any]:
 class CalibrationStore:
     """Every :class:`PolicyCalibration` of a study in one JSON file (atomic writes)."""
 
-    def __init__(self, path: str | os.PathLike[str]) -> None:
+    def __init__(self, path: str | os.PathLike[str], lock_timeout: float = 60.0) -> None:
         self.path = Path(path)
+        self.lock_timeout = lock_timeout
 
     def _read(self) -> dict[str, Any]:
         if not self.path.is_file():
             return {}
         try:
-            return json.loads(self.path.read_text(encoding="utf-8"))
+            data = json.loads(self.path.read_text(encoding="utf-8"))
         except ValueError as exc:
             raise ValueError(f"{self.path} is not a calibration store ({exc}); move it away") from None
+        if not isinstance(data, dict):
+            raise ValueError(f"{self.path} is not a calibration store (it holds a JSON {type(data).__name__}, "
+                             "not an object of key: calibration); move it away")
+        return data
 
     def get(self, checkpoint_hash: str, task: str, n_demos: int, split: str = "calibration"
             ) -> PolicyCalibration | None:
-        entry = self._read().get(f"{checkpoint_hash}|{task}|{int(n_demos)}|{split}")
-        return None if entry is None else PolicyCalibration.from_dict(entry)
+        key = f"{checkpoint_hash}|{task}|{int(n_demos)}|{split}"
+        entry = self._read().get(key)
+        if entry is None:
+            return None
+        cal = PolicyCalibration.from_dict(entry, where=f"{self.path}, entry {key!r}")
+        if cal.key != key:
+            raise ValueError(f"{self.path}: the entry stored under {key!r} is the calibration of {cal.key!r} "
+                             "(edited by hand?); move the file away and refit")
+        return cal
 
     def put(self, calibration: PolicyCalibration) -> None:
-        data = self._read()
-        data[calibration.key] = calibration.to_dict()
-        write_atomic(self.path, json.dumps(data, indent=1, sort_keys=True) + "\n")
+        """Add (or replace) ``calibration``: read, modify and write under the store's lock file,
+        so concurrent writers never lose each other's entries."""
+        from ..lockfile import LockFile
+
+        lock = LockFile(self.path.with_name(self.path.name + ".lock"), what=f"the calibration store {self.path}")
+        lock.acquire(self.lock_timeout)
+        try:
+            data = self._read()
+            data[calibration.key] = calibration.to_dict()
+            write_atomic(self.path, json.dumps(data, indent=1, sort_keys=True) + "\n")
+        finally:
+            lock.release()
 
     def temperatures(self, checkpoint_hash: str, tasks: Sequence[str], n_demos: int,
                      split: str = "calibration") -> dict[str, dict[str, float]]:

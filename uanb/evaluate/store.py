@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-from .lockfile import LockBusyError, LockFile, describe_holder
+from ..lockfile import LockBusyError, LockFile, describe_holder
 
 KEY_FIELDS = ("config_id", "task", "seed", "method")
 

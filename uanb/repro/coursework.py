@@ -157,12 +157,29 @@ def _course(root: Path, sources: Iterable[Path]) -> Path:
     return root
 
 
+def check_destination(dest: Path, names: Sequence[str], force: bool = False) -> None:
+    """Refuse a destination inside the instructor notebooks' folder, and, without ``force``, one
+    that already holds a file of ``names`` (ValueError naming the folder and what is accepted)."""
+    instructor = (repo_root() / "notebooks").resolve()
+    where = dest.resolve()
+    if where == instructor or instructor in where.parents:
+        raise ValueError(f"--dest {dest}: inside the instructor notebooks ({instructor}); the student editions "
+                         f"would overwrite them. Give a folder outside it (default: {repo_root() / 'student'})")
+    existing = [n for n in names if (dest / n).exists()]
+    if existing and not force:
+        raise ValueError(f"--dest {dest} already holds {len(existing)} of the student editions "
+                         f"({', '.join(existing[:3])}{'…' if len(existing) > 3 else ''}); "
+                         f"pass --force to overwrite them, or give an empty folder")
+
+
 def make_student_editions(dest: str | os.PathLike[str] | None = None,
-                          sources: Sequence[Path] | None = None) -> list[Path]:
+                          sources: Sequence[Path] | None = None, force: bool = False) -> list[Path]:
     """Write the student editions of ``sources`` (default: every notebook) to ``dest``
-    (default ``<repo>/student``) with ``nbgrader generate_assignment``; returns their paths."""
+    (default ``<repo>/student``) with ``nbgrader generate_assignment``; returns their paths.
+    ``dest`` may not lie inside ``notebooks/``; existing files are overwritten only with ``force``."""
     dest = Path(dest or repo_root() / "student")
     sources = list(sources or notebooks())
+    check_destination(dest, [p.name for p in sources], force)
     with tempfile.TemporaryDirectory(prefix="uanb-course-") as tmp:
         course = _course(Path(tmp), sources)
         _nbgrader(["generate_assignment", ASSIGNMENT, "--force"], course)
@@ -206,9 +223,14 @@ def autograde(sources: Sequence[Path], student: str = "instructor",
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m uanb student",
                                      description="write the student editions of the notebooks (nbgrader)")
-    parser.add_argument("--dest", default=None, help="default: <repo>/student (git-ignored)")
+    parser.add_argument("--dest", default=None, help="default: <repo>/student (git-ignored); never inside notebooks/")
+    parser.add_argument("--force", action="store_true", help="overwrite student editions already in --dest")
     args = parser.parse_args(argv)
-    paths = make_student_editions(args.dest)
+    try:
+        paths = make_student_editions(args.dest, force=args.force)
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     total = 0.0
     for path in paths:
         points = sum(e.points for e in exercises(repo_root() / "notebooks" / path.name))
