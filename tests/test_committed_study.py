@@ -53,6 +53,7 @@ def test_export_and_read_back(tmp_path, monkeypatch):
     from uanb.evaluate.records import write_compact
 
     write_compact(files["test"], study.test_store().records())
+    committed.record_in_manifest(files["test"])  # as the test stage does after each chunk
     back = committed.CommittedStudy(st.CLIPORT, dest, "04", prefixes=(2, 5))
     back._policy = study.policy
     # temperatures and the calibration table

@@ -69,6 +69,61 @@ def paths(dest: str | os.PathLike[str], prefix: str, family: str) -> dict[str, P
     return {f.split(".")[0]: Path(dest) / file_name(prefix, family, f) for f in FILES}
 
 
+#: the checksum manifest of a records folder's committed episode files (``sha256sum -c`` format)
+MANIFEST = "records.sha256"
+
+
+def _sha256(path: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def read_manifest(dest: str | os.PathLike[str]) -> dict[str, str]:
+    """{file name: sha256} of ``<dest>/records.sha256`` ({} when there is none)."""
+    path = Path(dest) / MANIFEST
+    if not path.is_file():
+        return {}
+    out = {}
+    for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+        if line.strip():
+            digest, sep, name = line.partition("  ")
+            if not sep or len(digest) != 64:
+                raise ValueError(f"{path}, line {n}: expected '<sha256>  <file name>', got {line!r}")
+            out[name] = digest
+    return out
+
+
+def record_in_manifest(path: str | os.PathLike[str]) -> Path:
+    """Enter the sha256 of the records file ``path`` into its folder's manifest. Only the steps
+    that write committed records call this (a test chunk, a study's export): never a reader, a
+    test or a reproduction."""
+    path = Path(path)
+    entries = {**read_manifest(path.parent), path.name: _sha256(path)}
+    return write_atomic(path.parent / MANIFEST, "".join(f"{d}  {n}\n" for n, d in sorted(entries.items())))
+
+
+def check_manifest(path: str | os.PathLike[str]) -> None:
+    """Refuse (ValueError) a records file that its folder's manifest does not list, or whose
+    bytes differ from the sha256 listed there (edited, appended to, truncated)."""
+    path = Path(path)
+    listed = read_manifest(path.parent).get(path.name)
+    if listed is None:
+        raise ValueError(f"{path} is not listed in {path.parent / MANIFEST}: the committed records are read only "
+                         "when the step that wrote them entered their checksum there")
+    actual = _sha256(path)
+    if actual != listed:
+        raise ValueError(f"{path}: sha256 {actual[:12]}… differs from {listed[:12]}… in {path.parent / MANIFEST}; "
+                         f"the file was changed after it was written (restore it: git checkout -- {path})")
+
+
+def read_committed_records(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
+    """The records of a committed records file, after :func:`check_manifest`; every
+    (task, method, seed) at most once (:func:`unique_episodes`)."""
+    check_manifest(path)
+    return unique_episodes(read_compact(path), str(path))
+
+
 def _pair_key(*parts: str) -> str:
     return "|".join(parts)
 
@@ -108,6 +163,7 @@ def export(study: Study, dest: str | os.PathLike[str], prefix: str, tasks: Seque
     os.replace(p["pairs"].with_suffix(".tmp.npz"), p["pairs"])
     write_compact(p["validation"], unique_configurations(
         [r for r in study.validation_store().records() if r.get("checkpoint_hash") == checkpoint], "validation"))
+    record_in_manifest(p["validation"])
     return p
 
 
@@ -145,7 +201,7 @@ def restore_run_state(study: Study, dest: str | os.PathLike[str], prefix: str, s
         write_atomic(store.path, json.dumps({**have, **missing}, indent=1, sort_keys=True) + "\n")
         restored.append(f"{len(missing)} temperature fits ({store.path.name})")
     if p["test"].is_file():
-        rows = read_compact(p["test"])
+        rows = read_committed_records(p["test"])
         other = {r["checkpoint_hash"] for r in rows} - {checkpoint[:16]}
         if other:
             raise ValueError(f"{p['test']} holds episodes of other checkpoints ({sorted(other)})")
@@ -153,6 +209,20 @@ def restore_run_state(study: Study, dest: str | os.PathLike[str], prefix: str, s
         if added:
             restored.append(f"{added} test episodes ({study.test_store().path.name})")
     return restored
+
+
+def unique_episodes(records: list[dict[str, Any]], what: str) -> list[dict[str, Any]]:
+    """``records`` unchanged, or ValueError when one (task, method, seed) appears twice (a
+    committed file holds each episode once: a repeated row, even of the same configuration,
+    would weigh that episode twice in every table)."""
+    seen: set[tuple[str, str, int]] = set()
+    for r in records:
+        key = (r["task"], r["method"], int(r["seed"]))
+        if key in seen:
+            raise ValueError(f"{what} holds the episode {key} more than once; a records file holds each "
+                             "episode once (restore it from the repository)")
+        seen.add(key)
+    return records
 
 
 def unique_configurations(records: list[dict[str, Any]], what: str) -> list[dict[str, Any]]:
@@ -217,7 +287,7 @@ class CommittedStudy(Study):
         under two configurations."""
         if kind not in self._records:
             path = self.paths[kind]
-            rows = read_compact(path) if path.is_file() else []
+            rows = read_committed_records(path) if path.is_file() else []
             other = {r["checkpoint_hash"] for r in rows} - {self.body["checkpoint_hash"][:16]}
             if other:
                 raise ValueError(f"{path} holds episodes of other checkpoints ({sorted(other)}); the study is of "
@@ -394,7 +464,7 @@ def reporting_shortfall(dest: str | os.PathLike[str], prefix: str, family: str,
     if not prefixes or len(seed_lists) != 1:
         raise ValueError(f"{registered_file} must register reporting prefixes and one list of test seeds for "
                          f"every task; it has prefixes {prefixes} and {len(seed_lists)} seed lists")
-    records = read_compact(test_file) if test_file.is_file() else []
+    records = read_committed_records(test_file) if test_file.is_file() else []
     done, n = reportable_seeds(records, list(plan["seeds"]), [m["name"] for m in plan["methods"]],
                                next(iter(seed_lists)), prefixes)
     if n:

@@ -51,18 +51,21 @@ class StudyRun:
         """The test seeds in seed-major chunks of ``test_chunk``, resumed at the first chunk not
         complete; the compact records rewritten after each chunk; stop after the chunk that
         crosses ``max_hours``."""
+        from ..evaluate.engine import config_ids
         from ..evaluate.records import write_compact
         from ..sim import splits
-        from .committed import paths
+        from .committed import paths, record_in_manifest
         from .pipeline import completed_seeds
 
         taus, temps = self.frozen()
         n_total, chunk = int(self.n_test), int(self.test_chunk)
         start = time.perf_counter()
-        names = [m.name for m in self.study.family.final_methods(taus)]
+        methods = self.study.family.final_methods(taus)
+        names = [m.name for m in methods]
         store = self.study.test_store()
+        ids = config_ids(self.study.policy, self.tasks, methods, temps)
         done = len(completed_seeds(store, self.tasks, names, splits.seeds(self.split, n_total),
-                                   self.study.policy.checkpoint_hash)) if store.path.exists() else 0
+                                   self.study.policy.checkpoint_hash, ids)) if store.path.exists() else 0
         n = done // chunk * chunk  # resume at the first chunk not complete
         if n:
             self.stage(f"test: {done} seeds per task already complete, resuming at seed {n}")
@@ -71,6 +74,7 @@ class StudyRun:
             records = self.study.test(self.tasks, n, taus, temps, split=self.split, preregistration=preregistration)
             path = write_compact(paths(self.records_dir, self.records_prefix, self.study.family.name)["test"],
                                  records)
+            record_in_manifest(path)  # the chunk's records, as this step wrote them, for every reader to check
             self.stage(f"test: {n} seeds per task stored, {len(records)} records in {path}")
             hours = (time.perf_counter() - start) / 3600
             if max_hours is not None and hours >= max_hours and n < n_total:
