@@ -423,6 +423,7 @@ def test_demonstration_sets_are_cached_and_recorded(train_data):
 def test_pretrain_subcommand_forwards_its_options(monkeypatch, tmp_path):
     import uanb.__main__ as cli
 
+    monkeypatch.setattr("uanb.heads.frozen.native_bf16", lambda environ=None: True)  # a CPU with native bf16
     calls = []
     monkeypatch.setattr(cliport, "pretrain", lambda **kw: calls.append(kw) or tmp_path / "x.pt")
     code = cli.main(["pretrain", "--name", "cliport-ravens6", "--run-dir", str(tmp_path), "--workers", "3",
@@ -479,3 +480,27 @@ def test_a_process_killed_between_evaluations_keeps_its_cpu_time_in_the_checkpoi
     state = torch.load(tmp_path / "checkpoint.pt", map_location="cpu", weights_only=True)
     assert state["step"] >= 4 and state["curve"] == []
     assert 0 < state["plateau"]["cpu"] <= time.process_time() - cpu_before, "the CPU time before the kill was not kept"
+
+
+def test_a_bf16_pretraining_is_refused_without_native_bf16_and_runs_in_fp32_when_asked(monkeypatch, tmp_path, capsys):
+    import uanb.__main__ as cli
+    from uanb.train import peract
+
+    monkeypatch.setattr("uanb.heads.frozen.native_bf16", lambda environ=None: False)
+    calls = []
+    monkeypatch.setattr(peract, "pretrain", lambda **kw: calls.append(kw) or tmp_path / "p.pt")
+    assert cli.main(["pretrain", "--name", peract.DEFAULT_NAME]) == 2
+    assert "--precision fp32" in capsys.readouterr().out and not calls
+    assert cli.main(["pretrain", "--name", peract.DEFAULT_NAME, "--precision", "fp32"]) == 0
+    assert calls[0]["config"].bf16 is False
+    assert calls[0]["config"] == dataclasses.replace(peract.config_for(peract.DEFAULT_NAME), bf16=False)
+
+
+def test_native_bf16_detection_respects_the_kernel_caps():
+    from uanb.heads.frozen import native_bf16
+
+    assert native_bf16({"ONEDNN_MAX_CPU_ISA": "AVX2"}) is False
+    assert native_bf16({"ATEN_CPU_CAPABILITY": "avx2"}) is False
+    assert native_bf16({"ATEN_CPU_CAPABILITY": "default"}) is False
+    uncapped = native_bf16({})
+    assert uncapped == bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())

@@ -171,7 +171,13 @@ def cmd_lab(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    """Forward to ``python -m uanb.bench WHAT ...``."""
+    """Forward to ``python -m uanb.bench WHAT ...``; without WHAT, or with an unknown one, list
+    the benchmarks (exit 0 without, 2 with an unknown name)."""
+    from uanb.bench.__main__ import BENCHMARKS
+    from uanb.bench.__main__ import main as bench_main
+
+    if args.what is None or args.what not in BENCHMARKS:
+        return bench_main([] if args.what is None else [args.what])
     command = [sys.executable, "-m", "uanb.bench", args.what, *args.rest]
     return subprocess.run(command, cwd=_repo_root(), check=False).returncode
 
@@ -194,6 +200,19 @@ def cmd_pretrain(args: argparse.Namespace) -> int:
             print(f"uanb pretrain: --threads must be at least 1, got {args.threads}", flush=True)
             return 2
         extra["threads"] = args.threads
+    from dataclasses import replace
+
+    from uanb.heads.frozen import require_native_bf16
+
+    config = families[args.name].config_for(args.name)
+    if args.precision is not None:
+        config = replace(config, bf16=args.precision == "bf16")
+        extra["config"] = config
+    try:
+        require_native_bf16(config.bf16, f"pretraining {args.name}")
+    except ValueError as err:
+        print(f"uanb pretrain: {err}", flush=True)
+        return 2
     out = families[args.name].pretrain(name=args.name, run_dir=args.run_dir, workers=args.workers,
                                        stop_after_seconds=args.stop_after_seconds, **extra)
     if out is None:
@@ -259,8 +278,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("lab", help="install the 'uanb' kernel and start JupyterLab")
     p.set_defaults(func=cmd_lab)
 
+    from uanb.bench.__main__ import BENCHMARKS  # the standard library only
+
     p = sub.add_parser("bench", help="run a benchmark: python -m uanb.bench WHAT ...")
-    p.add_argument("what", metavar="WHAT")
+    p.add_argument("what", metavar="WHAT", nargs="?", default=None,
+                   help=f"the benchmark, one of {', '.join(sorted(BENCHMARKS))} (none: list them)")
     p.add_argument("rest", nargs=argparse.REMAINDER, metavar="ARGS")
     p.set_defaults(func=cmd_bench)
 
@@ -279,6 +301,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int, default=None, metavar="N",
                    help="torch threads of a PerAct- or RVT-style run (default 1, as its budget was "
                         "measured; the CPU-hour caps count every thread)")
+    p.add_argument("--precision", choices=("fp32", "bf16"), default=None,
+                   help="training precision (default: the configuration's; bf16 is refused on a CPU "
+                        "without native bf16, where it runs 10-30 times slower)")
     p.set_defaults(func=cmd_pretrain)
 
     p = sub.add_parser("compare-outputs", help="diff the key numbers and tables of two output folders")

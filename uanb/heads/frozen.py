@@ -4,8 +4,10 @@ its checkpoint hash, and a memo of outputs that lives for one (task, seed)."""
 from __future__ import annotations
 
 import hashlib
+import os
 import warnings
 from collections import OrderedDict
+from collections.abc import Mapping
 from typing import Any
 
 import torch
@@ -26,13 +28,43 @@ class SlowBF16Warning(UserWarning):
     """bf16 autocast was asked for on a CPU without native bf16 kernels."""
 
 
-def native_bf16() -> bool:
-    """Whether oneDNN has native bf16 kernels here (AVX-512 BF16 or AMX), honouring
-    ``ONEDNN_MAX_CPU_ISA``. Without them bf16 convolutions and matrix products run on reference
-    kernels: on a 2-core AMD EPYC with AVX2 only, one forward pass took 12.8 times as long in
-    bf16 as in fp32 for the PerAct-style head and 26.6 times for the RVT-style one (on a machine
-    capped at AVX2, the CLIPort-style pick forward 365 ms against 15.6 ms)."""
+#: ``ONEDNN_MAX_CPU_ISA`` values that leave oneDNN without native bf16 kernels (the ISAs below
+#: AVX512_CORE_BF16); ``ATEN_CPU_CAPABILITY`` values that leave ATen without AVX-512
+NO_BF16_ONEDNN_ISAS = ("SSE41", "AVX", "AVX2", "AVX2_VNNI", "AVX512_CORE", "AVX512_CORE_VNNI")
+NO_BF16_ATEN_CAPABILITIES = ("default", "avx2")
+
+
+def native_bf16(environ: Mapping[str, str] | None = None) -> bool:
+    """Whether bf16 runs on native kernels here: oneDNN reports bf16 support (AVX-512 BF16 or
+    AMX) and neither ``ONEDNN_MAX_CPU_ISA`` nor ``ATEN_CPU_CAPABILITY`` caps the kernels below
+    it (the CPU flags alone would still say bf16: on a Zen 5 machine with native bf16, those caps
+    made the PerAct-style bf16 forward 760 ms against 60 ms in fp32). Without native kernels bf16
+    convolutions and matrix products run on reference ones: on a 2-core AMD EPYC with AVX2 only,
+    one forward pass took 12.8 times as long in bf16 as in fp32 for the PerAct-style head and
+    26.6 times for the RVT-style one."""
+    env = os.environ if environ is None else environ
+    if env.get("ONEDNN_MAX_CPU_ISA", "").upper() in NO_BF16_ONEDNN_ISAS:
+        return False
+    if env.get("ATEN_CPU_CAPABILITY", "").lower() in NO_BF16_ATEN_CAPABILITIES:
+        return False
     return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+
+
+def default_precision() -> str:
+    """This machine's inference and training precision: ``"bf16"`` where it runs on native
+    kernels (:func:`native_bf16`), ``"fp32"`` elsewhere."""
+    return "bf16" if native_bf16() else "fp32"
+
+
+def require_native_bf16(bf16: bool, what: str) -> None:
+    """Refuse a long job (pre-training, a study stage) in bf16 on a CPU without native bf16,
+    where it would run 10-30 times slower: the error names ``--precision fp32``, which then
+    enters the job's provenance and configuration ids."""
+    if bf16 and not native_bf16():
+        raise ValueError(f"{what} runs in bf16, but this CPU has no native bf16 kernels (no AVX-512 BF16 or AMX, "
+                         "or ONEDNN_MAX_CPU_ISA / ATEN_CPU_CAPABILITY caps them): it would run 10-30 times slower "
+                         "than fp32. Pass --precision fp32 (it enters the provenance and the configuration ids), "
+                         "or run it on a CPU with native bf16")
 
 
 class FrozenHeadPolicy:

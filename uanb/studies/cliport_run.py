@@ -32,7 +32,7 @@ from ..artifacts import repo_root
 from ..modes import CLIPORT_STUDY
 from ..sim.registry import PAPER_TASKS
 from . import cliport as st
-from .runner import StudyRun, parser, run_stages
+from .runner import StudyRun, main_of, parser, run_stages
 
 RECORDS_PREFIX = st.RECORDS_PREFIX
 #: the task whose picks :func:`uanb.studies.cliport_analysis.pick_landings` follows (the τ = 5 px collapse)
@@ -96,7 +96,8 @@ class Run(StudyRun):
     records_prefix = RECORDS_PREFIX
 
     def __init__(self, mode: str, run_dir: str | os.PathLike[str] | None, workers: int, weights: str | None,
-                 records_dir: str | os.PathLike[str] | None) -> None:
+                 records_dir: str | os.PathLike[str] | None, precision: str = "trained") -> None:
+        from ..heads.pretrained import bf16_for
         from ..sim import splits
 
         super().__init__()
@@ -107,7 +108,7 @@ class Run(StudyRun):
             repo_root() / "figures" / "paper" if mode == "paper" else self.run_dir / "records")
         self.split = splits.reported_split(mode)
         self.weights, self.workers = weights, workers
-        self.study = st.CLIPortStudy(self.run_dir, weights=weights, workers=workers)
+        self.study = st.CLIPortStudy(self.run_dir, weights=weights, workers=workers, bf16=bf16_for(precision))
         self.tasks = list(PAPER_TASKS)
 
     def temperatures(self) -> dict[str, dict[str, float]]:
@@ -189,18 +190,17 @@ class Run(StudyRun):
 def run(mode: str = "paper", run_dir: str | os.PathLike[str] | None = None, workers: int = 2,
         weights: str | None = None, stage: str = "all", max_hours: float | None = None,
         records_dir: str | os.PathLike[str] | None = None,
-        preregistration: str | os.PathLike[str] | None = None) -> None:
+        preregistration: str | os.PathLike[str] | None = None, precision: str = "trained") -> None:
     from .cliport_preregistration import CAPS_HOURS
 
-    run_stages(Run(mode, run_dir, workers, weights, records_dir), stage, max_hours, CAPS_HOURS["chunk"],
+    run_stages(Run(mode, run_dir, workers, weights, records_dir, precision), stage, max_hours, CAPS_HOURS["chunk"],
                preregistration)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parser(__doc__.splitlines()[0], MODES, "runs/cliport, runs/cliport-quick").parse_args(argv)
-    run(args.mode, args.run_dir, args.workers, args.weights, args.stage, args.max_hours, args.records_dir,
-        args.preregistration)
-    return 0
+    return main_of(lambda a: run(a.mode, a.run_dir, a.workers, a.weights, a.stage, a.max_hours, a.records_dir,
+                                 a.preregistration, a.precision), args)
 
 
 if __name__ == "__main__":

@@ -32,7 +32,7 @@ from typing import Any
 
 from ..artifacts import repo_root
 from .pipeline import save_json
-from .runner import StudyRun, parser, run_stages
+from .runner import StudyRun, main_of, parser, run_stages
 
 EXPORTED_SETTINGS = ("n_calibration", "calibration_sizes", "n_holdout", "n_validation", "n_greedy", "taus_cm")
 
@@ -85,7 +85,8 @@ class KeyframeRun(StudyRun):
     """One mode's keyframe-head study run: its settings, study object and clock."""
 
     def __init__(self, spec: KeyframeStudySpec, mode: str, run_dir: str | os.PathLike[str] | None, workers: int,
-                 weights: str | None, records_dir: str | os.PathLike[str] | None) -> None:
+                 weights: str | None, records_dir: str | os.PathLike[str] | None, precision: str = "trained") -> None:
+        from ..heads.pretrained import bf16_for
         from ..sim import splits
 
         super().__init__()
@@ -99,7 +100,7 @@ class KeyframeRun(StudyRun):
             repo_root() / "figures" / "paper" if mode == "paper" else self.run_dir / "records")
         self.split = splits.reported_split(mode)
         self.weights, self.workers = weights, workers
-        self.study = spec.study_class(self.run_dir, weights=weights, workers=workers)
+        self.study = spec.study_class(self.run_dir, weights=weights, workers=workers, bf16=bf16_for(precision))
         self.tasks = list(self.s["tasks"] or self.st.TASKS)
         self.validation_tasks = list(self.tasks)  # the sweep's; the test may run a pre-registered subset
         self.paper_tasks = [t for t in self.tasks if t in self.st.PAPER_TASKS]
@@ -223,19 +224,18 @@ class KeyframeRun(StudyRun):
 def run(family: str, mode: str = "paper", run_dir: str | os.PathLike[str] | None = None, workers: int = 2,
         weights: str | None = None, stage: str = "all", max_hours: float | None = None,
         records_dir: str | os.PathLike[str] | None = None,
-        preregistration: str | os.PathLike[str] | None = None) -> None:
-    """Run ``stage`` of the keyframe study ``family`` in ``mode``."""
+        preregistration: str | os.PathLike[str] | None = None, precision: str = "trained") -> None:
+    """Run ``stage`` of the keyframe study ``family`` in ``mode`` with the head in ``precision``."""
     s = spec(family)
-    run_stages(KeyframeRun(s, mode, run_dir, workers, weights, records_dir), stage, max_hours,
+    run_stages(KeyframeRun(s, mode, run_dir, workers, weights, records_dir, precision), stage, max_hours,
                s.caps_hours["chunk"], preregistration)
 
 
 def main(family: str, description: str, argv: list[str] | None = None) -> int:
     s = spec(family)
     args = parser(description, s.settings, s.run_dirs).parse_args(argv)
-    run(family, args.mode, args.run_dir, args.workers, args.weights, args.stage, args.max_hours, args.records_dir,
-        args.preregistration)
-    return 0
+    return main_of(lambda a: run(family, a.mode, a.run_dir, a.workers, a.weights, a.stage, a.max_hours,
+                                 a.records_dir, a.preregistration, a.precision), args)
 
 
 def study_for(family: str, source: str, run_dir: str | os.PathLike[str] | None, records_dir: str | os.PathLike[str],

@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import os
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 STAGES = ("validate", "export", "preregister", "test", "all")
@@ -87,8 +87,12 @@ def run_stages(r: StudyRun, stage: str, max_hours: float | None, chunk_hours: fl
                preregistration: str | os.PathLike[str] | None = None) -> None:
     """Run ``stage`` of ``r`` (``all``: validate, then preregister and stop on test seeds, else
     test); a test-split run stops after ``chunk_hours`` unless ``max_hours`` says otherwise."""
+    from ..heads.frozen import require_native_bf16
+
     if stage not in STAGES:
         raise ValueError(f"unknown stage {stage!r}; stages: {', '.join(STAGES)}")
+    require_native_bf16(bool(getattr(r.study.policy, "bf16", False)),
+                        f"the {r.study.family.name}-style study's {stage} stage")
     if max_hours is None and r.split == "test":
         max_hours = chunk_hours  # a chunk of at most the pre-registered hours, then commit and start again
     if stage == "export":
@@ -115,9 +119,49 @@ def parser(description: str, modes: Sequence[str], run_dirs: str) -> argparse.Ar
                    help="where the compact records go (default: figures/paper in paper mode, "
                         "<run-dir>/records otherwise)")
     p.add_argument("--preregistration", default=None, help="default: the family's committed file")
-    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--workers", type=_at_least_one, default=2, help="worker processes (>= 1)")
     p.add_argument("--weights", default=None)
-    p.add_argument("--max-hours", type=float, default=None,
-                   help="stop the test stage after the chunk that crosses this many hours (paper mode's "
+    p.add_argument("--precision", choices=("trained", "fp32", "bf16"), default="trained",
+                   help="the head's inference precision (default: as the weights were trained; bf16 is "
+                        "refused on a CPU without native bf16, where it runs 10-30 times slower)")
+    p.add_argument("--max-hours", type=_positive_hours, default=None,
+                   help="stop the test stage after the chunk that crosses this many hours (> 0; paper mode's "
                         "default: 2, the pre-registered chunk cap)")
     return p
+
+
+def _at_least_one(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {value}")
+    return value
+
+
+def _positive_hours(text: str) -> float:
+    import math
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of hours > 0, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a number of hours > 0, got {text}")
+    return value
+
+
+def main_of(run: Callable[[argparse.Namespace], None], args: argparse.Namespace) -> int:
+    """Run a runner's ``run(args)``; a user error (bad setting, missing or mismatched file, a
+    refused pre-registration or precision) ends in one line on stderr and exit code 2."""
+    import sys
+
+    from .preregistration import PreregistrationError
+
+    try:
+        run(args)
+    except (ValueError, FileNotFoundError, PreregistrationError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    return 0
