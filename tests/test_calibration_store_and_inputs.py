@@ -81,7 +81,7 @@ def test_a_fit_that_fails_on_its_second_head_leaves_the_calibration_unfitted():
     data = _data(rng, ("pick", "place"))
     data["place"] = (data["place"][0], np.full(40, 99))  # targets off the grid
     cal = PolicyCalibration("c", "t", 5)
-    with pytest.raises(Exception):
+    with pytest.raises(ValueError):
         cal.fit(data)
     assert not cal.fitted and cal.temperatures_ == {}
 

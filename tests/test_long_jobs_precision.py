@@ -30,8 +30,9 @@ def test_a_bf16_study_stage_is_refused_on_a_cpu_without_native_bf16(monkeypatch)
     assert calls == ["test"]
 
 
-@pytest.mark.parametrize("argv, what", [(["--workers", "0"], "--workers"), (["--workers", "2.5"], "--workers"),
-                                        (["--max-hours", "-1"], "--max-hours"), (["--max-hours", "nan"], "--max-hours")])
+@pytest.mark.parametrize("argv, what", [
+    (["--workers", "0"], "--workers"), (["--workers", "2.5"], "--workers"),
+    (["--max-hours", "-1"], "--max-hours"), (["--max-hours", "nan"], "--max-hours")])
 def test_runner_settings_out_of_range_end_in_a_usage_error(argv, what, capsys):
     p = runner.parser("d", ["quick", "paper"], "runs/x")
     with pytest.raises(SystemExit) as exit_:

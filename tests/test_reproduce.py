@@ -251,19 +251,34 @@ def test_paper_mode_skips_a_notebook_whose_committed_study_is_missing_and_says_w
 
 def test_paper_mode_skips_a_notebook_whose_committed_test_records_fall_short_of_every_prefix(
         tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
-    from uanb.evaluate.records import write_compact
+    import subprocess
+
+    from uanb.evaluate import greedy, ua
+    from uanb.evaluate.records import write_compact as write_records
+    from uanb.studies.committed import record_in_manifest
+    from uanb.studies.preregistration import make_plan, registered_config_ids
+
+    def write_compact(path, records):  # as the test stage writes a chunk: the records, then their checksum
+        record_in_manifest(write_records(path, records))
 
     paper = tmp_path / "figures" / "paper"
     paper.mkdir(parents=True)
     tasks, methods, seeds = ("a", "b"), ("greedy", "ua"), list(range(100, 104))
-    (paper / "00_preregistration.json").write_text(json.dumps(
-        {"plan": {"seeds": {t: seeds for t in tasks}, "methods": [{"name": m} for m in methods]},
-         "analysis": {"reporting_prefixes": [2, 4]}}))
+    plan = make_plan("ckpt", "sim-1", {t: {} for t in tasks},
+                     [greedy().to_dict(), ua(2.0, calibrated=False, name="ua").to_dict()],
+                     {t: seeds for t in tasks}, inference="fp32")
+    body = {"plan": plan, "analysis": {"reporting_prefixes": [2, 4]}}
+    (paper / "00_preregistration.json").write_text(json.dumps(body))
+    for args in (["init", "-q"], ["add", "figures/paper/00_preregistration.json"],
+                 ["-c", "user.name=k", "-c", "user.email=k@k", "commit", "-qm", "plan"]):
+        subprocess.run(["git", *args], cwd=tmp_path, check=True, capture_output=True)
+    ids = registered_config_ids(paper / "00_preregistration.json", body)
     for name in ("00_study.json", "00_calibration.json", "00_pairs.npz", "00_tiny_validation.jsonl.gz"):
         (paper / name).write_bytes(b"")  # the study's other committed files: only the test records fall short
 
     def episodes(n_seeds: int, skip: tuple[str, int, str] | None = None) -> list[dict]:
-        return [{"task": t, "seed": s, "method": m, "reward": 1.0, "success": True, "step_records": []}
+        return [{"task": t, "seed": s, "method": m, "reward": 1.0, "success": True, "step_records": [],
+                 "config_id": ids[(t, m)]}
                 for t in tasks for s in seeds[:n_seeds] for m in methods if (t, s, m) != skip]
 
     spec = NotebookSpec(name="00_tiny", path=tmp_path / "never-run.ipynb",

@@ -108,8 +108,12 @@ class PolicyCalibration:
         return self.temperatures_[head]
 
     def transform(self, head: str, logits: Any, event_ndim: int = 1) -> Any:
-        """softmax(logits / T_head) over the trailing ``event_ndim`` axes."""
-        return apply_temperature(logits, self.temperature(head), event_ndim)
+        """softmax(logits / T_head) over the trailing ``event_ndim`` axes.
+
+        ValueError naming ``head`` for an empty batch and for NaN or ±inf logits (numpy or
+        torch), as :func:`~uanb.calibration.apply_temperature` refuses them.
+        """
+        return apply_temperature(logits, self.temperature(head), event_ndim, head=head)
 
     def _check_fitted(self) -> None:
         if not self.fitted:

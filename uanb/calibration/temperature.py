@@ -343,20 +343,35 @@ class TemperatureFit:
         )
 
 
-def apply_temperature(logits: Any, temperature: float, event_ndim: int = 1) -> Any:
-    """softmax(logits / T) over the trailing ``event_ndim`` axes (numpy or torch)."""
+def apply_temperature(logits: Any, temperature: float, event_ndim: int = 1, *, head: str | None = None) -> Any:
+    """softmax(logits / T) over the trailing ``event_ndim`` axes (numpy or torch).
+
+    ValueError, naming ``head`` where the caller gives it (the decoder and
+    :meth:`~uanb.calibration.PolicyCalibration.transform` do): an empty batch (a leading axis
+    of 0 samples), an empty action grid, and logits holding NaN or ±inf, numpy and torch alike
+    (softmax would turn them into NaN probabilities that a selector reads as some action).
+    """
     if not temperature > 0 or not math.isfinite(temperature):
         raise ValueError(f"temperature must be a positive finite number, got {temperature}")
+    what = "logits" if head is None else f"logits of head {head!r}"
     shape = tuple(logits.shape)
     if not 1 <= event_ndim <= len(shape):
         raise ValueError(f"event_ndim must be in 1..{len(shape)} for shape {shape}, got {event_ndim}")
     lead = shape[: len(shape) - event_ndim]
+    if 0 in lead:
+        raise ValueError(f"{what}: the batch is empty (shape {shape}: no sample along the leading axes "
+                         f"{lead}); give at least one sample of action shape {shape[len(lead):]}")
+    if 0 in shape[len(lead):]:
+        raise ValueError(f"{what}: the action grid is empty (shape {shape}, action axes {shape[len(lead):]}); "
+                         f"every action axis needs at least one cell")
     if is_torch_tensor(logits):
+        if not bool(logits.isfinite().all()):
+            _refuse_non_finite(what, int(logits.isnan().sum()), int(logits.numel()))
         flat = (logits / temperature).reshape(*lead, -1)
         return flat.softmax(dim=-1).reshape(shape)
     arr = np.asarray(logits)
     if not np.all(np.isfinite(arr)):
-        raise ValueError("logits contain NaN or inf values")
+        _refuse_non_finite(what, int(np.isnan(arr).sum()), int(arr.size))
     dtype = np.float64 if arr.dtype == np.float64 else np.float32
     flat = arr.reshape(*lead, -1).astype(dtype) / dtype(temperature)
     flat -= flat.max(axis=-1, keepdims=True)
@@ -365,16 +380,26 @@ def apply_temperature(logits: Any, temperature: float, event_ndim: int = 1) -> A
     return flat.reshape(shape)
 
 
-def divide_probabilities(logits: Any, temperature: float, event_ndim: int = 1) -> Any:
+def _refuse_non_finite(what: str, nans: int, size: int) -> None:
+    """ValueError: ``what`` holds NaN (``nans`` of ``size`` values) or, if none, infinite values."""
+    found = f"{nans} NaN of {size} values" if nans else f"±inf, no NaN, among {size} values"
+    raise ValueError(f"{what} contain NaN or inf values ({found}); logits must be finite real numbers "
+                     f"(check the head's forward pass and its inputs)")
+
+
+def divide_probabilities(logits: Any, temperature: float, event_ndim: int = 1, *,
+                         head: str | None = None) -> Any:
     """softmax(softmax(logits) / T) over the trailing ``event_ndim`` axes: what the authors'
     PerAct deployment code computed (it divides the *probabilities* by T, then applies a second
     softmax), not the paper's calibrated model softmax(logits / T) (:func:`apply_temperature`).
 
     The second softmax's inputs lie in [0, 1/T], so any two actions differ by at most a factor
     e^{1/T}: over 125 000 voxels the result is almost uniform, and a neighbourhood sum over it
-    counts above-average voxels rather than weighing probability mass.
+    counts above-average voxels rather than weighing probability mass. Refuses what
+    :func:`apply_temperature` refuses, naming ``head``.
     """
-    return apply_temperature(apply_temperature(logits, 1.0, event_ndim), temperature, event_ndim)
+    return apply_temperature(apply_temperature(logits, 1.0, event_ndim, head=head), temperature, event_ndim,
+                             head=head)
 
 
 # ----------------------------------------------------------------------------- the fit

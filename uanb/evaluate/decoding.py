@@ -102,12 +102,13 @@ class Decoder:
         method that divides the probabilities), what the selector sees (no choice recorded); one
         softmax per view on a :class:`~uanb.selection.multiview.MultiViewGrid`."""
         view = grid.view if isinstance(grid, MultiViewGrid) else grid
-        return self._probabilities(_checked(head, logits, grid), self.temperature(head), view)
+        return self._probabilities(head, _checked(head, logits, grid), self.temperature(head), view)
 
-    def _probabilities(self, z: np.ndarray, t: float, grid: Grid) -> np.ndarray:
+    def _probabilities(self, head: str, z: np.ndarray, t: float, grid: Grid) -> np.ndarray:
+        """p̃ of ``head``'s logits ``z``; NaN or ±inf logits raise ValueError naming the head."""
         if self.method.divides_probabilities:
-            return divide_probabilities(z, t, event_ndim=grid.ndim)
-        return apply_temperature(z, t, event_ndim=grid.ndim)
+            return divide_probabilities(z, t, event_ndim=grid.ndim, head=head)
+        return apply_temperature(z, t, event_ndim=grid.ndim, head=head)
 
     def choose(self, head: str, logits: Any, grid: Grid | MultiViewGrid) -> HeadChoice:
         """Select an index of ``grid`` for ``head`` from its logits (shape = grid.shape); for a
@@ -119,7 +120,7 @@ class Decoder:
         divided = self.method.divides_probabilities
         e = self.cache.entry(z, t, divided) if self.cache is not None else {"z": z}
         if "p" not in e:
-            e["p"] = p = self._probabilities(z, t, grid)
+            e["p"] = p = self._probabilities(head, z, t, grid)
             e["greedy"] = tuple(int(i) for i in np.unravel_index(int(np.argmax(p)), grid.shape))
             e["entropy"] = entropy(np.log(np.maximum(p, np.finfo(p.dtype).tiny)), 1.0) if divided else entropy(z, t)
             e["selected"] = {}
@@ -154,7 +155,7 @@ class Decoder:
         divided = self.method.divides_probabilities
         e = self.cache.entry(z, t, divided) if self.cache is not None else {"z": z}
         if "p" not in e:
-            e["p"] = p = self._probabilities(z, t, grid.view)
+            e["p"] = p = self._probabilities(head, z, t, grid.view)
             e["scores"] = scores = grid.sampler.scores(p)
             e["greedy"] = tuple(int(i) for i in np.unravel_index(int(np.argmax(scores)), scores.shape))
             logp = [np.log(np.maximum(pv, np.finfo(pv.dtype).tiny)) for pv in p]

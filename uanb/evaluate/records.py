@@ -25,6 +25,7 @@ import gzip
 import io
 import json
 import os
+import zlib
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -96,7 +97,36 @@ def write_compact(path: str | os.PathLike[str], records: Iterable[Mapping[str, A
 
 
 def read_compact(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
-    """The records of a compact file, expanded (:func:`expand`)."""
-    with gzip.open(path, "rt", encoding="utf-8") as fh:
-        return [expand(json.loads(line)) for line in fh if line.strip()]
+    """The records of a compact file, expanded (:func:`expand`); ValueError naming the file when
+    it is truncated or corrupt (not gzip, cut short, bad bytes, a line that is not a record)."""
+    try:
+        with gzip.open(path, "rt", encoding="utf-8") as fh:
+            text = fh.read()
+    except (EOFError, gzip.BadGzipFile, zlib.error, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path} is truncated or corrupt ({type(exc).__name__}: {exc}); "
+                         f"{_RECOVER.format(path=path)}") from None
+    rows = []
+    for number, line in enumerate(text.splitlines(), start=1):
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{path} is truncated or corrupt: line {number} is not JSON ({exc}); "
+                             f"{_RECOVER.format(path=path)}") from None
+        if not isinstance(row, dict):
+            raise ValueError(f"{path} is corrupt: line {number} is not a compact record (a JSON object); "
+                             f"{_RECOVER.format(path=path)}")
+        try:
+            rows.append(expand(row))
+        except (KeyError, TypeError, ValueError) as exc:
+            detail = f"missing field {exc}" if isinstance(exc, KeyError) else str(exc)
+            raise ValueError(f"{path}: line {number} is not a compact record this kit reads ({detail}); "
+                             f"{_RECOVER.format(path=path)}") from None
+    return rows
+
+
+#: how to get a good records file back, after a truncated or corrupt one
+_RECOVER = ("restore a committed records file with `git checkout -- {path}`; a run's own records are "
+            "rewritten by running the step that wrote them again")
 

@@ -57,7 +57,8 @@ def check_test_seeds(tasks: Sequence[str], seeds: Sequence[int], registration: R
             "unregistered=True for an exploratory run whose records are marked and never count for a "
             "pre-registered table")
     if not isinstance(registration, Registration):
-        raise TypeError(f"registration must be a Registration from require_preregistered, got {type(registration).__name__}")
+        raise TypeError("registration must be a Registration from require_preregistered, "
+                        f"got {type(registration).__name__}")
     outside = [(t, s) for t in tasks for s in test if s not in registration.seeds.get(t, frozenset())]
     if outside:
         raise UnregisteredTestSeeds(f"{len(outside)} (task, seed) pairs are not pre-registered in "

@@ -42,17 +42,44 @@ def provenance(name: str = DEFAULT_CLIPORT,
     path = _directory(directory) / f"{name}.json"
     if not path.is_file():
         raise FileNotFoundError(f"no provenance file {path}; train the weights with `make pretrain`")
-    return json.loads(path.read_text(encoding="utf-8"))
+    try:
+        info = json.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"provenance file {path} is not valid JSON ({exc}); restore the committed one with "
+                         f"`git checkout -- {path}` or retrain with `make pretrain ARGS='--name {name}'`") from None
+    if not isinstance(info, dict):
+        raise ValueError(f"provenance file {path} holds a JSON {type(info).__name__}, not the object "
+                         f"`make pretrain` writes; restore it with `git checkout -- {path}`")
+    return info
+
+
+#: family → the loader of its weights; a provenance without a ``family`` field is CLIPort-style.
+LOADERS = {"cliport": "load_cliport", "peract": "load_peract", "rvt": "load_rvt"}
+
+
+def weights_family(info: dict[str, Any]) -> str:
+    """The head family of the weights whose provenance is ``info``: its ``family`` field, or
+    ``"cliport"`` when it has none (the CLIPort-style provenance predates the field)."""
+    return info.get("family", "cliport")
+
+
+def _check_family(name: str, info: dict[str, Any], family: str) -> None:
+    """Refuse the weights ``name`` unless their provenance's family is ``family``."""
+    found = weights_family(info)
+    if found != family:
+        hint = f"; load them with {LOADERS[found]}({name!r})" if found in LOADERS else ""
+        raise ValueError(f"{name}: these are {found}-style weights, not {family}-style ones{hint}")
 
 
 def load_cliport(name: str = DEFAULT_CLIPORT,
                  directory: str | os.PathLike[str] | None = None) -> CLIPortHead:
-    """The committed CLIPort-style head, after checking its file sha256 and vocabulary.
+    """The committed CLIPort-style head, after checking its family, file sha256 and vocabulary.
 
     ``directory`` (a str or path; default the committed weights folder) holds ``<name>.json``.
     """
     directory = _directory(directory)
     info = provenance(name, directory)
+    _check_family(name, info, "cliport")
     path = _checked_file(name, directory, info)
     head = CLIPortHead(**info.get("architecture", {}))
     if list(head.tokenizer.vocab) != list(info["vocabulary"]):
@@ -109,8 +136,7 @@ def _load_keyframe_head(cls: type, name: str, directory: str | os.PathLike[str] 
     checking its family and its file and state-dict sha256."""
     directory = _directory(directory)
     info = provenance(name, directory)
-    if info.get("family", family) != family:
-        raise ValueError(f"{name}: these are {info['family']}-style weights, not {family}-style ones")
+    _check_family(name, info, family)
     path = _checked_file(name, directory, info)
     head = cls(vocabulary=info["vocabulary"], **info["architecture"])
     head.load_state_dict(torch.load(path, map_location="cpu", weights_only=True))

@@ -5,7 +5,8 @@ left the results alone, or exactly which numbers it moved.
 (``<notebook>.json`` with a ``numbers`` object) and every table (``.csv``) present in either
 folder and prints each difference: a missing file, a missing or extra key, row or column, and
 each number that differs by more than the tolerance. Figures (``.png``) and provenance are not
-compared: they carry commits and timestamps. Exit code 0 when nothing differs, 1 otherwise.
+compared: they carry commits and timestamps. Exit code 0 when nothing differs, 1 otherwise, 2
+for a user error (a wrong argument, a missing folder, an unreadable table: one line on stderr).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import argparse
 import csv
 import json
 import math
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -68,8 +70,13 @@ def diff_key_numbers(before: Path, after: Path, rel_tol: float = 0.0) -> list[st
 
 
 def _read_csv(path: Path) -> list[list[str]]:
-    with path.open(newline="", encoding="utf-8") as handle:
-        return list(csv.reader(handle))
+    try:
+        with path.open(newline="", encoding="utf-8") as handle:
+            return list(csv.reader(handle))
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise ValueError(f"{path} is not a readable CSV table (UTF-8 text): {exc}") from None
+    except OSError as exc:
+        raise ValueError(f"{path} cannot be read as a CSV table: {exc.strerror or exc}") from None
 
 
 def diff_tables(before: Path, after: Path, rel_tol: float = 0.0) -> list[str]:
@@ -96,7 +103,9 @@ def compare_folders(before: str | Path, after: str | Path, rel_tol: float = 0.0)
     before, after = Path(before), Path(after)
     for folder in (before, after):
         if not folder.is_dir():
-            raise NotADirectoryError(f"{folder} is not an output folder")
+            what = "is a file" if folder.exists() else "does not exist"
+            raise NotADirectoryError(f"{folder} {what}; give two output folders (of key-numbers .json files "
+                                     f"and .csv tables, e.g. figures/quick)")
     lines: list[str] = []
     numbers_a, numbers_b = key_number_files(before), key_number_files(after)
     tables_a = {p.name: p for p in before.glob("*.csv")}
@@ -110,15 +119,34 @@ def compare_folders(before: str | Path, after: str | Path, rel_tol: float = 0.0)
     return lines
 
 
+PROG = "python -m uanb compare-outputs"
+
+
+class _UsageError(Exception):
+    """A command-line mistake, reported in one line (exit code 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, not argparse's usage block and exit
+        raise _UsageError(f"{message} (usage: {PROG} BEFORE AFTER [--rel-tol X])")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Print the differences between two output folders; 1 if there are any."""
-    parser = argparse.ArgumentParser(prog="python -m uanb compare-outputs", description=__doc__.split("\n")[0])
+    """Print the differences between two output folders; 1 if there are any, 2 (one line on
+    stderr) for a user error: a wrong argument, a missing folder, a table that cannot be read."""
+    parser = _Parser(prog=PROG, description=__doc__.split("\n")[0])
     parser.add_argument("before", type=Path)
     parser.add_argument("after", type=Path)
     parser.add_argument("--rel-tol", type=float, default=0.0,
                         help="relative (and absolute) tolerance for numbers (default 0: exact)")
-    args = parser.parse_args(argv)
-    lines = compare_folders(args.before, args.after, args.rel_tol)
+    try:
+        args = parser.parse_args(argv)
+        if not args.rel_tol >= 0.0:
+            raise _UsageError(f"--rel-tol must be a number >= 0 (0: exact), got {args.rel_tol!r}")
+        lines = compare_folders(args.before, args.after, args.rel_tol)
+    except (_UsageError, OSError, ValueError) as exc:
+        print(f"{PROG}: error: {exc}".replace("\n", " "), file=sys.stderr)
+        return 2
     for line in lines:
         print(line)
     print(f"compare-outputs: {len(lines)} difference(s) between {args.before} and {args.after}")

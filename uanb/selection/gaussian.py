@@ -6,15 +6,20 @@ The blur is separable over the summed axes (each 2-D view, or a 1-D rotation axi
 
 with a kernel truncated at half-width r_k (default ⌈3σ_k⌉) and normalised to sum 1. Outside
 a non-periodic axis the grid counts as 0 (zero padding, as RVT did); a periodic axis wraps
-(the right choice for angles, which RVT's zero padding was not). σ must be positive and
-finite (ValueError otherwise), in the units of ``spacing`` (default 1: cells) or of a head's
-:class:`~uanb.geometry.Grid` (``grid=``); it is converted once to cells per axis,
+(the right choice for angles, which RVT's zero padding was not). σ must be a finite real
+number > 0 ("3", True, NaN: ValueError), in the units of ``spacing`` (default 1: cells) or of
+a head's :class:`~uanb.geometry.Grid` (``grid=``); it is converted once to cells per axis,
 σ_k = σ / s_k (:meth:`~uanb.geometry.Grid.cells`: σ = 1 cm on 3.125 mm pixels is 3.2 cells),
-while ``radius`` r_k is always a count of cells. As σ → 0 the kernel tends to the unit
-impulse, and a σ so small that every w(j ≠ 0) underflows *is* the impulse: the blur leaves p̃
-unchanged and :func:`gaussian_select` returns the greedy action. RVT's setting, a 3×3 kernel
-with σ = 3 (nearly a box), is ``sigma=3, radius=1``. A Gaussian blur is a weighted version of
-Algorithm 1's neighbourhood sum; with a box kernel it is S / |box|.
+while ``radius`` r_k is always a count of cells. With the default radius the kernel may
+reach no more cells each side than the grid holds, ⌈3σ_k⌉ ≤ N (N the cells of the summed
+axes): a larger σ (1e300, or metres read as cells) is refused with a ValueError giving the
+largest σ accepted, instead of a kernel numpy cannot allocate; with ``radius`` given the
+kernel's size is the radius and any finite σ > 0 is accepted (a huge σ is a box). As σ → 0
+the kernel tends to the unit impulse, and a σ so small that every w(j ≠ 0) underflows *is*
+the impulse: the blur leaves p̃ unchanged and :func:`gaussian_select` returns the greedy
+action. RVT's setting, a 3×3 kernel with σ = 3 (nearly a box), is ``sigma=3, radius=1``. A
+Gaussian blur is a weighted version of Algorithm 1's neighbourhood sum; with a box kernel it
+is S / |box|.
 """
 
 from __future__ import annotations
@@ -25,16 +30,18 @@ from typing import Any
 import numpy as np
 from scipy.ndimage import correlate1d
 
+from .._validate import check_length, check_lengths, length_unit
 from ..geometry import Grid
-from .validation import check_positive, check_probs, index_tuple, resolve_grid
+from .validation import check_probs, index_tuple, resolve_grid
 
 
 def gaussian_weights(sigma: float, radius: int) -> np.ndarray:
     """The normalised 1-D kernel w(j) ∝ exp(−(j/σ)²/2), j = −radius … radius (σ, radius in cells).
 
     Written with j/σ (not j²/σ²) so that a tiny σ gives the unit impulse instead of 0/0.
+    σ must be a finite real number > 0 (ValueError otherwise).
     """
-    sigma = check_positive(sigma, "sigma")
+    sigma = check_length(sigma, "sigma", "cells")
     if isinstance(radius, (bool, np.bool_)) or int(radius) != radius or radius < 0:
         raise ValueError(f"radius must be a non-negative integer number of cells, got {radius!r}")
     j = np.arange(-int(radius), int(radius) + 1, dtype=np.float64)
@@ -49,6 +56,25 @@ def _per_axis(value: Any, nd: int, name: str) -> tuple:
             raise ValueError(f"{name} has {len(value)} entries for {nd} summed axes")
         return tuple(value)
     return (value,) * nd
+
+
+def _check_default_reach(sigma: float | tuple[float, ...], sigmas: tuple[float, ...], grid: Grid,
+                         unit: str) -> None:
+    """Refuse a σ whose default kernel, ⌈3σ_k⌉ cells each side, reaches past the grid's N cells.
+
+    That is the kernel the grid allows: one reaching more cells than the grid holds (σ = 1e300,
+    or a σ in metres read as cells) is pointless and, far enough, more than numpy can allocate.
+    """
+    cells = grid.size
+    for k, s in enumerate(sigmas):
+        if 3.0 * s > cells:
+            given = sigma[k] if isinstance(sigma, tuple) else sigma
+            raise ValueError(
+                f"sigma = {given!r} in {unit} is {s:.4g} cells on axis {k}: the default kernel would reach "
+                f"3σ = {3.0 * s:.4g} cells each side, more than the {cells} cells of the grid "
+                f"(shape {grid.shape}). Accepted: a finite sigma > 0 of at most {cells / 3.0:.6g} cells, "
+                f"{cells / 3.0 * grid.spacing[k]:.6g} in {unit}, on axis {k}; or pass radius= (cells) to "
+                f"set the kernel's half-width yourself")
 
 
 def gaussian_blur(
@@ -66,13 +92,17 @@ def gaussian_blur(
     ``sigma`` (scalar or one per summed axis) is in the units of ``spacing`` (default 1:
     cells) or of ``grid``, the head's Grid over the summed axes, which also gives the periodic
     axes (not together with ``spacing`` / ``periodic``: TypeError). ``radius`` is in cells,
-    scalar or per summed axis (default ⌈3σ_k⌉ in cells); ``radius=0`` leaves an axis unblurred.
+    scalar or per summed axis (default ⌈3σ_k⌉ in cells, at most the grid's number of cells:
+    a larger σ raises ValueError); ``radius=0`` leaves an axis unblurred.
     """
     p, layout, _ = check_probs(probs, channel_axis=channel_axis)
     nd = len(layout.summed)
+    unit = length_unit(grid, spacing)
+    sigma = check_lengths(sigma, "sigma", unit)
     geometry = resolve_grid(layout.summed, grid, spacing, periodic)
     sigmas = geometry.cells(sigma, "sigma")
     if radius is None:
+        _check_default_reach(sigma, sigmas, geometry, unit)
         radii = tuple(int(np.ceil(3.0 * s)) for s in sigmas)
     else:
         radii = _per_axis(radius, nd, "radius")

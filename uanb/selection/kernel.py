@@ -106,13 +106,16 @@ def neighbourhood_offsets(
     periodic: bool | tuple[bool, ...] = False,
     closed: bool = False,
 ) -> np.ndarray:
-    """The integer offsets o (K, ndim) with d(o) < τ (≤ τ if ``closed``) on a grid of ``shape``."""
-    from .._validate import check_bool
+    """The integer offsets o (K, ndim) with d(o) < τ (≤ τ if ``closed``) on a grid of ``shape``.
+
+    τ, in the units of ``spacing``, must be a finite real number > 0 (ValueError otherwise).
+    """
+    from .._validate import check_bool, check_length, length_unit
     from ..geometry import Grid, check_reach
-    from .validation import check_positive
 
     grid = Grid.of(tuple(int(n) for n in shape), spacing=spacing, periodic=periodic)
-    tau = check_positive(tau, "tau")
+    unit_spacing = isinstance(spacing, (int, float)) and spacing == 1.0
+    tau = check_length(tau, "tau", length_unit(spacing=None if unit_spacing else spacing))
     check_reach(tau, grid.spacing)
     return neighbourhood_kernel(grid.shape, tau, metric, grid.spacing, grid.periodic,
                                 check_bool(closed, "closed")).offsets

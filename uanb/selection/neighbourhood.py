@@ -32,10 +32,10 @@ from typing import Any, Literal
 import numpy as np
 import scipy.fft as sfft
 
-from .._validate import check_bool
+from .._validate import check_bool, check_length, length_unit
 from ..geometry import Grid, Metric, check_metric, check_reach, warn_if_covering
 from .kernel import Kernel, neighbourhood_kernel
-from .validation import Layout, check_positive, check_probs, resolve_grid
+from .validation import Layout, check_probs, resolve_grid
 
 SumMethod = Literal["auto", "box", "rows", "fft", "direct"]
 """How :func:`neighbourhood_sum` computes S (not :class:`uanb.evaluate.Method`, a deployment method)."""
@@ -265,7 +265,8 @@ def prepare(
     """Checked (array, layout, total, kernel, settings, covered) shared by the sums and selectors.
 
     The geometry is ``grid`` or ``spacing`` / ``periodic`` (:func:`.validation.resolve_grid`);
-    τ stays in its units: the kernel compares offsets |o_k|·s_k with τ.
+    τ stays in its units: the kernel compares offsets |o_k|·s_k with τ. τ must be a finite
+    real number > 0 (:func:`uanb._validate.check_length`: "5", True and NaN raise ValueError).
 
     ``covered`` is :meth:`uanb.geometry.Grid.covered_axes` (the summed axes τ spans entirely,
     with a :class:`~uanb.geometry.NeighbourhoodCoversGridWarning`), or None; when it is not
@@ -273,7 +274,7 @@ def prepare(
     ``build_kernel``, and ``kernel`` is None.
     """
     p, layout, total = check_probs(probs, channel_axis=channel_axis)
-    tau = check_positive(tau, "tau")
+    tau = check_length(tau, "tau", length_unit(grid, spacing))
     check_metric(metric)
     closed = check_bool(closed, "closed")
     grid = resolve_grid(layout.summed, grid, spacing, periodic)

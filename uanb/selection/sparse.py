@@ -17,8 +17,11 @@
    scores are 0), â = argmax_a p̃(a) instead.
 
 D, the sampling step and k are counts of cells, whatever the grid's unit: they choose which
-cells are candidates (the paper's D = 20 voxels, step 2). Algorithm 2 does not wrap: a
-periodic axis of the grid is searched and measured as if it were not periodic.
+cells are candidates (the paper's D = 20 voxels, step 2). Algorithm 2 does not wrap (its mean
+index c and its cube are those of an open box), so a ``grid`` with periodic axes is refused
+with a ValueError naming them: :func:`uanb.selection.ua_select` (Algorithm 1) wraps periodic
+axes exactly, and ``dataclasses.replace(grid, periodic=False)`` runs Algorithm 2 unwrapped on
+purpose. τ must be a finite real number > 0 ("5", True, NaN: ValueError).
 
 Departures from the authors' code, all outside the case they ran (100³, D = 20): an empty 𝒜'
 selects argmax p̃ (their code fails); a cube wider than the grid is clipped to it (their shift
@@ -40,8 +43,9 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .._validate import check_length, length_unit
 from ..geometry import Grid, within
-from .validation import check_positive, check_probs, index_tuple, resolve_grid
+from .validation import check_probs, index_tuple, resolve_grid
 
 
 @dataclass(frozen=True)
@@ -94,11 +98,14 @@ def sparse_search(
     """Run Algorithm 2 and return all its intermediate results (see the module docstring).
 
     τ is in the units of ``spacing`` (default 1: cells) or of ``grid`` (the head's Grid, of
-    the shape of ``probs``), not both; ``search_size`` D and ``search_step`` are in cells.
+    the shape of ``probs``, with no periodic axis: Algorithm 2 does not wrap), not both;
+    ``search_size`` D and ``search_step`` are in cells.
     """
     p, layout, total = check_probs(probs, max_summed=None)
-    tau = check_positive(tau, "tau")
-    radius, scale = _radius_and_scale(resolve_grid(layout.shape, grid, spacing, None).cells(tau))
+    tau = check_length(tau, "tau", length_unit(grid, spacing))
+    geometry = resolve_grid(layout.shape, grid, spacing, None)
+    _refuse_periodic(geometry)
+    radius, scale = _radius_and_scale(geometry.cells(tau))
     if int(k) != k or k < 1:
         raise ValueError(f"k must be a positive integer, got {k!r}")
     if int(search_size) != search_size or search_size < 0:
@@ -132,6 +139,17 @@ def sparse_search(
         return SparseSearch(kept, centre, candidates, scores, greedy_choice, True)
     choice = tuple(int(v) for v in candidates[int(near[0])])
     return SparseSearch(kept, centre, candidates, scores, choice, False)
+
+
+def _refuse_periodic(grid: Grid) -> None:
+    """ValueError naming the periodic axes of ``grid``: Algorithm 2 would treat them as open."""
+    axes = tuple(k for k, wraps in enumerate(grid.periodic) if wraps)
+    if axes:
+        raise ValueError(
+            f"the sparse search (Algorithm 2) does not wrap, and grid axes {axes} are periodic (shape "
+            f"{grid.shape}, periodic {grid.periodic}): its mean index and candidate cube would treat them "
+            f"as open. Use ua_select (Algorithm 1, exact), which wraps periodic axes, or pass "
+            f"dataclasses.replace(grid, periodic=False) to run Algorithm 2 unwrapped on purpose")
 
 
 def _radius_and_scale(radii: tuple[float, ...]) -> tuple[float, np.ndarray | None]:
@@ -185,8 +203,8 @@ def ua_sparse_select(
 ) -> tuple[int, ...]:
     """The action Algorithm 2 selects (paper settings: α = 1/|A|, k = 4000, D = 20, step 2).
 
-    τ in the units of ``spacing`` (default 1: cells) or of the head's ``grid``; D and the step
-    in cells (:func:`sparse_search`).
+    τ in the units of ``spacing`` (default 1: cells) or of the head's ``grid`` (no periodic
+    axis); D and the step in cells (:func:`sparse_search`).
     """
     return sparse_search(probs, tau, alpha, k, search_size, search_step, spacing=spacing, grid=grid).choice
 

@@ -187,12 +187,12 @@ RECORDS_PREFIX = "04"
 def reporting_prefixes(path: str | os.PathLike[str] | None = None) -> tuple[int, ...]:
     """The pre-registered prefixes (test seeds per task) at which results may be reported;
     empty when nothing is pre-registered yet."""
-    import json
+    from .preregistration import read_registered
 
     path = Path(path or PREREGISTRATION)
     if not path.is_file():
         return ()
-    return tuple(int(n) for n in json.loads(path.read_text())["analysis"].get("reporting_prefixes", ()))
+    return tuple(int(n) for n in read_registered(path)["analysis"].get("reporting_prefixes", ()))
 
 
 def study_for(source: str, run_dir: str | os.PathLike[str] | None, records_dir: str | os.PathLike[str],

@@ -201,6 +201,12 @@ def restore_run_state(study: Study, dest: str | os.PathLike[str], prefix: str, s
         write_atomic(store.path, json.dumps({**have, **missing}, indent=1, sort_keys=True) + "\n")
         restored.append(f"{len(missing)} temperature fits ({store.path.name})")
     if p["test"].is_file():
+        registered = _registered_precision(study)
+        if registered is not None and registered != str(getattr(study.policy, "inference", "")):
+            raise ValueError(f"the committed test records in {dest} were made with the head in {registered} (as "
+                             f"{Path(study.family.preregistration).name} registers), this run's head runs in "
+                             f"{study.policy.inference}: nothing is restored from them; run in {registered} or "
+                             "pre-register the other precision in a new file")
         rows = read_committed_records(p["test"])
         other = {r["checkpoint_hash"] for r in rows} - {checkpoint[:16]}
         if other:
@@ -209,6 +215,16 @@ def restore_run_state(study: Study, dest: str | os.PathLike[str], prefix: str, s
         if added:
             restored.append(f"{added} test episodes ({study.test_store().path.name})")
     return restored
+
+
+def _registered_precision(study: Study) -> str | None:
+    """The inference precision the family's committed pre-registration pins (None: none yet)."""
+    from .preregistration import plan_inference, read_registered
+
+    path = study.family.preregistration
+    if path is None or not Path(path).is_file():
+        return None
+    return plan_inference(path, read_registered(path)["plan"])
 
 
 def unique_episodes(records: list[dict[str, Any]], what: str) -> list[dict[str, Any]]:
@@ -436,7 +452,12 @@ class CommittedStudy(Study):
             raise RuntimeError(f"the committed test records complete {len(done)} seeds per task, fewer than the "
                                f"smallest pre-registered prefix {min(self.prefixes, default=0)}")
         keep = set(done[:n])
-        return [r for r in records if int(r["seed"]) in keep]
+        out = [r for r in records if int(r["seed"]) in keep]
+        if self.family.preregistration is not None and split == "test":
+            from .preregistration import check_record_ids
+
+            check_record_ids(out, self.family.preregistration)
+        return out
 
 
 def reportable_seeds(records: Sequence[Mapping[str, Any]], tasks: Sequence[str], methods: Sequence[str],
@@ -455,16 +476,19 @@ def reporting_shortfall(dest: str | os.PathLike[str], prefix: str, family: str,
     every pre-registered (task, method) must have completed the smallest pre-registered
     reporting prefix of the registered test seeds (``<prefix>_<family>_test.jsonl.gz`` against the
     pre-registration's plan and ``reporting_prefixes``); ``resume`` ends the reason."""
+    from .preregistration import check_record_ids, read_registered
+
     registered_file, test_file = Path(preregistration), paths(dest, prefix, family)["test"]
     if not registered_file.is_file():
         return f"there is no pre-registration {registered_file.name} yet; {resume}"
-    registered = json.loads(registered_file.read_text(encoding="utf-8"))
+    registered = read_registered(registered_file)  # committed and unchanged, as the gate asks
     plan, prefixes = registered["plan"], [int(n) for n in registered["analysis"]["reporting_prefixes"]]
     seed_lists = {tuple(int(s) for s in seeds) for seeds in plan["seeds"].values()}
     if not prefixes or len(seed_lists) != 1:
         raise ValueError(f"{registered_file} must register reporting prefixes and one list of test seeds for "
                          f"every task; it has prefixes {prefixes} and {len(seed_lists)} seed lists")
     records = read_committed_records(test_file) if test_file.is_file() else []
+    check_record_ids(records, registered_file, registered)
     done, n = reportable_seeds(records, list(plan["seeds"]), [m["name"] for m in plan["methods"]],
                                next(iter(seed_lists)), prefixes)
     if n:

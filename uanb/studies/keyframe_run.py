@@ -245,8 +245,6 @@ def study_for(family: str, source: str, run_dir: str | os.PathLike[str] | None, 
     in ``records_dir`` (:class:`uanb.studies.committed.CommittedStudy`; what it computes live, the
     pictures and step-by-step cases, runs the head in ``precision`` too, and ``"trained"`` is how
     the records were made), reporting only at the prefixes the family's committed pre-registration names."""
-    import json
-
     from ..heads.pretrained import bf16_for
     from ..modes import SOURCES
     from .committed import CommittedStudy
@@ -255,8 +253,10 @@ def study_for(family: str, source: str, run_dir: str | os.PathLike[str] | None, 
     if source == "live":
         return s.study_class(run_dir, weights=weights, workers=workers, bf16=bf16)
     if source == "committed":
+        from .preregistration import read_registered
+
         path = Path(s.module.PREREGISTRATION)
-        prefixes = json.loads(path.read_text())["analysis"]["reporting_prefixes"] if path.is_file() else ()
+        prefixes = read_registered(path)["analysis"]["reporting_prefixes"] if path.is_file() else ()
         return CommittedStudy(s.module.__dict__[family.upper()], records_dir, s.module.RECORDS_PREFIX,
                               prefixes=prefixes, weights=weights, bf16=bf16)
     raise ValueError(f"unknown study source {source!r}; sources: {', '.join(SOURCES)}")

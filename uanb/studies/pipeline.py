@@ -819,7 +819,8 @@ class Study:
         seeds = splits.seeds(split, n_episodes)
         return make_plan(self.policy.checkpoint_hash, self.family.sim_version or SIM_VERSION,
                          {t: temperatures.get(t, {}) for t in tasks},
-                         [m.to_dict() for m in self.family.final_methods(taus)], {t: seeds for t in tasks})
+                         [m.to_dict() for m in self.family.final_methods(taus)], {t: seeds for t in tasks},
+                         inference=str(getattr(self.policy, "inference", "")))
 
     def test(self, tasks: Sequence[str], n_episodes: int, taus: dict[str, float],
              temperatures: dict[str, dict[str, float]], run_missing: bool = True,

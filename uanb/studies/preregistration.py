@@ -19,6 +19,13 @@ from ..artifacts import write_atomic
 from ..evaluate.registration import Registration
 
 PLAN_FIELDS = ("checkpoint_sha256", "sim_version", "temperatures", "methods", "seeds")
+#: the plan format :func:`make_plan` writes: format 2 pins the head's inference precision
+#: (``"inference"``: "fp32" or "bf16"); format 1 (no ``"format"`` key) did not
+PLAN_FORMAT = 2
+#: the precision of each committed format-1 plan, as its committed test records' configuration
+#: ids prove (recomputed with ``"<checkpoint>|bf16"`` or ``"|fp32"``: a test checks every record)
+LEGACY_INFERENCE: dict[str, str] = {"04_preregistration.json": "bf16", "05_preregistration.json": "bf16",
+                                    "06_preregistration.json": "fp32"}
 
 
 class PreregistrationError(RuntimeError):
@@ -26,10 +33,14 @@ class PreregistrationError(RuntimeError):
 
 
 def make_plan(checkpoint_sha256: str, sim_version: str, temperatures: Mapping[str, Mapping[str, float]],
-              methods: Sequence[Mapping[str, Any]], seeds: Mapping[str, Sequence[int]]) -> dict[str, Any]:
+              methods: Sequence[Mapping[str, Any]], seeds: Mapping[str, Sequence[int]],
+              inference: str = "") -> dict[str, Any]:
     """The comparable content of a run: ``seeds`` per task, ``methods`` as ``Method.to_dict()``
-    (name, kind, τ in grid units, temperature rule), ``temperatures[task][head]``."""
+    (name, kind, τ in grid units, temperature rule), ``temperatures[task][head]`` and the head's
+    ``inference`` precision ("fp32" or "bf16"; format :data:`PLAN_FORMAT`)."""
     return {
+        "format": PLAN_FORMAT,
+        "inference": str(inference),
         "checkpoint_sha256": str(checkpoint_sha256),
         "sim_version": str(sim_version),
         "temperatures": {t: {h: round(float(v), 12) for h, v in sorted(hs.items())}
@@ -84,6 +95,61 @@ def _is_committed(path: Path) -> str | None:
     return None if changed.returncode == 0 else "it has changes that are not committed"
 
 
+def plan_inference(path: str | Path, registered: Mapping[str, Any]) -> str:
+    """The inference precision ``registered`` (the plan of the file ``path``) pins: its
+    ``"inference"`` (format 2), or for a committed format-1 plan the one its records were made in
+    (:data:`LEGACY_INFERENCE`)."""
+    if registered.get("format", 1) >= 2:
+        return str(registered["inference"])
+    try:
+        return LEGACY_INFERENCE[Path(path).name]
+    except KeyError:
+        raise PreregistrationError(f"{path} is a format-1 plan that pins no inference precision; write a new "
+                                   f"pre-registration (format {PLAN_FORMAT})") from None
+
+
+def read_registered(path: str | Path) -> dict[str, Any]:
+    """The committed pre-registration ``path`` (plan and analysis), refused
+    (PreregistrationError) when it is missing, untracked or changed since its commit: readers
+    report what was registered, as the gate runs only what was registered."""
+    path = Path(path)
+    if not path.is_file():
+        raise PreregistrationError(f"no pre-registration {path}")
+    why = _is_committed(path)
+    if why:
+        raise PreregistrationError(f"pre-registration {path} cannot be used: {why}")
+    return json.loads(path.read_text(encoding="utf-8"))
+
+
+def registered_config_ids(path: str | Path, registered: Mapping[str, Any] | None = None
+                          ) -> dict[tuple[str, str], str]:
+    """{(task, method): configuration id} of the episodes the plan in ``path`` registers, by the
+    engine's id formula for today's record version (the plan's checkpoint, precision, methods
+    with τ and per-task temperatures)."""
+    from ..evaluate.engine import _sim_version, config_id
+    from ..evaluate.methods import Method
+
+    plan = (registered or read_registered(path))["plan"]
+    inference = plan_inference(path, plan)
+    methods = [Method.from_dict(dict(m)) for m in plan["methods"]]
+    return {(t, m.name): config_id(plan["checkpoint_sha256"], _sim_version(), m, plan["temperatures"].get(t, {}),
+                                   inference) for t in plan["seeds"] for m in methods}
+
+
+def check_record_ids(records: Sequence[Mapping[str, Any]], path: str | Path,
+                     registered: Mapping[str, Any] | None = None) -> None:
+    """Refuse (ValueError) a record whose configuration id is not the one the plan in ``path``
+    registers for its (task, method), recomputed from the plan (a file whose ids were replaced
+    or made under other temperatures, τ or precision does not count)."""
+    ids = registered_config_ids(path, registered)
+    for r in records:
+        want = ids.get((r["task"], r["method"]))
+        if want is None or r.get("config_id") != want:
+            raise ValueError(f"a record of ({r['task']}, {r['method']}, seed {r['seed']}) has configuration id "
+                             f"{r.get('config_id')!r}, the pre-registration {Path(path).name} gives {want!r}: "
+                             "it was not made under the registered plan")
+
+
 def require_preregistered(path: str | Path, plan: Mapping[str, Any]) -> Registration:
     """Refuse (PreregistrationError) unless ``path`` is committed and pre-registers ``plan`` exactly;
     return the :class:`~uanb.evaluate.registration.Registration` the engine asks for before it
@@ -108,6 +174,8 @@ def require_preregistered(path: str | Path, plan: Mapping[str, Any]) -> Registra
     if prefix == wanted.get("seeds"):
         wanted["seeds"] = reg_seeds
     differ = _differences(registered, wanted)
+    if plan.get("inference") and plan["inference"] != plan_inference(path, registered):
+        differ.append(f"inference ({plan['inference']} here, {plan_inference(path, registered)} registered)")
     if differ:
         raise PreregistrationError(f"the run differs from pre-registration {path} in: {', '.join(differ)}")
     return Registration.of(str(path), plan.get("seeds", {}))

@@ -39,7 +39,6 @@ from typing import Any
 import numpy as np
 import torch
 
-
 #: the learning-rate schedules :func:`learning_rate` knows
 LR_SCHEDULES = ("cosine", "plateau", "constant")
 
@@ -58,12 +57,16 @@ def learning_rate(config: Any, step: int, decays: int = 0) -> float:
 
 
 def check_config(config: Any) -> None:
-    """Refuse a training configuration the loop cannot run: an unknown schedule, a plateau
-    schedule without patience or decay, or more validation demonstrations than the seeds
-    reserved for checkpoint selection can hold."""
+    """Refuse a training configuration the loop cannot run: a ``bf16`` or ``augment`` that is
+    not a bool, an unknown schedule, a plateau schedule without patience or decay, or more
+    validation demonstrations than the seeds reserved for checkpoint selection can hold."""
     from ..sim.demos import tries_for
     from ..sim.splits import VALIDATION_RANGES
 
+    for flag in ("bf16", "augment"):
+        if hasattr(config, flag) and not isinstance(getattr(config, flag), bool):
+            raise ValueError(f"{flag} must be True or False (a bool), got {getattr(config, flag)!r}; "
+                             f"a string such as 'false' or a number would read as a truth value")
     if config.lr_schedule not in LR_SCHEDULES:
         raise ValueError(f"lr_schedule must be one of {', '.join(map(repr, LR_SCHEDULES))}, "
                          f"got {config.lr_schedule!r}")
