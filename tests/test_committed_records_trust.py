@@ -85,3 +85,65 @@ def test_committed_validation_records_hold_no_test_seed(path):
 
     seeds = {int(r["seed"]) for r in read_compact(path)}
     assert not [s for s in seeds if s in SPLITS["test"]], f"{path.name} holds test-split seeds"
+
+
+def test_a_version_one_file_recompacts_to_the_same_bytes():
+    """Records written before the id formula changed stay version 1, byte for byte."""
+    from uanb.evaluate.records import write_compact
+
+    path = PAPER / "06_rvt_validation.jsonl.gz"
+    back = read_compact(path)
+    assert {r["record_version"] for r in back} == {1} and {r["code_commit"] for r in back} == {None}
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        assert write_compact(Path(tmp) / "again.jsonl.gz", back).read_bytes() == path.read_bytes()
+
+
+def test_new_records_keep_their_code_commit_and_id_formula(tmp_path):
+    from uanb.evaluate.records import COMPACT_VERSION, compact, expand
+
+    record = {"task": "open_drawer", "seed": 12000, "method": "greedy", "config_id": "abc", "checkpoint_hash": "f" * 64,
+              "reward": 1.0, "success": True, "steps": 1, "truncated": False, "step_records": [],
+              "code_commit": "0123abcd", "id_formula": 2}
+    row = compact(record)
+    assert row["v"] == COMPACT_VERSION == 2 and row["code_commit"] == "0123abcd"
+    assert expand(row)["code_commit"] == "0123abcd" and expand(row)["id_formula"] == 2
+
+
+@pytest.mark.parametrize("field, value", [("reward", "1"), ("reward", 1e9), ("reward", float("nan")),
+                                          ("reward", -0.5), ("reward", True), ("success", "1"), ("success", 1)])
+def test_a_record_with_an_outcome_that_is_not_one_is_refused(field, value):
+    from uanb.evaluate.records import expand
+
+    row = {"v": 1, "task": "t", "seed": 1, "method": "m", "config_id": "c", "checkpoint": "k", "reward": 0.5,
+           "success": True, "steps": 0, "truncated": False, "distractors": False, "step_records": []}
+    expand(row)
+    with pytest.raises(ValueError, match=field):
+        expand({**row, field: value})
+
+
+def test_each_task_family_s_simulator_version_enters_the_configuration_id():
+    from uanb.evaluate import greedy
+    from uanb.evaluate.engine import config_ids, sim_version_for
+    from uanb.sim import SIM_VERSION
+    from uanb.sim.rlbench.physics import RLBENCH_SIM_VERSION
+
+    assert sim_version_for("open_drawer") == RLBENCH_SIM_VERSION
+    assert sim_version_for("open_drawer", formula=1) == SIM_VERSION
+    assert sim_version_for("stack-block-pyramid-seq-seen-colors") == SIM_VERSION
+    policy = type("P", (), {"checkpoint_hash": "h", "inference": "fp32"})()
+    new = config_ids(policy, ["open_drawer", "stack-block-pyramid-seq-seen-colors"], [greedy()], {})
+    old = config_ids(policy, ["open_drawer", "stack-block-pyramid-seq-seen-colors"], [greedy()], {}, formula=1)
+    assert new[("open_drawer", "greedy")] != old[("open_drawer", "greedy")]
+    assert new[("stack-block-pyramid-seq-seen-colors", "greedy")] == old[("stack-block-pyramid-seq-seen-colors",
+                                                                             "greedy")]
+
+
+def test_every_committed_records_file_names_the_commits_that_made_it():
+    body = json.loads((PAPER / "records_provenance.json").read_text())
+    assert sorted(body["files"]) == [p.name for p in RECORD_FILES]
+    for name, entry in body["files"].items():
+        assert entry["code_commit"] is None  # version-1 records dropped it: it cannot be recovered
+        assert len(entry["first_chunk_commit"]) == 40 and len(entry["last_chunk_commit"]) == 40
+        assert ("preregistration_commit" in entry) == ("_test." in name)

@@ -60,7 +60,8 @@ def test_compact_files_are_reproducible_byte_for_byte_and_small(tmp_path):
     full = sum(len(json.dumps(r)) for r in records)
     assert len(a) < full / 10
     first = json.loads(gzip.decompress(a).decode().splitlines()[0])
-    assert first["v"] == COMPACT_VERSION and "action" not in first["step_records"][0]
+    # engine records without an id_formula were keyed by the old formula: version 1, as written then
+    assert first["v"] == 1 < COMPACT_VERSION and "action" not in first["step_records"][0]
 
 
 def test_a_compact_record_of_another_version_is_refused():

@@ -33,12 +33,35 @@ def default_env_factory(task: str) -> Any:
     return sim.make(task)
 
 
+#: the configuration-id formula of new episodes: 2 puts each task family's own simulator version
+#: into the id (RLBench-style tasks the RLBench-style physics); 1, the old one, put the
+#: Ravens-style version for every task. Each record says which formula keyed it (``id_formula``).
+ID_FORMULA = 2
+
+
 def _sim_version() -> str:
+    """The Ravens-style simulator's version (formula 1's for every task)."""
     try:
         from ..sim import SIM_VERSION
     except Exception:  # the simulator is an optional extra
         return "unknown"
     return str(SIM_VERSION)
+
+
+def sim_version_for(task: str, formula: int = ID_FORMULA) -> str:
+    """The simulator version in the configuration id of an episode of ``task``: its family's
+    (formula 2), or the Ravens-style one for every task (formula 1, records written before)."""
+    if formula < 2:
+        return _sim_version()
+    try:
+        from ..sim.registry import is_rlbench
+    except Exception:  # the simulator is an optional extra
+        return "unknown"
+    if is_rlbench(task):
+        from ..sim.rlbench.physics import RLBENCH_SIM_VERSION
+
+        return str(RLBENCH_SIM_VERSION)
+    return _sim_version()
 
 
 def config_id(policy_hash: str, sim_version: str, method: Method, temperatures: Mapping[str, float],
@@ -53,13 +76,15 @@ def config_id(policy_hash: str, sim_version: str, method: Method, temperatures: 
 
 
 def config_ids(policy: Any, tasks: Sequence[str], methods: Sequence[Method],
-               temperatures: Mapping[str, Mapping[str, float]], unregistered: bool = False
-               ) -> dict[tuple[str, str], str]:
+               temperatures: Mapping[str, Mapping[str, float]], unregistered: bool = False,
+               formula: int = ID_FORMULA) -> dict[tuple[str, str], str]:
     """{(task, method name): :func:`config_id`} of ``policy``'s episodes as :func:`evaluate`
-    stores them (its checkpoint hash and inference setting, the engine's simulator version)."""
+    stores them (its checkpoint hash and inference setting, each task's simulator version under
+    ``formula``)."""
     inference = str(getattr(policy, "inference", "")) + ("|unregistered" if unregistered else "")
     policy_hash = str(getattr(policy, "checkpoint_hash", "unknown"))
-    return {(task, m.name): config_id(policy_hash, _sim_version(), m, temperatures.get(task, {}), inference)
+    return {(task, m.name): config_id(policy_hash, sim_version_for(task, formula), m, temperatures.get(task, {}),
+                                      inference)
             for task in tasks for m in methods}
 
 
@@ -129,7 +154,7 @@ def evaluate(
     # the inference setting (e.g. bf16 autocast: other logits, other episodes) enters the ids
     ids = config_ids(probe, tasks, methods, temperatures, unregistered)
     del probe
-    sim_version, commit = _sim_version(), code_commit()
+    commit = code_commit()
 
     with contextlib.ExitStack() as held:
         done = store.keys()
@@ -150,7 +175,8 @@ def evaluate(
             for batch in results:
                 for rec in batch:
                     rec.update(config_id=ids[(rec["task"], rec["method"])], policy=policy_name,
-                               checkpoint_hash=policy_hash, synthetic=synthetic, sim_version=sim_version,
+                               checkpoint_hash=policy_hash, synthetic=synthetic,
+                               sim_version=sim_version_for(rec["task"]), id_formula=ID_FORMULA,
                                code_commit=commit, **({"unregistered": True} if unregistered else {}))
                 store.append(batch)
                 stored += len(batch)

@@ -32,8 +32,22 @@ from typing import Any
 
 from ..artifacts import write_atomic
 
-COMPACT_VERSION = 1
+#: the compact record version written for episodes of today's configuration-id formula (2: the
+#: task family's own simulator version in the id, and the episode's ``code_commit``); version 1
+#: records (the engine's old formula, no code commit) are read and rewritten as they are
+COMPACT_VERSION = 2
+READ_VERSIONS = (1, 2)
 _DIGITS = 6
+
+
+def _check_outcome(row: Mapping[str, Any]) -> None:
+    """Refuse a record whose reward is not a finite number in [0, 1] or whose success is not a
+    JSON boolean (a string "1" or a reward of 1e9 is not an outcome)."""
+    reward, success = row.get("reward"), row.get("success")
+    if isinstance(reward, bool) or not isinstance(reward, (int, float)) or not (0.0 <= float(reward) <= 1.0):
+        raise ValueError(f"reward must be a number in [0, 1], got {reward!r}")
+    if not isinstance(success, bool):
+        raise ValueError(f"success must be true or false, got {success!r}")
 
 
 def _round(value: float | None, digits: int = _DIGITS) -> float | None:
@@ -58,7 +72,10 @@ def compact(record: Mapping[str, Any], distractors: bool | None = None) -> dict[
             **({"diag": extra} if extra else {}),
         })
     task = record["task"]
-    return {"v": COMPACT_VERSION, "task": task, "seed": int(record["seed"]), "method": record["method"],
+    # an episode keyed by the engine's old id formula stays a version-1 record, byte for byte
+    version = COMPACT_VERSION if int(record.get("id_formula", 1)) >= 2 else 1
+    return {"v": version, **({"code_commit": record.get("code_commit")} if version >= 2 else {}),
+            "task": task, "seed": int(record["seed"]), "method": record["method"],
             "config_id": record.get("config_id"), "checkpoint": str(record.get("checkpoint_hash", ""))[:16],
             "reward": float(record["reward"]), "success": bool(record["success"]),
             "steps": int(record.get("steps", len(steps))), "truncated": bool(record.get("truncated", False)),
@@ -68,8 +85,9 @@ def compact(record: Mapping[str, Any], distractors: bool | None = None) -> dict[
 
 def expand(row: Mapping[str, Any]) -> dict[str, Any]:
     """A compact record in the shape of an engine record (the fields the summaries read)."""
-    if row.get("v") != COMPACT_VERSION:
-        raise ValueError(f"compact record of version {row.get('v')!r}; this kit reads version {COMPACT_VERSION}")
+    if row.get("v") not in READ_VERSIONS:
+        raise ValueError(f"compact record of version {row.get('v')!r}; this kit reads versions {READ_VERSIONS}")
+    _check_outcome(row)
     steps = []
     for s in row["step_records"]:
         offset = s.get("offset_mm")
@@ -82,7 +100,8 @@ def expand(row: Mapping[str, Any]) -> dict[str, Any]:
     return {"task": row["task"], "seed": row["seed"], "method": row["method"], "config_id": row["config_id"],
             "checkpoint_hash": row["checkpoint"], "reward": row["reward"], "success": row["success"],
             "steps": row["steps"], "truncated": row["truncated"], "distractors": row["distractors"],
-            "step_records": steps}
+            "step_records": steps, "record_version": row["v"], "id_formula": row["v"],
+            "code_commit": row.get("code_commit")}
 
 
 def write_compact(path: str | os.PathLike[str], records: Iterable[Mapping[str, Any]]) -> Path:

@@ -121,29 +121,37 @@ def read_registered(path: str | Path) -> dict[str, Any]:
     return json.loads(path.read_text(encoding="utf-8"))
 
 
-def registered_config_ids(path: str | Path, registered: Mapping[str, Any] | None = None
-                          ) -> dict[tuple[str, str], str]:
-    """{(task, method): configuration id} of the episodes the plan in ``path`` registers, by the
-    engine's id formula for today's record version (the plan's checkpoint, precision, methods
-    with τ and per-task temperatures)."""
-    from ..evaluate.engine import _sim_version, config_id
+def registered_config_ids(path: str | Path, registered: Mapping[str, Any] | None = None,
+                          formula: int | None = None) -> dict[tuple[str, str], str]:
+    """{(task, method): configuration id} of the episodes the plan in ``path`` registers (its
+    checkpoint, precision, methods with τ and per-task temperatures), by the engine's id
+    ``formula`` (default today's, :data:`uanb.evaluate.engine.ID_FORMULA`; 1 for records written
+    before it)."""
+    from ..evaluate.engine import ID_FORMULA, config_id, sim_version_for
     from ..evaluate.methods import Method
 
     plan = (registered or read_registered(path))["plan"]
     inference = plan_inference(path, plan)
     methods = [Method.from_dict(dict(m)) for m in plan["methods"]]
-    return {(t, m.name): config_id(plan["checkpoint_sha256"], _sim_version(), m, plan["temperatures"].get(t, {}),
-                                   inference) for t in plan["seeds"] for m in methods}
+    formula = ID_FORMULA if formula is None else formula
+    return {(t, m.name): config_id(plan["checkpoint_sha256"], sim_version_for(t, formula), m,
+                                   plan["temperatures"].get(t, {}), inference)
+            for t in plan["seeds"] for m in methods}
 
 
 def check_record_ids(records: Sequence[Mapping[str, Any]], path: str | Path,
                      registered: Mapping[str, Any] | None = None) -> None:
     """Refuse (ValueError) a record whose configuration id is not the one the plan in ``path``
-    registers for its (task, method), recomputed from the plan (a file whose ids were replaced
-    or made under other temperatures, τ or precision does not count)."""
-    ids = registered_config_ids(path, registered)
+    registers for its (task, method), recomputed from the plan with the record's own id formula
+    (a file whose ids were replaced or made under other temperatures, τ or precision does not
+    count)."""
+    registered = registered or read_registered(path)
+    by_formula: dict[int, dict[tuple[str, str], str]] = {}
     for r in records:
-        want = ids.get((r["task"], r["method"]))
+        formula = int(r.get("id_formula", 1))
+        if formula not in by_formula:
+            by_formula[formula] = registered_config_ids(path, registered, formula)
+        want = by_formula[formula].get((r["task"], r["method"]))
         if want is None or r.get("config_id") != want:
             raise ValueError(f"a record of ({r['task']}, {r['method']}, seed {r['seed']}) has configuration id "
                              f"{r.get('config_id')!r}, the pre-registration {Path(path).name} gives {want!r}: "
