@@ -73,3 +73,15 @@ def test_completed_seeds_counts_only_episodes_of_the_same_configuration(tmp_path
 def test_a_worker_count_that_is_not_a_whole_number_of_at_least_one_is_refused(tmp_path, workers):
     with pytest.raises(ValueError, match="workers must be"):
         run(tmp_path / "s.jsonl", [12000], workers=workers)
+
+
+def test_an_inline_evaluation_restores_the_thread_count_it_changed(tmp_path):
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        run(tmp_path / "s.jsonl", [12000], torch_threads=1)
+        assert torch.get_num_threads() == 2, "evaluate(executor='inline') left torch at its own thread count"
+    finally:
+        torch.set_num_threads(before)

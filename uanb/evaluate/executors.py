@@ -72,6 +72,17 @@ def _set_torch_threads(n: int) -> None:
         torch.set_num_threads(n)
 
 
+def _torch_threads() -> int | None:
+    """torch's thread count in this process (None without torch: nothing to restore)."""
+    import sys
+
+    if "torch" not in sys.modules and not _torch_available():
+        return None
+    import torch
+
+    return int(torch.get_num_threads())
+
+
 def _torch_available() -> bool:
     import importlib.util
 
@@ -80,13 +91,18 @@ def _torch_available() -> bool:
 
 def run_inline(jobs: Iterable[Job], policy_factory, env_factory, torch_threads: int | None = None
                ) -> Iterator[list[dict[str, Any]]]:
-    """Run every job in this process, in order."""
+    """Run every job in this process, in order, with torch at ``torch_threads`` threads while it
+    runs (a head run serially contends with nothing else of its own) and the process's thread
+    count restored afterwards, however the run ends."""
+    previous = _torch_threads()
     worker = Worker(policy_factory, env_factory, torch_threads)
     try:
         for job in jobs:
             yield worker.run(job)
     finally:
         worker.close()
+        if previous is not None:
+            _set_torch_threads(previous)
 
 
 GUARD_HINT = ("Hint: worker processes are started with the 'spawn' method, which re-imports the main "
