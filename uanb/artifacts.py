@@ -64,6 +64,18 @@ def write_atomic(path: str | os.PathLike[str], data: bytes | str) -> Path:
     return path
 
 
+def output_folder(output_dir: str | os.PathLike[str]) -> Path:
+    """The folder a notebook writes its outputs to, created when missing; a ValueError naming it
+    when it is an existing file (or lies under one)."""
+    path = Path(output_dir)
+    for part in (path, *path.parents):
+        if part.exists() and not part.is_dir():
+            raise ValueError(f"output_dir {str(output_dir)!r}: {part} is a file, not a folder; name a folder "
+                             "(it is created when missing)")
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
 def code_commit(repo_root: str | os.PathLike[str] | None = None) -> str:
     """``git rev-parse HEAD`` (+ ``-dirty`` when anything outside figures/ and runs/ changed), or
     ``"unknown"``. Regenerated outputs (figures/) and run state (runs/: demonstration caches, a

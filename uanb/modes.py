@@ -119,3 +119,42 @@ def notebook_parameters(name: str, mode: str) -> dict[str, Any]:
     except KeyError:
         raise ValueError(f"no settings for notebook {name!r}; known: {', '.join(NOTEBOOK_PARAMETERS)}") from None
     return {k: list(v) if isinstance(v, list) else v for k, v in by_mode[mode].items()}
+
+
+#: The range (inclusive) of every numeric notebook parameter, beside the type its default
+#: declares; a list parameter's range holds for each of its items. The reproduction driver checks
+#: ``--set`` values against it before a notebook runs, and each notebook checks its parameters
+#: again (:func:`check_parameters`) for papermill users.
+PARAMETER_RANGES: dict[str, tuple[float, float]] = {
+    "brute_force_max_cells": (1, 10**7), "calibration_sizes": (1, 1000), "frame_every": (1, 10**4),
+    "max_frames": (1, 100), "n_calibration": (1, 1000), "n_cases": (1, 100), "n_directions": (1, 360),
+    "n_episodes": (1, 1000), "n_expert_seeds": (1, 1000), "n_greedy": (1, 1000), "n_heatmaps": (1, 10**5),
+    "n_holdout": (1, 1000), "n_kit_shapes": (1, 100), "n_simulations": (1, 10**6), "n_test": (1, 1000),
+    "n_validation": (1, 1000), "seed": (0, 2**32 - 1), "speed_repeats": (1, 100), "speed_sides": (2, 1000),
+    "taus_cm": (1e-3, 100), "taus_px": (1e-3, 1000), "workers": (1, 64),
+}
+
+
+def parameter_problem(name: str, value: Any) -> str | None:
+    """Why ``value`` is outside the range of parameter ``name`` (:data:`PARAMETER_RANGES`), or None."""
+    import math
+
+    if name not in PARAMETER_RANGES:
+        return None
+    lo, hi = PARAMETER_RANGES[name]
+    items = value if isinstance(value, (list, tuple)) else [value]
+    for item in items:
+        if isinstance(item, bool) or not isinstance(item, (int, float)) or not math.isfinite(item) \
+                or not lo <= item <= hi:
+            what = "each item of " if isinstance(value, (list, tuple)) else ""
+            return f"{name}={value!r}: {what}{name} must be a number in [{lo:g}, {hi:g}], got {item!r}"
+    return None
+
+
+def check_parameters(values: Mapping[str, Any]) -> None:
+    """Refuse (ValueError) any notebook parameter of ``values`` (a notebook's ``globals()``)
+    outside its range, before the notebook computes anything with it."""
+    problems = [p for p in (parameter_problem(k, v) for k, v in values.items() if k in PARAMETER_RANGES) if p]
+    if problems:
+        raise ValueError("; ".join(problems))
+

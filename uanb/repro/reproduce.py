@@ -438,6 +438,11 @@ def check_override(name: str, value: Any, declared: Mapping[str, Any], notebook:
         raise ValueError(
             f"--set {name}={json.dumps(value)}: notebook {notebook} declares {name} = {default!r} "
             f"({_kind(default)}), got a {_kind(value)}{hint}")
+    from uanb.modes import parameter_problem
+
+    problem = parameter_problem(name, value)
+    if problem:
+        raise ValueError(f"--set {problem} (notebook {notebook})")
     choices = parameter_choices().get(name)
     if choices is not None and value not in choices:
         raise ValueError(f"--set {name}={json.dumps(value)}: notebook {notebook} takes {name} as one of "
