@@ -85,3 +85,26 @@ def test_an_inline_evaluation_restores_the_thread_count_it_changed(tmp_path):
         assert torch.get_num_threads() == 2, "evaluate(executor='inline') left torch at its own thread count"
     finally:
         torch.set_num_threads(before)
+
+
+def test_a_test_stage_takes_an_explicit_seed_range():
+    from uanb.sim import splits
+    from uanb.studies.pipeline import _test_seeds
+
+    assert _test_seeds("test", 3, 13100) == [13100, 13101, 13102]
+    assert _test_seeds("test", 2, None) == [13000, 13001]
+    with pytest.raises(ValueError, match="not a test seed"):
+        splits.seed_range("test", 12999, 5)
+    with pytest.raises(ValueError, match="has 7000 seeds"):
+        splits.seed_range("test", 19999, 5)
+
+
+def test_the_test_ranges_of_one_task_family_never_overlap():
+    from uanb.sim.splits import SPLITS, TEST_RANGES
+
+    spans = {name: range(first, first + count) for name, (first, count) in TEST_RANGES.items()}
+    assert all(r.start in SPLITS["test"] and r[-1] in SPLITS["test"] for r in spans.values())
+    rlbench_family = [n for n in spans if n != "ravens"]  # the Ravens-style range is of other tasks
+    for i, a in enumerate(rlbench_family):
+        for b in rlbench_family[i + 1:]:
+            assert not set(spans[a]) & set(spans[b]), (a, b)

@@ -85,6 +85,28 @@ def seeds(split: str, n: int | None = None, start: int = 0) -> list[int]:
     return _take(r, split, n, start)
 
 
+#: the test-split ranges, each of one study (first seed, count): a study's test stage runs only
+#: its own range, and every other test seed is reserved
+TEST_RANGES: dict[str, tuple[int, int]] = {
+    "ravens": (13_000, 1000), "rlbench": (13_000, 100), "peract-exact": (13_100, 100),
+    "premise-dial": (14_000, 200), "conformal": (15_000, 200), "tau-rule": (16_000, 100),
+}
+
+
+def seed_range(split: str, first: int, count: int) -> list[int]:
+    """The ``count`` consecutive seeds of ``split`` from the seed ``first`` itself (not an index):
+    a study's explicit range, e.g. ``seed_range("test", 13_100, 100)``; ValueError when any of
+    them lies outside ``split``."""
+    try:
+        r = SPLITS[split]
+    except KeyError:
+        raise ValueError(f"unknown split {split!r}; splits: {', '.join(SPLITS)}") from None
+    first, count = check_seed(first), int(count)
+    if first not in r:
+        raise ValueError(f"seed {first} is not a {split} seed ({r.start}-{r.stop - 1})")
+    return _take(r, split, count, first - r.start)
+
+
 def _take(r: range, name: str, n: int | None, start: int) -> list[int]:
     if n is not None and (isinstance(n, bool) or int(n) != n):
         raise TypeError(f"the number of seeds must be an integer, got {n!r}")

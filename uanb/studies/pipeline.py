@@ -809,14 +809,16 @@ class Study:
         return rows
 
     def test_plan(self, tasks: Sequence[str], n_episodes: int, taus: Mapping[str, float],
-                  temperatures: Mapping[str, Mapping[str, float]], split: str = "test") -> dict[str, Any]:
+                  temperatures: Mapping[str, Mapping[str, float]], split: str = "test",
+                  first_seed: int | None = None) -> dict[str, Any]:
         """The plan of a test run (:func:`uanb.studies.preregistration.make_plan`): this head's
         checkpoint, the simulator version, ``temperatures`` of ``tasks``, the final methods with
-        their τ, and the first ``n_episodes`` seeds of ``split`` for every task."""
-        from ..sim import SIM_VERSION, splits
+        their τ, and ``n_episodes`` seeds of ``split`` for every task: from ``first_seed`` (the
+        study's own range, :data:`uanb.sim.splits.TEST_RANGES`), or the split's first when None."""
+        from ..sim import SIM_VERSION
         from .preregistration import make_plan
 
-        seeds = splits.seeds(split, n_episodes)
+        seeds = _test_seeds(split, n_episodes, first_seed)
         return make_plan(self.policy.checkpoint_hash, self.family.sim_version or SIM_VERSION,
                          {t: temperatures.get(t, {}) for t in tasks},
                          [m.to_dict() for m in self.family.final_methods(taus)], {t: seeds for t in tasks},
@@ -825,7 +827,7 @@ class Study:
     def test(self, tasks: Sequence[str], n_episodes: int, taus: dict[str, float],
              temperatures: dict[str, dict[str, float]], run_missing: bool = True,
              split: str = "development", preregistration: str | os.PathLike[str] | None = None,
-             ) -> list[dict[str, Any]]:
+             first_seed: int | None = None) -> list[dict[str, Any]]:
         """Records of the final methods on the first ``n_episodes`` seeds of ``split``
         (``splits.reported_split(mode)``: development for quick runs, test for paper mode);
         ``run_missing=False`` only reads the store (the longest complete seed-major prefix).
@@ -833,17 +835,17 @@ class Study:
         Before a test-split episode runs, the committed ``preregistration`` file (default: the
         family's) must match the checkpoint, simulator, temperatures, methods with τ and seeds
         (:func:`uanb.studies.preregistration.require_preregistered`)."""
-        from ..sim import splits
         from .preregistration import require_preregistered
 
         if split not in ("development", "test"):
             raise ValueError(f"the test stage runs on development or test seeds, not {split!r}")
-        seeds = splits.seeds(split, n_episodes)
+        seeds = _test_seeds(split, n_episodes, first_seed)
         methods = self.family.final_methods(taus)
         registration = None
         if split == "test":  # reading test records needs the committed plan as much as running them
             registration = require_preregistered(preregistration or self.family.preregistration,
-                                                 self.test_plan(tasks, n_episodes, taus, temperatures, split))
+                                                 self.test_plan(tasks, n_episodes, taus, temperatures, split,
+                                                                first_seed))
         if not run_missing:
             from ..evaluate.engine import config_ids
 
@@ -855,3 +857,10 @@ class Study:
         return evaluate(self.factory, list(tasks), methods, seeds, self.test_store(),
                         temperatures=temperatures, workers=self.workers, progress=self.progress,
                         registration=registration, read_only=not run_missing, **self.family.engine_options)
+
+
+def _test_seeds(split: str, n_episodes: int, first_seed: int | None) -> list[int]:
+    """``n_episodes`` seeds of ``split`` from ``first_seed`` (its first seed when None)."""
+    from ..sim import splits
+
+    return splits.seeds(split, n_episodes) if first_seed is None else splits.seed_range(split, first_seed, n_episodes)

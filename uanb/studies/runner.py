@@ -28,6 +28,8 @@ class StudyRun:
     records_prefix: str
     n_test: int
     test_chunk: int
+    #: the first seed of the study's test range (:data:`uanb.sim.splits.TEST_RANGES`); None: the split's first
+    first_seed: int | None = None
 
     def __init__(self) -> None:
         self.t0 = time.perf_counter()
@@ -64,14 +66,17 @@ class StudyRun:
         names = [m.name for m in methods]
         store = self.study.test_store()
         ids = config_ids(self.study.policy, self.tasks, methods, temps)
-        done = len(completed_seeds(store, self.tasks, names, splits.seeds(self.split, n_total),
+        seeds = (splits.seeds(self.split, n_total) if self.first_seed is None
+                 else splits.seed_range(self.split, self.first_seed, n_total))
+        done = len(completed_seeds(store, self.tasks, names, seeds,
                                    self.study.policy.checkpoint_hash, ids)) if store.path.exists() else 0
         n = done // chunk * chunk  # resume at the first chunk not complete
         if n:
             self.stage(f"test: {done} seeds per task already complete, resuming at seed {n}")
         while n < n_total:
             n = min(n_total, n + chunk)
-            records = self.study.test(self.tasks, n, taus, temps, split=self.split, preregistration=preregistration)
+            records = self.study.test(self.tasks, n, taus, temps, split=self.split, preregistration=preregistration,
+                                      first_seed=self.first_seed)
             path = write_compact(paths(self.records_dir, self.records_prefix, self.study.family.name)["test"],
                                  records)
             record_in_manifest(path)  # the chunk's records, as this step wrote them, for every reader to check
