@@ -128,12 +128,13 @@ def _kernel_path_tier() -> int:
     """The notebooks and the key-number tests again under each alternative CPU kernel path."""
     import time
 
-    from uanb.repro.kernel_paths import KERNEL_PATH_TESTS, KERNEL_PATHS
+    from uanb.repro.kernel_paths import KERNEL_PATH_EXTRA_TESTS, KERNEL_PATH_TESTS, KERNEL_PATHS
 
     failed = []
     for name, env in KERNEL_PATHS.items():
         start = time.perf_counter()
-        code = _pytest(["-m", "not slow", *KERNEL_PATH_TESTS], env)
+        code = _pytest(["-m", "not slow", *KERNEL_PATH_TESTS, *KERNEL_PATH_EXTRA_TESTS.get(name, ())],
+                       {**env, "UANB_KERNEL_PATH": name})
         print(f"uanb test: kernel path {name}: {'passed' if code == 0 else 'FAILED'} in "
               f"{time.perf_counter() - start:.0f} s", flush=True)
         if code:

@@ -27,6 +27,13 @@ KERNEL_PATHS: dict[str, dict[str, str]] = {
         "NPY_DISABLE_CPU_FEATURES": "X86_V3 X86_V4 AVX512_ICL AVX512_SPR",
         "ONEDNN_MAX_CPU_ISA": "AVX512_CORE_BF16",
     },
+    # a CPU without native bf16, as most students' laptops are: oneDNN and ATen capped at AVX2.
+    # The kit must choose fp32 here by itself (uanb.heads.frozen.native_bf16 honours the caps,
+    # though the CPU flags may still say bf16) and keep every checked number
+    "no-native-bf16": {
+        "ONEDNN_MAX_CPU_ISA": "AVX2",
+        "ATEN_CPU_CAPABILITY": "avx2",
+    },
 }
 """oneDNN is not capped at AVX2 in either path: without native bf16 its bf16 convolutions fall
 back to reference kernels, about 40 times slower (pick forward 365 ms against 9.5 ms here)."""
@@ -37,3 +44,9 @@ KERNEL_PATH_TESTS: tuple[str, ...] = (
     "tests/test_pretrained_cliport.py",
 )
 """Every notebook under nbval with its key numbers, and the CLIPort-style head's checks."""
+
+KERNEL_PATH_EXTRA_TESTS: dict[str, tuple[str, ...]] = {
+    "no-native-bf16": ("tests/test_kernel_caps.py",),
+}
+"""Tests run under one kernel path only, beside :data:`KERNEL_PATH_TESTS`."""
+
