@@ -142,7 +142,7 @@ def test_a_committed_study_runs_its_live_pictures_in_the_precision_asked_for(fam
     else:
         make = lambda precision: keyframe_run.study_for(family, "committed", None, paper,  # noqa: E731
                                                         precision=precision)
-    assert [make(p).bf16 for p in ("fp32", "bf16", "trained")] == [False, True, None]
+    assert [make(p).bf16 for p in ("fp32", "bf16", "trained")] == [False, True, "trained"]
     with pytest.raises(ValueError, match="unknown precision"):
         make("fp16")
 

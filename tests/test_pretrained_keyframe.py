@@ -95,20 +95,24 @@ def test_all_committed_weights_fit_their_budgets(family):
 
 
 def test_policies_run_in_the_precision_their_weights_were_trained_in(tmp_path, family):
-    """bf16 None (every study's default) reads the provenance; an explicit choice wins."""
+    """bf16 "trained" reads the provenance, None is this machine's choice (bf16 only with native
+    kernels); an explicit choice wins."""
     import json
     import shutil
 
     name = FAMILIES[family][0]
     trained = bool(pretrained.provenance(name)["config"]["bf16"])
-    assert pretrained.inference_bf16(None, name) is trained
+    assert pretrained.inference_bf16("trained", name) is trained
+    from uanb.heads.frozen import native_bf16
+
+    assert pretrained.inference_bf16(None, name) is (trained and native_bf16())  # this machine's choice
     assert pretrained.inference_bf16(not trained, name) is (not trained)
     info = pretrained.provenance(name)
     info["config"]["bf16"] = not trained
     shutil.copy(DIRECTORY / f"{name}.pt", tmp_path / f"{name}.pt")
     (tmp_path / f"{name}.json").write_text(json.dumps(info))
     make = pretrained.peract_policy if family == "peract" else pretrained.rvt_policy
-    assert make(str(tmp_path / name)).bf16 is (not trained)
+    assert make(str(tmp_path / name), bf16="trained").bf16 is (not trained)
     assert make(str(tmp_path / name), bf16=trained).bf16 is trained
 
 
@@ -121,7 +125,7 @@ def test_a_notebook_names_the_precision_and_a_wrong_name_is_refused(tmp_path):
     for name in ("04_cliport", "05_peract", "06_rvt", "07_distractors"):
         assert NOTEBOOK_PARAMETERS[name]["quick"]["precision"] == "fp32"
         assert NOTEBOOK_PARAMETERS[name]["paper"]["precision"] == "trained"
-    assert [pretrained.bf16_for(p) for p in ("fp32", "bf16", "trained")] == [False, True, None]
+    assert [pretrained.bf16_for(p) for p in ("fp32", "bf16", "trained", "auto")] == [False, True, "trained", None]
     assert cliport.study_for("live", tmp_path / "c", tmp_path, precision="fp32").bf16 is False
     assert keyframe_run.study_for("peract", "live", tmp_path / "p", tmp_path, precision="bf16").bf16 is True
     with pytest.raises(ValueError, match="unknown precision 'fp16'; choose one of 'fp32', 'bf16', 'trained'"):

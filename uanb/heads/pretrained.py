@@ -92,31 +92,43 @@ def load_cliport(name: str = DEFAULT_CLIPORT,
     return head.eval()
 
 
-#: A head's inference precision by name: fp32, bf16 autocast, or as its weights were trained.
-PRECISIONS: dict[str, bool | None] = {"fp32": False, "bf16": True, "trained": None}
+#: the ``bf16`` value that asks for the precision the weights were trained in
+TRAINED = "trained"
+#: A head's inference precision by name: fp32, bf16 autocast, as its weights were trained (how a
+#: committed study's records were made), or ``auto``: this machine's (bf16 only where the CPU has
+#: native bf16 kernels and the weights were trained in bf16, fp32 elsewhere).
+PRECISIONS: dict[str, bool | str | None] = {"fp32": False, "bf16": True, "trained": TRAINED, "auto": None}
 
 
-def bf16_for(precision: str) -> bool | None:
+def bf16_for(precision: str) -> bool | str | None:
     """The ``bf16`` argument of the policies and live studies for ``precision``, one of
-    :data:`PRECISIONS` (``"trained"``: None, the precision the weights were trained in)."""
+    :data:`PRECISIONS` (``"trained"``: :data:`TRAINED`; ``"auto"``: None, this machine's choice)."""
     try:
         return PRECISIONS[precision]
     except (KeyError, TypeError):
         raise ValueError(f"unknown precision {precision!r}; choose one of {', '.join(map(repr, PRECISIONS))}") from None
 
 
-def inference_bf16(bf16: bool | None, name: str, directory: str | os.PathLike[str] | None = None) -> bool:
-    """Whether a policy over the weights ``name`` runs in bf16 autocast: ``bf16`` when given,
-    else the precision the weights were trained in (their provenance's ``config["bf16"]``), so
-    an fp32-trained head is never run in bf16 by default. Episodes record which one ran."""
-    if bf16 is not None:
-        return bool(bf16)
-    return bool(provenance(name, directory).get("config", {}).get("bf16", True))
+def inference_bf16(bf16: bool | str | None, name: str, directory: str | os.PathLike[str] | None = None) -> bool:
+    """Whether a policy over the weights ``name`` runs in bf16 autocast: ``bf16`` when a bool;
+    :data:`TRAINED`: the precision the weights were trained in (their provenance's
+    ``config["bf16"]``, as a committed study's records were made); None (the default): this
+    machine's, bf16 only where it was trained in bf16 and the CPU has native bf16 kernels
+    (:func:`uanb.heads.frozen.native_bf16`), fp32 elsewhere, never 10-30 times slower than it
+    need be. Episodes record which one ran."""
+    from .frozen import native_bf16
+
+    if isinstance(bf16, bool):
+        return bf16
+    if bf16 not in (None, TRAINED):
+        raise ValueError(f"bf16 must be True, False, {TRAINED!r} or None (this machine's choice), got {bf16!r}")
+    trained = bool(provenance(name, directory).get("config", {}).get("bf16", True))
+    return trained if bf16 == TRAINED else (trained and native_bf16())
 
 
-def cliport_policy(name: str = DEFAULT_CLIPORT, bf16: bool | None = None) -> CLIPortPolicy:
+def cliport_policy(name: str = DEFAULT_CLIPORT, bf16: bool | str | None = None) -> CLIPortPolicy:
     """A :class:`CLIPortPolicy` over the committed weights (picklable via this module function);
-    ``bf16`` None: the precision they were trained in (:func:`inference_bf16`)."""
+    ``bf16`` None: this machine's precision, ``"trained"``: theirs (:func:`inference_bf16`)."""
     return CLIPortPolicy(load_cliport(name), bf16=inference_bf16(bf16, name), name=f"CLIPort-style head ({name})")
 
 
@@ -159,10 +171,10 @@ def load_peract(name: str = DEFAULT_PERACT, directory: str | os.PathLike[str] | 
     return _load_keyframe_head(PerActHead, name, directory, "peract")
 
 
-def peract_policy(name: str = DEFAULT_PERACT, bf16: bool | None = None):
+def peract_policy(name: str = DEFAULT_PERACT, bf16: bool | str | None = None):
     """A :class:`~uanb.heads.peract.PerActPolicy` over the committed weights ``name``, or over
     ``directory/name`` when ``name`` holds a folder (picklable via this function); ``bf16``
-    None: the precision they were trained in (:func:`inference_bf16`)."""
+    None: this machine's precision, ``"trained"``: theirs (:func:`inference_bf16`)."""
     from .peract import PerActPolicy
 
     base, directory = split_weights_name(name)
@@ -177,10 +189,10 @@ def load_rvt(name: str = DEFAULT_RVT, directory: str | os.PathLike[str] | None =
     return _load_keyframe_head(RVTHead, name, directory, "rvt")
 
 
-def rvt_policy(name: str = DEFAULT_RVT, bf16: bool | None = None, calibration_target: str = "gaussian"):
+def rvt_policy(name: str = DEFAULT_RVT, bf16: bool | str | None = None, calibration_target: str = "gaussian"):
     """An :class:`~uanb.heads.rvt.RVTPolicy` over the committed weights ``name`` (or
-    ``directory/name``), picklable via this function; ``bf16`` None: the precision they were
-    trained in (:func:`inference_bf16`)."""
+    ``directory/name``), picklable via this function; ``bf16`` None: this machine's precision,
+    ``"trained"``: theirs (:func:`inference_bf16`)."""
     from .rvt import RVTPolicy
 
     base, directory = split_weights_name(name)
