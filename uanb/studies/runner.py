@@ -135,26 +135,25 @@ def parser(description: str, modes: Sequence[str], run_dirs: str) -> argparse.Ar
     return p
 
 
-def _at_least_one(text: str) -> int:
+def _number(text: str, cast: Callable[[str], float], ok: Callable[[float], bool], what: str) -> float:
+    """``cast(text)`` when ``ok`` accepts it, else an argparse usage error saying ``what`` is expected."""
     try:
-        value = int(text)
+        value = cast(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {value}")
+        value = None
+    if value is None or not ok(value):
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
     return value
+
+
+def _at_least_one(text: str) -> int:
+    return int(_number(text, int, lambda v: v >= 1, "a whole number >= 1"))
 
 
 def _positive_hours(text: str) -> float:
     import math
 
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of hours > 0, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"expected a number of hours > 0, got {text}")
-    return value
+    return _number(text, float, lambda v: math.isfinite(v) and v > 0, "a number of hours > 0")
 
 
 def main_of(run: Callable[[argparse.Namespace], None], args: argparse.Namespace) -> int:
