@@ -2,7 +2,7 @@
 (file and state-dict sha256, family), were trained by ``make pretrain`` with the configuration of
 their name from a clean commit, on train- and validation-split demonstrations only, within the
 cap of 4 CPU-hours, chose their step by validation loss, and fit their family's 8 MB and the
-kit's 25 MB for all weights together."""
+kit's 60 MB for all weights together (the premise dial's snapshots included)."""
 
 from __future__ import annotations
 
@@ -91,7 +91,9 @@ def test_all_committed_weights_fit_their_budgets(family):
     name = FAMILIES[family][0]
     sizes = {p.stem: p.stat().st_size for p in DIRECTORY.glob("*.pt")}
     assert sizes[name] < 8e6, f"the {family}-style family's 8 MB: {sizes[name]}"
-    assert sum(sizes.values()) < 25e6, f"all weights together exceed 25 MB: {sizes}"
+    # the premise dial's chosen snapshots (weights/dial/) count too: 60 MB for all weights together
+    every = {str(p.relative_to(DIRECTORY)): p.stat().st_size for p in DIRECTORY.rglob("*.pt")}
+    assert sum(every.values()) < 60e6, f"all weights together exceed 60 MB: {every}"
 
 
 def test_policies_run_in_the_precision_their_weights_were_trained_in(tmp_path, family):

@@ -77,9 +77,10 @@ def output_folder(output_dir: str | os.PathLike[str]) -> Path:
 
 
 def code_commit(repo_root: str | os.PathLike[str] | None = None) -> str:
-    """``git rev-parse HEAD`` (+ ``-dirty`` when anything outside figures/ and runs/ changed), or
-    ``"unknown"``. Regenerated outputs (figures/) and run state (runs/: demonstration caches, a
-    training run's resume state) are not code."""
+    """``git rev-parse HEAD`` (+ ``-dirty`` when anything outside figures/, runs/ and the trained
+    weights changed), or ``"unknown"``. Regenerated outputs (figures/), run state (runs/:
+    demonstration caches, a training run's resume state) and weights the kit trains
+    (``uanb/heads/weights/``, e.g. a continuation's snapshots written while it runs) are not code."""
     try:
         root = Path(repo_root) if repo_root is not None else _bootstrap_repo_root()
         git = ["git", "-C", str(root)]
@@ -87,7 +88,8 @@ def code_commit(repo_root: str | os.PathLike[str] | None = None) -> str:
                               timeout=10, check=False)
         if head.returncode != 0 or not head.stdout.strip():
             return "unknown"
-        status = subprocess.run(git + ["status", "--porcelain", "--", ".", ":(exclude)figures", ":(exclude)runs"],
+        status = subprocess.run(git + ["status", "--porcelain", "--", ".", ":(exclude)figures", ":(exclude)runs",
+                                      ":(exclude)uanb/heads/weights"],
                                 capture_output=True,
                                 text=True, timeout=30, check=False)
         dirty = status.returncode != 0 or bool(status.stdout.strip())
