@@ -47,3 +47,23 @@ def test_a_user_error_in_a_runner_ends_in_one_line(capsys):
     assert runner.main_of(failing, SimpleNamespace()) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err and "05_preregistration" in err
+
+
+def test_serial_head_runs_pin_one_thread_and_restore_the_callers_count():
+    import torch
+
+    from uanb.threads import torch_threads
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        with pytest.raises(RuntimeError):
+            with torch_threads(1):
+                assert torch.get_num_threads() == 1
+                raise RuntimeError("a failing block")
+        assert torch.get_num_threads() == 2
+        with pytest.raises(ValueError, match="whole number"):
+            with torch_threads(0):
+                pass
+    finally:
+        torch.set_num_threads(before)

@@ -45,6 +45,7 @@ from ..calibration import (
 from ..evaluate import EpisodeStore, Method, evaluate, greedy, summarize
 from ..geometry import Grid
 from ..selection.multiview import MultiViewGrid
+from ..threads import torch_threads
 
 ECE_BINS = 15
 #: disjoint calibration subsets per size in the calibration-set-size study (as many as the pool holds, at most this)
@@ -236,24 +237,26 @@ def collect(policy: Any, family: StudyFamily, task: str, n_demos: int, split: st
         env = family.env_factory(task) if family.env_factory is not None else None
         run = expert_episodes(task, seeds=tries, n=n_demos, record=policy.calibration_logits,
                               begin=lambda seed: policy.begin_episode(task, seed), env=env)
-        try:
-            for episode in run:
-                for s in (step.record for step in episode.steps):
-                    for h in heads:
-                        rows[h].append(np.asarray(s[h][0], dtype=family.spool_dtypes[h]))
-                        target = s[h][1]
-                        if isinstance(target, np.ndarray):  # a distribution, or one index per view
-                            target = target.astype(np.float16 if target.dtype.kind == "f" else np.int64)
-                        else:
-                            target = int(target)
-                        targets[h].append(target)
-                    demo.append(len(run.kept) - 1)
-                del episode  # its full-precision maps, before the expert plays the next seed
-                if progress:
-                    print(f"\r{task}: {len(run.kept)}/{n_demos} calibration demonstrations", end="", flush=True)
-        finally:
-            if env is not None:
-                env.close()
+        # the head runs serially here: one torch thread, the caller's count restored afterwards
+        with torch_threads(1):
+            try:
+                for episode in run:
+                    for s in (step.record for step in episode.steps):
+                        for h in heads:
+                            rows[h].append(np.asarray(s[h][0], dtype=family.spool_dtypes[h]))
+                            target = s[h][1]
+                            if isinstance(target, np.ndarray):  # a distribution, or one index per view
+                                target = target.astype(np.float16 if target.dtype.kind == "f" else np.int64)
+                            else:
+                                target = int(target)
+                            targets[h].append(target)
+                        demo.append(len(run.kept) - 1)
+                    del episode  # its full-precision maps, before the expert plays the next seed
+                    if progress:
+                        print(f"\r{task}: {len(run.kept)}/{n_demos} calibration demonstrations", end="", flush=True)
+            finally:
+                if env is not None:
+                    env.close()
         if progress:
             print(flush=True)
         # every file is written under a private name and renamed into place, so a killed run or

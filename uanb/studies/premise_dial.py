@@ -35,6 +35,7 @@ import numpy as np
 import torch
 
 from ..artifacts import code_commit, repo_root, write_atomic
+from ..threads import torch_threads
 
 DESIGN_NAME = "09_design.json"
 #: the targets of the level rule: median fitted T of levels 1, 2 and 3 (the paper's PerAct range)
@@ -346,8 +347,6 @@ def run_keyframe_continuation(run: str, workers: int = 2, threads: int = 1,
     val_data, _ = load_keyframes(config, "validation", workers=workers)
     sets = {"calibration": Keyframes(cal_paths), "validation": val_data, "train": train_data}
     rows_path = snapshot_rows_path(run)
-    previous = torch.get_num_threads()
-    torch.set_num_threads(int(threads))
 
     def on_snapshot(step: int, path: Path) -> None:
         if any(r["step"] == step for r in read_rows(rows_path)):
@@ -368,11 +367,9 @@ def run_keyframe_continuation(run: str, workers: int = 2, threads: int = 1,
                                  next(r for r in read_rows(rows_path) if r["step"] == s), train_records)
         keep_candidates(run, chosen)
 
-    try:
+    with torch_threads(int(threads)):
         out = peract_train.train(config, repo_root() / "runs" / "dial" / run, workers=workers, log=log,
                                  stop_after_seconds=stop_after_seconds, on_snapshot=on_snapshot)
-    finally:
-        torch.set_num_threads(previous)
     log(f"{run}: {out.loop.stop_reason} at {out.loop.curve[-1]['step'] if out.loop.curve else 0} steps, "
         f"{out.loop.cpu_seconds / 3600:.2f} CPU-hours")
 

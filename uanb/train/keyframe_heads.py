@@ -31,6 +31,7 @@ from torch import nn
 from ..artifacts import code_commit, repo_root, write_atomic
 from ..heads.frozen import state_dict_sha256
 from ..sim.rlbench.registry import task_names
+from ..threads import torch_threads
 from . import demos as demo_io
 from .cliport import file_sha256, weights_dir
 from .keyframes import MAX_SHIFT, MAX_YAW, Keyframes
@@ -240,13 +241,9 @@ def pretrain(family: KeyframeFamily, name: str, config: KeyframeTrainConfig,
     and export the weights; ``None`` if interrupted. ``threads``: torch threads (one by default,
     as the budgets were measured; the CPU-hour caps count every thread)."""
     run_dir = Path(run_dir) if run_dir else repo_root() / "runs" / "train" / name
-    previous = torch.get_num_threads()
-    torch.set_num_threads(int(threads))
-    try:
+    with torch_threads(int(threads)):
         result = train(family, config, run_dir, workers=workers, stop_after_seconds=stop_after_seconds,
                        resume_dir=repo_root() / "runs" / "resume" / name)
-    finally:
-        torch.set_num_threads(previous)
     if not result.loop.curve or not result.loop.finished:
         return None
     return export(result, name, out_dir)
