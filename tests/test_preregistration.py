@@ -8,18 +8,18 @@ import pytest
 
 from uanb.studies.preregistration import PreregistrationError, make_plan, require_preregistered, write_preregistration
 
-METHODS = [{"name": "greedy", "kind": "greedy"}, {"name": "ua_pick_cal", "kind": "ua", "tau": 0.00625}]
+def _plan(seeds=(13000, 13001, 13002), tau=0.00625, t_pick=1.02, inference="bf16"):
+    from uanb.evaluate import greedy, ua
 
-
-def _plan(seeds=(13000, 13001, 13002), tau=0.00625, t_pick=1.02):
-    methods = [METHODS[0], {**METHODS[1], "tau": tau}]
+    methods = [greedy().to_dict(), ua(tau, calibrated=True, heads=("pick",), name="ua_pick_cal").to_dict()]
     return make_plan("ab" * 32, "ravens-sim-1", {"kits": {"pick": t_pick, "place": 0.9}}, methods,
-                     {"kits": list(seeds)})
+                     {"kits": list(seeds)}, inference=inference)
 
 
 @pytest.fixture
 def repo(tmp_path):
-    for args in (["init", "-q"], ["config", "user.email", "t@example.org"], ["config", "user.name", "t"]):
+    for args in (["init", "-q"], ["config", "user.email", "t@example.org"], ["config", "user.name", "t"],
+                 ["config", "commit.gpgsign", "false"]):
         subprocess.run(["git", *args], cwd=tmp_path, check=True)
     return tmp_path
 

@@ -31,11 +31,16 @@ def test_evaluate_refuses_test_split_seeds_without_a_preregistration(tmp_path):
     assert not (tmp_path / "s.jsonl").exists() or not EpisodeStore(tmp_path / "s.jsonl").records()
 
 
-def test_a_registration_admits_only_the_seeds_it_registers(tmp_path):
-    reg = Registration.of("plan.json", {"line-a": [13100]})
+def test_a_registration_admits_only_the_seeds_and_configurations_it_registers(tmp_path):
+    ids = config_ids(engine_fakes.make_policy(), TASKS, METHODS, {}).values()
+    reg = Registration.of("plan.json", {"line-a": [13100]}, ids)
     assert len(run(tmp_path / "s.jsonl", [13100], registration=reg)) == 2
     with pytest.raises(UnregisteredTestSeeds, match="not pre-registered"):
         run(tmp_path / "s.jsonl", TEST_SEEDS, registration=reg)
+    other = [greedy(), ua(3.0, calibrated=False, name="ua_t1")]  # another τ under the same name
+    with pytest.raises(UnregisteredTestSeeds, match="configurations"):
+        evaluate(engine_fakes.make_policy, TASKS, other, [13100], tmp_path / "t.jsonl",
+                 env_factory=engine_fakes.make_env, executor="inline", progress=False, registration=reg)
 
 
 def test_unregistered_records_are_marked_and_never_count_for_the_registered_configuration(tmp_path):

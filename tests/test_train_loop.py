@@ -167,3 +167,24 @@ def test_label_smoothing_enters_the_voxel_heads_training_loss():
     with torch.no_grad():
         plain, smooth = per_sample_losses(head, batch), per_sample_losses(head, batch, 0.1)
     assert all(not torch.allclose(plain[k], smooth[k]) for k in plain)
+
+
+def test_a_snapshot_whose_callback_was_cut_off_is_reported_again_on_resume(tmp_path):
+    cfg = dataclasses.replace(CFG, snapshot_every=2)
+
+    class Killed(Exception):
+        pass
+
+    def dies_at_four(step, path):
+        if step == 4:
+            raise Killed
+        seen.append(step)
+
+    seen: list[int] = []
+    torch.manual_seed(0)
+    head = torch.nn.Linear(4, 1)
+    with pytest.raises(Killed):
+        _run(cfg, head, tmp_path / "run", on_snapshot=dies_at_four)
+    assert seen == [2]
+    _run(cfg, head, tmp_path / "run", on_snapshot=lambda s, p: seen.append(s))
+    assert seen == [2, 4, 6], "a snapshot whose callback was cut off was never reported again"

@@ -137,8 +137,6 @@ def evaluate(
     if len(set(seeds)) != len(seeds):
         raise ValueError("seeds must be distinct: a repeated seed would repeat an episode")
     check_workers(workers)
-    if not read_only:
-        check_test_seeds(tasks, seeds, registration, unregistered)
     store = store if isinstance(store, EpisodeStore) else EpisodeStore(store)
     temperatures = {t: dict(v) for t, v in (temperatures or {}).items()}
     for m in methods:
@@ -153,12 +151,17 @@ def evaluate(
     synthetic = bool(getattr(probe, "synthetic", False))
     # the inference setting (e.g. bf16 autocast: other logits, other episodes) enters the ids
     ids = config_ids(probe, tasks, methods, temperatures, unregistered)
+    # an episode stored under the old id formula (the Ravens-style simulator's version for every
+    # task) is the same configuration: it counts as done and is returned, never run again
+    legacy = config_ids(probe, tasks, methods, temperatures, unregistered, formula=1)
     del probe
+    if not read_only:
+        check_test_seeds(tasks, seeds, registration, unregistered, set(ids.values()))
     commit = code_commit()
 
     with contextlib.ExitStack() as held:
         done = store.keys()
-        jobs = _missing_jobs(done, seeds, tasks, methods, ids, temperatures)
+        jobs = _missing_jobs(done, seeds, tasks, methods, ids, temperatures, legacy)
         if jobs and read_only:
             raise RuntimeError(f"{sum(len(j.methods) for j in jobs)} of the asked-for episodes are not in "
                                f"{store.path} (first: task {jobs[0].task}, seed {jobs[0].seed}); a read-only "
@@ -166,7 +169,7 @@ def evaluate(
         if jobs:  # checked writable and held before any episode runs
             held.enter_context(store.exclusive())
             done = store.keys()  # another run may have finished some meanwhile
-            jobs = _missing_jobs(done, seeds, tasks, methods, ids, temperatures)
+            jobs = _missing_jobs(done, seeds, tasks, methods, ids, temperatures, legacy)
         total = sum(len(j.methods) for j in jobs)
         bar = _progress(total, progress, len(done))
         results = _dispatch(jobs, executor, workers, policy_factory, env_factory, torch_threads, address)
@@ -191,7 +194,7 @@ def evaluate(
                 close()  # stops worker processes at once if the loop ends early
             if bar is not None:
                 bar.close()
-    wanted = set(ids.values())
+    wanted = set(ids.values()) | set(legacy.values())
     seed_set = {int(s) for s in seeds}
     return [r for r in store.records() if r["config_id"] in wanted and r["task"] in tasks
             and r["seed"] in seed_set]
@@ -206,14 +209,20 @@ def check_workers(workers: Any) -> None:
 
 
 def _missing_jobs(done: set[str], seeds: Sequence[int], tasks: Sequence[str], methods: Sequence[Method],
-                  ids: Mapping[tuple[str, str], str], temperatures: Mapping[str, Mapping[str, float]]
-                  ) -> list[Job]:
-    """Seed-major jobs of the (task, seed, method) episodes whose keys are not in ``done``."""
+                  ids: Mapping[tuple[str, str], str], temperatures: Mapping[str, Mapping[str, float]],
+                  legacy: Mapping[tuple[str, str], str] | None = None) -> list[Job]:
+    """Seed-major jobs of the (task, seed, method) episodes whose keys (under ``ids`` or the
+    ``legacy`` formula's ids) are not in ``done``."""
+    legacy = legacy or {}
+
+    def stored(task: str, seed: int, name: str) -> bool:
+        return any(episode_key({"config_id": i, "task": task, "seed": seed, "method": name}) in done
+                   for i in {ids[(task, name)], legacy.get((task, name), ids[(task, name)])})
+
     jobs = []
     for seed in seeds:
         for task in tasks:
-            todo = tuple(m.to_dict() for m in methods if episode_key(
-                {"config_id": ids[(task, m.name)], "task": task, "seed": seed, "method": m.name}) not in done)
+            todo = tuple(m.to_dict() for m in methods if not stored(task, seed, m.name))
             if todo:
                 jobs.append(Job(task, int(seed), todo, temperatures.get(task, {})))
     return jobs

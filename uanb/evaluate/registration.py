@@ -7,7 +7,7 @@ committed file pre-registers the plan; :func:`check_test_seeds` is the engine's 
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 
@@ -22,10 +22,13 @@ class Registration:
 
     path: str
     seeds: Mapping[str, frozenset[int]] = field(default_factory=dict)
+    #: the configuration ids of the registered episodes (checkpoint, precision, methods with τ,
+    #: temperatures): a run of any other configuration is not covered by it
+    config_ids: frozenset[str] = frozenset()
 
     @classmethod
-    def of(cls, path: str, seeds: Mapping[str, Sequence[int]]) -> "Registration":
-        return cls(str(path), {t: frozenset(int(s) for s in ss) for t, ss in seeds.items()})
+    def of(cls, path: str, seeds: Mapping[str, Sequence[int]], config_ids: Iterable[str] = ()) -> "Registration":
+        return cls(str(path), {t: frozenset(int(s) for s in ss) for t, ss in seeds.items()}, frozenset(config_ids))
 
 
 def test_seeds(seeds: Sequence[int]) -> list[int]:
@@ -40,9 +43,10 @@ def test_seeds(seeds: Sequence[int]) -> list[int]:
 
 
 def check_test_seeds(tasks: Sequence[str], seeds: Sequence[int], registration: Registration | None,
-                     unregistered: bool) -> None:
-    """Refuse test-split ``seeds`` unless ``registration`` registers every (task, seed) of them,
-    or ``unregistered`` says the run is exploratory (its records are marked and keyed apart)."""
+                     unregistered: bool, config_ids: Iterable[str] = ()) -> None:
+    """Refuse test-split ``seeds`` unless ``registration`` registers every (task, seed) of them
+    and every configuration id of the run (``config_ids``), or ``unregistered`` says the run is
+    exploratory (its records are marked and keyed apart)."""
     test = test_seeds(seeds)
     if not test:
         return
@@ -63,3 +67,7 @@ def check_test_seeds(tasks: Sequence[str], seeds: Sequence[int], registration: R
     if outside:
         raise UnregisteredTestSeeds(f"{len(outside)} (task, seed) pairs are not pre-registered in "
                                     f"{registration.path}, e.g. {outside[0]}")
+    other = sorted(set(config_ids) - registration.config_ids)
+    if other:
+        raise UnregisteredTestSeeds(f"{len(other)} of the run's configurations (policy, precision, methods with "
+                                    f"tau, temperatures) are not the ones {registration.path} registers")

@@ -186,4 +186,5 @@ def require_preregistered(path: str | Path, plan: Mapping[str, Any]) -> Registra
         differ.append(f"inference ({plan['inference']} here, {plan_inference(path, registered)} registered)")
     if differ:
         raise PreregistrationError(f"the run differs from pre-registration {path} in: {', '.join(differ)}")
-    return Registration.of(str(path), plan.get("seeds", {}))
+    body = json.loads(path.read_text(encoding="utf-8"))
+    return Registration.of(str(path), plan.get("seeds", {}), registered_config_ids(path, body).values())

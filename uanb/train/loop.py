@@ -210,7 +210,8 @@ def train_loop(config: Any, head: torch.nn.Module, run_dir: str | os.PathLike[st
     holds no checkpoint; the parts are deleted when training ends. ``config.snapshot_every`` = N:
     the weights after every N-th step go to :func:`snapshot_path` (written before the checkpoint
     that passes that step, so a resumed run never skips one), and ``on_snapshot(step, path)`` is
-    called for each new one.
+    called for each once the checkpoint has passed it; a call that did not return (the run was
+    killed) is made again when the run resumes. Time spent in the calls is not training time.
     """
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -221,6 +222,7 @@ def train_loop(config: Any, head: torch.nn.Module, run_dir: str | os.PathLike[st
     step, curve, best, elapsed = 0, [], None, 0.0
     plateau = {"decays": 0, "bad": 0, "stopped": False, "cpu": 0.0}
     window: list[tuple[float, ...]] = []
+    reported: list[int] = []  # the snapshots whose on_snapshot call has returned
     state = None
     if ckpt_path.is_file():
         state = load_state_file(ckpt_path)
@@ -240,6 +242,7 @@ def train_loop(config: Any, head: torch.nn.Module, run_dir: str | os.PathLike[st
         step, curve, best, elapsed = state["step"], state["curve"], state["best"], state["elapsed"]
         window = [tuple(w) for w in state.get("window", [])]  # train losses since the last evaluation
         plateau = dict(state.get("plateau", plateau))
+        reported = [int(s) for s in state.get("reported", [])]
         log(f"resumed at step {step} ({elapsed / 60:.1f} min trained so far)")
 
     def save(parts: bool = False) -> None:
@@ -252,7 +255,7 @@ def train_loop(config: Any, head: torch.nn.Module, run_dir: str | os.PathLike[st
         tmp = ckpt_path.with_suffix(".tmp")
         state = {"config": config.to_dict(), "model": head.state_dict(), "optimizer": opt.state_dict(),
                  "step": step, "curve": curve, "best": best, "elapsed": elapsed, "window": window,
-                 "plateau": plateau}
+                 "plateau": plateau, "reported": reported}
         torch.save(state, tmp)
         os.replace(tmp, ckpt_path)
         if parts and resume is not None:
@@ -264,6 +267,24 @@ def train_loop(config: Any, head: torch.nn.Module, run_dir: str | os.PathLike[st
     interrupted = False
     names: list[str] | None = None
     snapshot_every = getattr(config, "snapshot_every", 0)
+
+    def report() -> None:
+        # on_snapshot for every snapshot the checkpoint has passed whose call has not returned yet
+        # (a run killed during a call makes it again when it resumes); the calls' time is not
+        # training time
+        nonlocal start, cpu_start, last_save
+        if on_snapshot is None:
+            return
+        new = [(s, p) for s, p in snapshots(run_dir) if s <= step and s not in reported]
+        for s, p in new:
+            on_snapshot(s, p)
+            reported.append(s)
+        if new:
+            start, cpu_start = time.perf_counter(), time.process_time()
+            save()
+            last_save = start
+
+    report()
     while step < config.steps and not plateau["stopped"]:
         batch = sample(np.random.default_rng([config.seed, step]))
         for g in opt.param_groups:
@@ -277,21 +298,22 @@ def train_loop(config: Any, head: torch.nn.Module, run_dir: str | os.PathLike[st
         opt.step()
         step += 1
         window.append(tuple(float(t.detach()) for t in terms.values()))
+        evaluating = step % config.eval_every == 0 or step == config.steps
         if snapshot_every and step % snapshot_every == 0:
             snap = snapshot_path(run_dir, step)
             snap.parent.mkdir(parents=True, exist_ok=True)
             tmp = snap.with_suffix(".tmp")
             torch.save(head.state_dict(), tmp)
             os.replace(tmp, snap)
-            now = time.perf_counter()
-            elapsed += now - start
-            start = now
-            save()  # the checkpoint now passes this step: a resumed run does not write it again
-            last_save = now
-            if on_snapshot is not None:
-                on_snapshot(step, snap)
+            if not evaluating:  # the evaluation below saves (and reports) at this step itself
+                now = time.perf_counter()
+                elapsed += now - start
+                start = now
+                save()  # the checkpoint now passes this step: a resumed run does not write it again
+                last_save = now
+                report()
         now = time.perf_counter()
-        if step % config.eval_every == 0 or step == config.steps:
+        if evaluating:
             elapsed += now - start
             start = now
             head.eval()
@@ -329,6 +351,7 @@ def train_loop(config: Any, head: torch.nn.Module, run_dir: str | os.PathLike[st
             start = time.perf_counter()
             save(parts=True)
             last_save = start
+            report()
         elif now - last_save > config.checkpoint_seconds:
             elapsed += now - start
             start = now
