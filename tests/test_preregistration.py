@@ -8,6 +8,7 @@ import pytest
 
 from uanb.studies.preregistration import PreregistrationError, make_plan, require_preregistered, write_preregistration
 
+
 def _plan(seeds=(13000, 13001, 13002), tau=0.00625, t_pick=1.02, inference="bf16"):
     from uanb.evaluate import greedy, ua
 
