@@ -321,12 +321,15 @@ def test_installed_wheel_loads_every_committed_head(heads_env, workdir, tracked,
             heads = {}
             loaders = {"cliport": pretrained.load_cliport, "peract": pretrained.load_peract,
                        "rvt": pretrained.load_rvt}
-            for path in sorted(pretrained.weights_dir().glob("*.json")):
-                family = pretrained.provenance(path.stem).get("family", "cliport")
-                head = loaders[family](path.stem)  # checks file sha256, vocabulary or family, state
-                heads[path.stem] = {"file": pretrained.provenance(path.stem)["file"],
-                                    "parameters": sum(p.numel() for p in head.parameters()),
-                                    "training": head.training}
+            for path in sorted(pretrained.weights_dir().rglob("*.json")):  # the dial's snapshots in dial/ too
+                folder = path.parent
+                family = pretrained.provenance(path.stem, folder).get("family", "cliport")
+                head = loaders[family](path.stem, folder)  # checks file sha256, vocabulary or family, state
+                key = str(path.relative_to(pretrained.weights_dir()).with_suffix(""))
+                heads[key] = {"file": str(folder.relative_to(pretrained.weights_dir())
+                                          / pretrained.provenance(path.stem, folder)["file"]).removeprefix("./"),
+                              "parameters": sum(p.numel() for p in head.parameters()),
+                              "training": head.training}
             print(json.dumps({"uanb": uanb.__file__, "weights_dir": str(pretrained.weights_dir()),
                               "default": pretrained.DEFAULT_CLIPORT, "torch": torch.__version__,
                               "heads": heads}))
@@ -335,7 +338,7 @@ def test_installed_wheel_loads_every_committed_head(heads_env, workdir, tracked,
     _assert_installed_copy(report, venv)
     assert Path(report["weights_dir"]).resolve().is_relative_to(venv.resolve())
     committed = sorted(f for f in tracked if f.startswith(WEIGHTS))
-    provenance = sorted(Path(f).stem for f in committed if f.endswith(".json"))
+    provenance = sorted(f[len(WEIGHTS):].removesuffix(".json") for f in committed if f.endswith(".json"))
     assert sorted(report["heads"]) == provenance, "the installed package's heads differ from the committed ones"
     assert report["default"] in report["heads"]
     assert sorted(WEIGHTS + h["file"] for h in report["heads"].values()) == \
