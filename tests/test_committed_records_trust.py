@@ -96,8 +96,9 @@ def test_a_version_one_file_recompacts_to_the_same_bytes():
     assert {r["record_version"] for r in back} == {1} and {r["code_commit"] for r in back} == {None}
     import tempfile
 
-    with tempfile.TemporaryDirectory() as tmp:
-        assert write_compact(Path(tmp) / "again.jsonl.gz", back).read_bytes() == path.read_bytes()
+    with tempfile.TemporaryDirectory() as tmp:  # the text, not the gzip bytes (another zlib build packs them otherwise)
+        again = write_compact(Path(tmp) / "again.jsonl.gz", back)
+        assert gzip.decompress(again.read_bytes()) == gzip.decompress(path.read_bytes())
 
 
 def test_new_records_keep_their_code_commit_and_id_formula(tmp_path):

@@ -74,3 +74,8 @@ def test_a_snapshot_row_fits_one_shared_temperature_per_task_and_measures_the_ga
     assert row["median_T"] == row["temperatures"]["reach_target"] > 0
     assert row["calibration_nll_fitted"] <= row["calibration_nll_T1"] + 1e-6, "the fit did not lower its own NLL"
     assert row["gap"] == pytest.approx(row["heldout_nll_T1"] - row["train_nll_T1"])
+
+
+def test_a_snapshot_whose_median_t_is_not_finite_is_never_a_level():
+    rows = _rows([1.4, float("nan"), 3.1])
+    assert dial.choose_levels(rows) == {1: 1000, 2: 3000}

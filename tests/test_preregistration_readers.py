@@ -34,9 +34,9 @@ def test_records_whose_ids_were_replaced_are_refused():
 def test_the_gate_refuses_another_precision_than_the_plan_pins():
     path = PAPER / "05_preregistration.json"
     plan = dict(json.loads(path.read_text())["plan"])
-    assert pr.require_preregistered(path, {**plan, "inference": "bf16"}).path == str(path)
+    assert pr.require_preregistered(path, {**plan, "format": 2, "inference": "bf16"}).path == str(path)
     with pytest.raises(pr.PreregistrationError, match="inference"):
-        pr.require_preregistered(path, {**plan, "inference": "fp32"})
+        pr.require_preregistered(path, {**plan, "format": 2, "inference": "fp32"})
 
 
 def test_new_plans_carry_their_format_and_precision():
@@ -55,7 +55,7 @@ def test_a_reader_refuses_a_preregistration_edited_after_its_commit(tmp_path):
     path.write_text(json.dumps(body))
     _git(tmp_path, "init", "-q")
     _git(tmp_path, "add", path.name)
-    _git(tmp_path, "-c", "user.name=k", "-c", "user.email=k@k", "commit", "-qm", "plan")
+    _git(tmp_path, "-c", "user.name=k", "-c", "user.email=k@k", "-c", "commit.gpgsign=false", "commit", "-qm", "plan")
     assert pr.read_registered(path)["analysis"]["reporting_prefixes"] == [100, 200]
     path.write_text(json.dumps({**body, "analysis": {"reporting_prefixes": [50]}}))
     with pytest.raises(pr.PreregistrationError, match="not committed"):
@@ -64,3 +64,17 @@ def test_a_reader_refuses_a_preregistration_edited_after_its_commit(tmp_path):
 
     with pytest.raises(pr.PreregistrationError):
         reporting_prefixes(path)
+
+
+def test_the_pinned_formula_1_simulator_version_is_the_one_the_committed_ravens_plan_names():
+    plan = json.loads((PAPER / "04_preregistration.json").read_text())["plan"]
+    assert plan["sim_version"] == pr.FORMULA_1_SIM_VERSION
+
+
+def test_writing_a_plan_of_another_precision_over_a_registered_one_is_refused(tmp_path):
+    plan = pr.make_plan("abc", "sim-1", {"t": {"h": 1.0}}, [{"name": "greedy", "kind": "greedy"}], {"t": [13100]},
+                        inference="bf16")
+    path = pr.write_preregistration(tmp_path / "p.json", plan, {"a": 1})
+    assert pr.write_preregistration(path, plan, {"a": 1}) == path
+    with pytest.raises(pr.PreregistrationError, match="another plan"):
+        pr.write_preregistration(path, {**plan, "inference": "fp32"}, {"a": 1})

@@ -270,7 +270,7 @@ def test_paper_mode_skips_a_notebook_whose_committed_test_records_fall_short_of_
     body = {"plan": plan, "analysis": {"reporting_prefixes": [2, 4]}}
     (paper / "00_preregistration.json").write_text(json.dumps(body))
     for args in (["init", "-q"], ["add", "figures/paper/00_preregistration.json"],
-                 ["-c", "user.name=k", "-c", "user.email=k@k", "commit", "-qm", "plan"]):
+                 ["-c", "user.name=k", "-c", "user.email=k@k", "-c", "commit.gpgsign=false", "commit", "-qm", "plan"]):
         subprocess.run(["git", *args], cwd=tmp_path, check=True, capture_output=True)
     ids = registered_config_ids(paper / "00_preregistration.json", body)
     for name in ("00_study.json", "00_calibration.json", "00_pairs.npz", "00_tiny_validation.jsonl.gz"):

@@ -44,7 +44,8 @@ def _check_outcome(row: Mapping[str, Any]) -> None:
     """Refuse a record whose reward is not a finite number in [0, 1] or whose success is not a
     JSON boolean (a string "1" or a reward of 1e9 is not an outcome)."""
     reward, success = row.get("reward"), row.get("success")
-    if isinstance(reward, bool) or not isinstance(reward, (int, float)) or not (0.0 <= float(reward) <= 1.0):
+    # rewards are float sums of partial rewards: 1/6 six times may sum to 1 ± 2e-16
+    if isinstance(reward, bool) or not isinstance(reward, (int, float)) or not (-1e-9 <= float(reward) <= 1 + 1e-9):
         raise ValueError(f"reward must be a number in [0, 1], got {reward!r}")
     if not isinstance(success, bool):
         raise ValueError(f"success must be true or false, got {success!r}")
@@ -73,8 +74,11 @@ def compact(record: Mapping[str, Any], distractors: bool | None = None) -> dict[
         })
     task = record["task"]
     # an episode keyed by the engine's old id formula stays a version-1 record, byte for byte
-    version = COMPACT_VERSION if int(record.get("id_formula", 1)) >= 2 else 1
-    return {"v": version, **({"code_commit": record.get("code_commit")} if version >= 2 else {}),
+    formula = int(record.get("id_formula", 1))
+    version = COMPACT_VERSION if formula >= 2 else 1
+    kept = {"code_commit": record.get("code_commit"), "id_formula": formula,
+            **({"unregistered": True} if record.get("unregistered") else {})} if version >= 2 else {}
+    return {"v": version, **kept,
             "task": task, "seed": int(record["seed"]), "method": record["method"],
             "config_id": record.get("config_id"), "checkpoint": str(record.get("checkpoint_hash", ""))[:16],
             "reward": float(record["reward"]), "success": bool(record["success"]),
@@ -100,8 +104,8 @@ def expand(row: Mapping[str, Any]) -> dict[str, Any]:
     return {"task": row["task"], "seed": row["seed"], "method": row["method"], "config_id": row["config_id"],
             "checkpoint_hash": row["checkpoint"], "reward": row["reward"], "success": row["success"],
             "steps": row["steps"], "truncated": row["truncated"], "distractors": row["distractors"],
-            "step_records": steps, "record_version": row["v"], "id_formula": row["v"],
-            "code_commit": row.get("code_commit")}
+            "step_records": steps, "record_version": row["v"], "id_formula": int(row.get("id_formula", 1)),
+            "code_commit": row.get("code_commit"), **({"unregistered": True} if row.get("unregistered") else {})}
 
 
 def write_compact(path: str | os.PathLike[str], records: Iterable[Mapping[str, Any]]) -> Path:

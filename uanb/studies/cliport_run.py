@@ -72,19 +72,21 @@ def settings(mode: str) -> Settings:
 MODES = {mode: settings(mode) for mode in CLIPORT_STUDY}
 
 
-def _collect_task(args: tuple[str, str, int, str, str]) -> str:
+def _collect_task(args: tuple[str, str, int, str, str, bool | str | None]) -> str:
     import torch
 
     torch.set_num_threads(1)
-    run_dir, task, n, split, weights = args
-    study = st.CLIPortStudy(run_dir, weights=weights, progress=False)
+    run_dir, task, n, split, weights, bf16 = args
+    study = st.CLIPortStudy(run_dir, weights=weights, progress=False, bf16=bf16)
     study.calibration_data(task, n, split)
     return task
 
 
-def collect_all(run_dir: Path, tasks, n: int, split: str, weights: str | None, workers: int) -> None:
-    """Spool calibration logits for every task, ``workers`` tasks at a time."""
-    args = [(str(run_dir), t, n, split, weights) for t in tasks]
+def collect_all(run_dir: Path, tasks, n: int, split: str, weights: str | None, workers: int,
+                bf16: bool | str | None = None) -> None:
+    """Spool calibration logits for every task, ``workers`` tasks at a time, the head in ``bf16``
+    (the run's precision: :func:`uanb.heads.pretrained.inference_bf16`)."""
+    args = [(str(run_dir), t, n, split, weights, bf16) for t in tasks]
     with ProcessPoolExecutor(workers) as pool:
         for task in pool.map(_collect_task, args):
             print(f"  spooled {n} {split} demonstrations of {task}", flush=True)
@@ -108,11 +110,12 @@ class Run(StudyRun):
             repo_root() / "figures" / "paper" if mode == "paper" else self.run_dir / "records")
         self.split = splits.reported_split(mode)
         self.weights, self.workers = weights, workers
-        self.study = st.CLIPortStudy(self.run_dir, weights=weights, workers=workers, bf16=bf16_for(precision))
+        self.bf16 = bf16_for(precision)
+        self.study = st.CLIPortStudy(self.run_dir, weights=weights, workers=workers, bf16=self.bf16)
         self.tasks = list(PAPER_TASKS)
 
     def temperatures(self) -> dict[str, dict[str, float]]:
-        collect_all(self.run_dir, self.tasks, self.s.n_cal, "calibration", self.weights, self.workers)
+        collect_all(self.run_dir, self.tasks, self.s.n_cal, "calibration", self.weights, self.workers, self.bf16)
         return self.study.temperatures(self.tasks, self.s.n_cal)[0]
 
     def validate(self) -> None:
@@ -123,7 +126,7 @@ class Run(StudyRun):
         taus, _ = self.study.sweep(st.MAIN_TASKS, s.n_val, temps, s.taus_px)
         print(f"  τ (px): {taus}", flush=True)
         self.stage(f"calibration-set size: {s.n_holdout} held-out demonstrations per task")
-        collect_all(self.run_dir, self.tasks, s.n_holdout, "holdout", self.weights, self.workers)
+        collect_all(self.run_dir, self.tasks, s.n_holdout, "holdout", self.weights, self.workers, self.bf16)
         self.study.size_study(st.MAIN_TASKS, s.sizes, s.n_holdout)
         self.stage(f"greedy on the distractor tasks' {s.n_val} sweep seeds (cases for notebook 07, no choice)")
         self.study.greedy_episodes(st.DISTRACTOR_TASKS, s.n_val, temps)
@@ -172,7 +175,7 @@ class Run(StudyRun):
         from .preregistration import write_preregistration
 
         taus, temps = self.frozen()
-        plan = self.study.test_plan(self.tasks, N_TEST, taus, temps, split="test")
+        plan = self.study.test_plan(self.tasks, N_TEST, taus, temps, split="test", first_seed=self.first_seed)
         records = self._own(self.study.validation_store())
         seeds = splits.validation_seeds("sweep", self.s.n_val)
         choices = {"temperatures": f"one per head and task, fitted on the first {self.s.n_cal} calibration "

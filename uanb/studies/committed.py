@@ -188,6 +188,12 @@ def restore_run_state(study: Study, dest: str | os.PathLike[str], prefix: str, s
     if body["settings"] != wanted or body["tasks"] != list(tasks):
         raise ValueError(f"the committed study in {dest} ran {body['tasks']} with {body['settings']}, this run "
                          f"{list(tasks)} with {wanted}: nothing is restored from it")
+    registered = _registered_precision(study) if p["test"].is_file() else None
+    if registered is not None and registered != str(getattr(study.policy, "inference", "")):
+        raise ValueError(f"the committed test records in {dest} were made with the head in {registered} (as "
+                         f"{Path(study.family.preregistration).name} registers), this run's head runs in "
+                         f"{study.policy.inference}: nothing is restored from them; run in {registered} or "
+                         "pre-register the other precision in a new file")
     restored = []
     taus_file = study.run_dir / "taus.json"
     if not taus_file.is_file():
@@ -201,12 +207,6 @@ def restore_run_state(study: Study, dest: str | os.PathLike[str], prefix: str, s
         write_atomic(store.path, json.dumps({**have, **missing}, indent=1, sort_keys=True) + "\n")
         restored.append(f"{len(missing)} temperature fits ({store.path.name})")
     if p["test"].is_file():
-        registered = _registered_precision(study)
-        if registered is not None and registered != str(getattr(study.policy, "inference", "")):
-            raise ValueError(f"the committed test records in {dest} were made with the head in {registered} (as "
-                             f"{Path(study.family.preregistration).name} registers), this run's head runs in "
-                             f"{study.policy.inference}: nothing is restored from them; run in {registered} or "
-                             "pre-register the other precision in a new file")
         rows = read_committed_records(p["test"])
         other = {r["checkpoint_hash"] for r in rows} - {checkpoint[:16]}
         if other:
@@ -278,8 +278,8 @@ class CommittedStudy(Study):
         self.family = family
         self.run_dir = Path(dest)  # read only: nothing of this class writes there
         self.weights = self.body["weights"]
-        # the head's inference for what is computed live (pictures, step-by-step cases); None: the
-        # precision the weights were trained in, the one the committed records were made with
+        # the head's inference for what is computed live (pictures, step-by-step cases): the
+        # notebook's precision ("trained": as the weights were trained; None: this machine's)
         self.workers, self.bf16, self.progress = None, bf16, progress
         self._policy = None
         self._records: dict[str, list[dict[str, Any]]] = {}

@@ -72,12 +72,12 @@ def spec(name: str) -> KeyframeStudySpec:
     raise ValueError(f"no keyframe study named {name!r}; known: peract, rvt")
 
 
-def _collect_task(args: tuple[str, str, str, int, str, str | None]) -> str:
+def _collect_task(args: tuple[str, str, str, int, str, str | None, bool | str | None]) -> str:
     import torch
 
     torch.set_num_threads(1)
-    family, run_dir, task, n, split, weights = args
-    spec(family).study_class(run_dir, weights=weights, progress=False).calibration_data(task, n, split)
+    family, run_dir, task, n, split, weights, bf16 = args
+    spec(family).study_class(run_dir, weights=weights, progress=False, bf16=bf16).calibration_data(task, n, split)
     return task
 
 
@@ -100,14 +100,15 @@ class KeyframeRun(StudyRun):
             repo_root() / "figures" / "paper" if mode == "paper" else self.run_dir / "records")
         self.split = splits.reported_split(mode)
         self.weights, self.workers = weights, workers
-        self.study = spec.study_class(self.run_dir, weights=weights, workers=workers, bf16=bf16_for(precision))
+        self.bf16 = bf16_for(precision)
+        self.study = spec.study_class(self.run_dir, weights=weights, workers=workers, bf16=self.bf16)
         self.tasks = list(self.s["tasks"] or self.st.TASKS)
         self.validation_tasks = list(self.tasks)  # the sweep's; the test may run a pre-registered subset
         self.paper_tasks = [t for t in self.tasks if t in self.st.PAPER_TASKS]
         self.n_test, self.test_chunk = int(self.s["n_test"]), int(self.s["test_chunk"])
 
     def collect_all(self, n: int, split: str) -> None:
-        args = [(self.spec.name, str(self.run_dir), t, n, split, self.weights) for t in self.tasks]
+        args = [(self.spec.name, str(self.run_dir), t, n, split, self.weights, self.bf16) for t in self.tasks]
         with ProcessPoolExecutor(self.workers) as pool:
             for task in pool.map(_collect_task, args):
                 print(f"  spooled {n} {split} demonstrations of {task}", flush=True)
@@ -203,7 +204,7 @@ class KeyframeRun(StudyRun):
         n_test = self.spec.n_test if self.mode == "paper" else int(self.s["n_test"])
         policy_check = self.real_policy(temps)
         test_tasks = policy_check["test_tasks"]
-        plan = self.study.test_plan(test_tasks, n_test, taus, temps, split="test")
+        plan = self.study.test_plan(test_tasks, n_test, taus, temps, split="test", first_seed=self.first_seed)
         checkpoint = self.study.policy.checkpoint_hash
         records = [r for r in self.study.validation_store().records() if r.get("checkpoint_hash") == checkpoint]
         seeds = splits.validation_seeds("sweep", self.s["n_validation"])

@@ -254,7 +254,7 @@ def choose_levels(rows: Sequence[Mapping[str, Any]], targets: Sequence[float] = 
     """{level: step} of the snapshots the rule picks (levels 1.. for ``targets``; see the design):
     nearest median T to each target in increasing order, ties to the earlier step, a target whose
     snapshot a lower one took takes the next later free snapshot (absent when none is later)."""
-    ordered = sorted(rows, key=lambda r: r["step"])
+    ordered = sorted((r for r in rows if np.isfinite(float(r["median_T"]))), key=lambda r: r["step"])
     steps = [int(r["step"]) for r in ordered]
     temps = np.array([float(r["median_T"]) for r in ordered])
     taken: dict[int, int] = {}
@@ -268,6 +268,13 @@ def choose_levels(rows: Sequence[Mapping[str, Any]], targets: Sequence[float] = 
         if i < len(steps):
             taken[level] = steps[i]
     return taken
+
+
+def control_level(run: str, primary: str = "peract") -> dict[int, int]:
+    """{top level: step} of the control ``run``: its snapshot at the step of the primary run's top
+    level (the design's control rule), from the primary's committed snapshot rows."""
+    levels = choose_levels(read_rows(snapshot_rows_path(primary)))
+    return {max(levels): levels[max(levels)]} if levels else {}
 
 
 def read_rows(path: Path) -> list[dict[str, Any]]:
@@ -293,7 +300,7 @@ def export_candidate(run: str, step: int, snapshot: Path, parent: str, config: A
     out_dir.mkdir(parents=True, exist_ok=True)
     name = f"{run}-step-{step:06d}"
     pt = out_dir / f"{name}.pt"
-    pt.write_bytes(snapshot.read_bytes())
+    write_atomic(pt, snapshot.read_bytes())
     info = provenance(parent)
     state = torch.load(pt, map_location="cpu", weights_only=True)
     record = {"name": name, "family": info.get("family", "cliport"), "file": pt.name,
@@ -359,10 +366,12 @@ def run_keyframe_continuation(run: str, workers: int = 2, threads: int = 1,
         _append_row(rows_path, row)
         log(f"snapshot {step}: median T {row['median_T']:.3f}, held-out NLL {row['heldout_nll_T1']:.3f} "
             f"(fitted {row['heldout_nll_fitted']:.3f}), gap {row['gap']:.3f}")
-        chosen = choose_levels(read_rows(rows_path))
+        chosen = control_level(run) if entry["role"].startswith("control") else choose_levels(read_rows(rows_path))
         for s in chosen.values():
             snap = path.parent / f"step-{s:06d}.pt"
-            if not (candidates_dir() / f"{run}-step-{s:06d}.pt").is_file():
+            if not snap.is_file():
+                continue  # the control's step is not reached yet
+            if not (candidates_dir() / f"{run}-step-{s:06d}.json").is_file():  # provenance last: the mark of done
                 export_candidate(run, s, snap, config.parent, config,
                                  next(r for r in read_rows(rows_path) if r["step"] == s), train_records)
         keep_candidates(run, chosen)

@@ -26,6 +26,10 @@ PLAN_FORMAT = 2
 #: ids prove (recomputed with ``"<checkpoint>|bf16"`` or ``"|fp32"``: a test checks every record)
 LEGACY_INFERENCE: dict[str, str] = {"04_preregistration.json": "bf16", "05_preregistration.json": "bf16",
                                     "06_preregistration.json": "fp32"}
+#: the simulator version id formula 1 put into every episode's id (the Ravens-style one, whatever
+#: the task) when the committed version-1 records were made: pinned, so those records keep
+#: checking when the Ravens-style physics changes
+FORMULA_1_SIM_VERSION = "ravens-sim-1+6bee0c222e"
 
 
 class PreregistrationError(RuntimeError):
@@ -63,7 +67,7 @@ def write_preregistration(path: str | Path, plan: Mapping[str, Any], analysis: M
     body = {"plan": dict(plan), "analysis": dict(analysis)}
     if path.is_file():
         old = json.loads(path.read_text(encoding="utf-8"))
-        if _differences(old.get("plan", {}), plan):
+        if _differences(old.get("plan", {}), plan) or plan.get("inference", "") != plan_inference(path, old["plan"]):
             raise PreregistrationError(f"{path} already pre-registers another plan; write a new file")
         if json.dumps(old.get("analysis"), sort_keys=True) != json.dumps(json.loads(json.dumps(body["analysis"])),
                                                                          sort_keys=True):
@@ -127,15 +131,17 @@ def registered_config_ids(path: str | Path, registered: Mapping[str, Any] | None
     checkpoint, precision, methods with τ and per-task temperatures), by the engine's id
     ``formula`` (default today's, :data:`uanb.evaluate.engine.ID_FORMULA`; 1 for records written
     before it)."""
-    from ..evaluate.engine import ID_FORMULA, config_id, sim_version_for
+    from ..evaluate.engine import ID_FORMULA, config_id
     from ..evaluate.methods import Method
 
     plan = (registered or read_registered(path))["plan"]
     inference = plan_inference(path, plan)
     methods = [Method.from_dict(dict(m)) for m in plan["methods"]]
     formula = ID_FORMULA if formula is None else formula
-    return {(t, m.name): config_id(plan["checkpoint_sha256"], sim_version_for(t, formula), m,
-                                   plan["temperatures"].get(t, {}), inference)
+    # formula 2 hashes the task family's simulator version, the one the plan registers; formula 1
+    # hashed the Ravens-style version of its day for every task
+    sim = plan["sim_version"] if formula >= 2 else FORMULA_1_SIM_VERSION
+    return {(t, m.name): config_id(plan["checkpoint_sha256"], sim, m, plan["temperatures"].get(t, {}), inference)
             for t in plan["seeds"] for m in methods}
 
 
@@ -182,8 +188,8 @@ def require_preregistered(path: str | Path, plan: Mapping[str, Any]) -> Registra
     if prefix == wanted.get("seeds"):
         wanted["seeds"] = reg_seeds
     differ = _differences(registered, wanted)
-    if plan.get("inference") and plan["inference"] != plan_inference(path, registered):
-        differ.append(f"inference ({plan['inference']} here, {plan_inference(path, registered)} registered)")
+    if "format" in plan and plan.get("inference", "") != plan_inference(path, registered):
+        differ.append(f"inference ({plan.get('inference')!r} here, {plan_inference(path, registered)!r} registered)")
     if differ:
         raise PreregistrationError(f"the run differs from pre-registration {path} in: {', '.join(differ)}")
     body = json.loads(path.read_text(encoding="utf-8"))

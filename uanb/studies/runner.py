@@ -161,11 +161,12 @@ def main_of(run: Callable[[argparse.Namespace], None], args: argparse.Namespace)
     refused pre-registration or precision) ends in one line on stderr and exit code 2."""
     import sys
 
+    from ..evaluate.registration import UnregisteredTestSeeds
     from .preregistration import PreregistrationError
 
     try:
         run(args)
-    except (ValueError, FileNotFoundError, PreregistrationError) as err:
+    except (ValueError, FileNotFoundError, PreregistrationError, UnregisteredTestSeeds) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     return 0
