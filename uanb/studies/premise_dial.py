@@ -377,8 +377,11 @@ def run_keyframe_continuation(run: str, workers: int = 2, threads: int = 1,
         keep_candidates(run, chosen)
 
     with torch_threads(int(threads)):
+        # the state also goes to runs/resume/dial-<run> at every evaluation, in parts small enough
+        # to commit, so a run cut off on one machine resumes on another
         out = peract_train.train(config, repo_root() / "runs" / "dial" / run, workers=workers, log=log,
-                                 stop_after_seconds=stop_after_seconds, on_snapshot=on_snapshot)
+                                 stop_after_seconds=stop_after_seconds, on_snapshot=on_snapshot,
+                                 resume_dir=repo_root() / "runs" / "resume" / f"dial-{run}")
     log(f"{run}: {out.loop.stop_reason} at {out.loop.curve[-1]['step'] if out.loop.curve else 0} steps, "
         f"{out.loop.cpu_seconds / 3600:.2f} CPU-hours")
 
