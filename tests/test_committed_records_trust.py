@@ -148,3 +148,26 @@ def test_every_committed_records_file_names_the_commits_that_made_it():
         assert entry["code_commit"] is None  # version-1 records dropped it: it cannot be recovered
         assert len(entry["first_chunk_commit"]) == 40 and len(entry["last_chunk_commit"]) == 40
         assert ("preregistration_commit" in entry) == ("_test." in name)
+
+
+def test_paper_mode_04_and_07_check_their_committed_records_before_running(tmp_path):
+    """A truncated records file stops notebooks 04 and 07 before their first cell, naming it."""
+    from uanb.repro import reproduce
+
+    specs = {s.name: s for s in reproduce.MANIFEST}
+    for name in ("04_cliport", "07_distractors"):
+        assert specs[name].paper_records is not None and specs[name].paper_records.prefix == "04"
+        assert specs[name].paper_shortfall() is None  # the committed files are fine
+    root = tmp_path
+    (root / "figures").mkdir()
+    shutil.copytree(PAPER, root / "figures" / "paper",
+                    ignore=shutil.ignore_patterns("*.png", "05_*", "06_*", "0[1-3]*"))
+    import subprocess
+
+    for args in (["init", "-q"], ["add", "figures/paper/04_preregistration.json"],
+                 ["-c", "user.name=k", "-c", "user.email=k@k", "-c", "commit.gpgsign=false", "commit", "-qm", "p"]):
+        subprocess.run(["git", *args], cwd=root, check=True, capture_output=True)
+    cut = root / "figures" / "paper" / "04_cliport_test.jsonl.gz"
+    cut.write_bytes(cut.read_bytes()[: len(cut.read_bytes()) // 2])
+    reason = specs["04_cliport"].paper_shortfall(root)
+    assert reason is not None and "04_cliport_test.jsonl.gz" in reason

@@ -278,7 +278,7 @@ def test_paper_mode_skips_a_notebook_whose_committed_test_records_fall_short_of_
 
     def episodes(n_seeds: int, skip: tuple[str, int, str] | None = None) -> list[dict]:
         return [{"task": t, "seed": s, "method": m, "reward": 1.0, "success": True, "step_records": [],
-                 "config_id": ids[(t, m)]}
+                 "config_id": ids[(t, m)], "id_formula": 2}
                 for t in tasks for s in seeds[:n_seeds] for m in methods if (t, s, m) != skip]
 
     spec = NotebookSpec(name="00_tiny", path=tmp_path / "never-run.ipynb",

@@ -99,10 +99,14 @@ class NotebookSpec:
         if self.paper_records is None or not self._reads_committed(overrides):
             return None
         from ..studies.committed import reporting_shortfall
+        from ..studies.preregistration import PreregistrationError
 
         r, base = self.paper_records, root or repo_root()
-        return reporting_shortfall(base / PAPER_RECORDS_DIR, r.prefix, r.family, base / r.preregistration,
-                                   resume=f"continue the test stage: {r.resume}")
+        try:
+            return reporting_shortfall(base / PAPER_RECORDS_DIR, r.prefix, r.family, base / r.preregistration,
+                                       resume=f"continue the test stage: {r.resume}")
+        except (ValueError, PreregistrationError) as err:  # a corrupt, changed or unregistered file: say which
+            return f"its committed study cannot be read: {err}"
 
     def _reads_committed(self, overrides: Mapping[str, Any] | None) -> bool:
         paper, overrides = dict(self.parameters.get("paper", {})), dict(overrides or {})
@@ -239,6 +243,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
                      "greedy_mean_reward", "ua_pick_cal_mean_reward", "tau_ua_pick_cal_px",
                      "authors_window_mean_reward"),
         paper_cost=CLIPORT_STUDY_COST,
+        paper_records=CommittedTestRecords("04", "cliport", "python -m uanb.studies.cliport_run --stage test"),
     ),
     NotebookSpec(
         name="05_peract",
@@ -270,6 +275,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
                      "greedy_stack_diff_sizes", "greedy_assembling_diff_sizes",
                      "ua_pick_cal_stack_diff_sizes", "ua_pick_cal_assembling_diff_sizes"),
         paper_cost=CLIPORT_STUDY_COST,
+        paper_records=CommittedTestRecords("04", "cliport", "python -m uanb.studies.cliport_run --stage test"),
     ),
 )
 
