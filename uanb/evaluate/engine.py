@@ -155,6 +155,7 @@ def evaluate(
     # task) is the same configuration: it counts as done and is returned, never run again
     legacy = config_ids(probe, tasks, methods, temperatures, unregistered, formula=1)
     del probe
+    sims = {task: sim_version_for(task) for task in tasks}  # what each record says it ran on
     if not read_only:
         check_test_seeds(tasks, seeds, registration, unregistered, set(ids.values()))
     commit = code_commit()
@@ -179,7 +180,7 @@ def evaluate(
                 for rec in batch:
                     rec.update(config_id=ids[(rec["task"], rec["method"])], policy=policy_name,
                                checkpoint_hash=policy_hash, synthetic=synthetic,
-                               sim_version=sim_version_for(rec["task"]), id_formula=ID_FORMULA,
+                               sim_version=sims[rec["task"]], id_formula=ID_FORMULA,
                                code_commit=commit, **({"unregistered": True} if unregistered else {}))
                 store.append(batch)
                 stored += len(batch)
