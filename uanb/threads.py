@@ -1,7 +1,7 @@
 """How many threads torch uses while the kit runs a head serially, restored afterwards.
 
-On a 2-core machine a head's two-thread forward passes contend with any other process (1.8
-times slower under load); where the kit runs a head step after step in one process (spooling
+On a 2-core machine a head's two-thread forward passes contend with any other process and
+run slower under load; where the kit runs a head step after step in one process (spooling
 calibration logits, a training run), it pins torch to one thread and gives the caller's setting
 back however the block ends.
 """

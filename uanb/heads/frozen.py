@@ -16,8 +16,13 @@ from torch import nn
 
 def state_dict_sha256(module: nn.Module) -> str:
     """sha256 over the state dict: each entry's name, dtype, shape and raw bytes, in key order."""
+    return tensors_sha256(module.state_dict())
+
+
+def tensors_sha256(state: Mapping[str, torch.Tensor]) -> str:
+    """:func:`state_dict_sha256` of a state dict held without its module (a loaded snapshot)."""
     digest = hashlib.sha256()
-    for name, t in sorted(module.state_dict().items()):
+    for name, t in sorted(state.items()):
         t = t.detach().cpu().contiguous()
         digest.update(f"{name}|{t.dtype}|{tuple(t.shape)}|".encode())
         digest.update(t.reshape(-1).view(torch.uint8).numpy().tobytes())

@@ -292,9 +292,9 @@ def export_candidate(run: str, step: int, snapshot: Path, parent: str, config: A
     """Write the snapshot of ``run`` at ``step`` as committed-style weights
     (``<out>/<run>-step-<step>.pt`` and ``.json``: the parent's architecture and vocabulary, the
     parent sha256, the continuation config, demonstration seeds, step, the snapshot row)."""
-    import hashlib
-
+    from ..heads.frozen import tensors_sha256
     from ..heads.pretrained import provenance
+    from ..train.cliport import file_sha256
 
     out_dir = out_dir or candidates_dir()
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -304,24 +304,14 @@ def export_candidate(run: str, step: int, snapshot: Path, parent: str, config: A
     info = provenance(parent)
     state = torch.load(pt, map_location="cpu", weights_only=True)
     record = {"name": name, "family": info.get("family", "cliport"), "file": pt.name,
-              "file_sha256": hashlib.sha256(pt.read_bytes()).hexdigest(),
-              "state_dict_sha256": _state_sha(state), "architecture": info["architecture"],
+              "file_sha256": file_sha256(pt), "state_dict_sha256": tensors_sha256(state),
+              "architecture": info["architecture"],
               "vocabulary": info["vocabulary"], "parent": parent, "parent_sha256": info["file_sha256"],
               "config": config.to_dict(), "demonstrations": list(demo_records), "step": int(step),
               "snapshot": dict(row), "code_commit": code_commit(), "torch": torch.__version__,
               "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
     write_atomic(out_dir / f"{name}.json", json.dumps(record, indent=1) + "\n")
     return pt
-
-
-def _state_sha(state: Mapping[str, torch.Tensor]) -> str:
-    from ..heads.frozen import state_dict_sha256
-
-    class _Holder(torch.nn.Module):
-        def state_dict(self, *args: Any, **kwargs: Any) -> Any:  # type: ignore[override]
-            return state
-
-    return state_dict_sha256(_Holder())
 
 
 def keep_candidates(run: str, chosen: Mapping[int, int], out_dir: Path | None = None) -> None:
