@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 
 import pytest
+from notebook_cases import NOTEBOOK_CASES
 
 from uanb.repro.reproduce import MANIFEST
 
@@ -144,7 +145,7 @@ def test_every_promised_key_number_has_a_stated_value():
         assert not missing, f"{spec.name}: state the expected value and tolerance of {sorted(missing)} here"
 
 
-@pytest.mark.parametrize("spec", MANIFEST, ids=[s.name for s in MANIFEST])
+@pytest.mark.parametrize("spec", NOTEBOOK_CASES)
 def test_key_numbers_match_their_stated_values(spec, checked_run):
     run = checked_run(spec)
     assert run.passed, f"{spec.name} did not run through under nbval:\n{run.report[-4000:]}"

@@ -14,6 +14,7 @@ import math
 
 import nbformat
 import pytest
+from notebook_cases import NOTEBOOK_CASES
 
 from uanb.repro.notebook_outputs import is_checked
 from uanb.repro.reproduce import MANIFEST, check_promises, run_notebook
@@ -36,7 +37,7 @@ def test_notebook_has_parameters_cell_with_scratch_output_dir_and_checked_number
     assert not unchecked_outputs, "only checked cells keep stored outputs"
 
 
-@pytest.mark.parametrize("spec", MANIFEST, ids=[s.name for s in MANIFEST])
+@pytest.mark.parametrize("spec", NOTEBOOK_CASES)
 def test_notebook_run_in_quick_mode_matches_stored_outputs_and_writes_its_promises(spec, checked_run):
     run = checked_run(spec)
     assert run.passed, f"nbval failed on {spec.name} (quick mode, {run.seconds:.0f} s):\n{run.report[-6000:]}"

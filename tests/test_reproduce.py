@@ -88,7 +88,7 @@ def test_successful_run_moves_staged_files_and_verifies_promises(
 
     out = capsys.readouterr().out
     assert code == 0, out
-    assert "[1/1] 00_tiny (quick) ..." in out and "done in" in out and "5 files" in out
+    assert "[00_tiny] (quick) started" in out and "00_tiny done in" in out and "5 files" in out
     published = figures / "quick"
     assert sorted(p.name for p in published.iterdir()) == [
         "00_fig.png", "00_table.csv", "00_table.md", "00_table.tex", "00_tiny.json",
@@ -314,3 +314,67 @@ def test_notebooks_05_and_06_report_only_once_their_test_records_reach_a_prefix(
         assert set(records.files) == {
             f"figures/paper/{committed.file_name(records.prefix, records.family, f)}" for f in committed.FILES
         } | {f"figures/paper/{records.prefix}_preregistration.json"}
+
+
+def _numbered(prefix: str, cells: str) -> str:
+    """``cells`` writing files and key numbers named ``<prefix>_…`` instead of ``00_…``."""
+    return cells.replace("00_", f"{prefix}_")
+
+
+THREADS_OUTPUTS = WRITE_OUTPUTS.replace('headless=os.environ.get("UANB_HEADLESS")',
+                                        'headless=os.environ.get("UANB_HEADLESS"), '
+                                        'threads=os.environ.get("OMP_NUM_THREADS"), pid=os.getppid()')
+
+
+def test_jobs_run_notebooks_at_once_each_in_its_own_process_on_one_thread(
+        make_notebook, kernel_can_import_uanb, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    specs = []
+    for prefix in ("00", "01"):
+        notebook = make_notebook(f"{prefix}_tiny", PARAMETERS, [_numbered(prefix, THREADS_OUTPUTS)])
+        specs.append(NotebookSpec(name=f"{prefix}_tiny", path=notebook, parameters={"quick": {"n_simulations": 3}},
+                                  figures=(f"{prefix}_fig.png",), key_numbers=("n_simulations", "value")))
+    code = reproduce.main(["--jobs", "2"], manifest=tuple(specs), figures_root=tmp_path / "figures",
+                          runs_root=tmp_path / "runs", log_progress=False)
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert "in 2 processes" in out and "00_tiny done in" in out and "01_tiny done in" in out
+    published = tmp_path / "figures" / "quick"
+    provenance = [json.loads((published / f"{p}_tiny.json").read_text())["provenance"] for p in ("00", "01")]
+    assert [p["threads"] for p in provenance] == ["1", "1"]
+    assert provenance[0]["pid"] != provenance[1]["pid"]  # each kernel's parent: its own worker process
+    index = json.loads((published / "provenance.json").read_text())
+    assert {"00_fig.png", "01_fig.png", "00_tiny.json", "01_tiny.json"} <= set(index)
+    assert not (published / ".staging").exists()
+
+
+def test_a_failure_in_one_process_keeps_the_others_results_and_exits_1(
+        make_notebook, kernel_can_import_uanb, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    good = make_notebook("00_tiny", PARAMETERS, [WRITE_OUTPUTS])
+    bad = make_notebook("01_tiny", PARAMETERS, [_numbered("01", WRITE_OUTPUTS), "raise ZeroDivisionError('no')"])
+    specs = (_spec(good), NotebookSpec(name="01_tiny", path=bad, parameters={"quick": {}},
+                                       figures=("01_fig.png",), key_numbers=("value",)))
+    code = reproduce.main(["--jobs", "2"], manifest=specs, figures_root=tmp_path / "figures",
+                          runs_root=tmp_path / "runs", log_progress=False)
+    captured = capsys.readouterr()
+    assert code == 1
+    assert "01_tiny" in captured.err and "ZeroDivisionError: no" in captured.err
+    assert "keeps its previous files" in captured.err
+    published = tmp_path / "figures" / "quick"
+    assert (published / "00_fig.png").is_file() and not (published / "01_fig.png").exists()
+
+
+def test_notebooks_sharing_a_study_cache_run_in_one_group_in_manifest_order() -> None:
+    groups = [[s.name for s in g] for g in reproduce.cache_groups(reproduce.MANIFEST)]
+    assert ["04_cliport", "07_distractors"] in groups
+    assert sorted(n for g in groups for n in g) == sorted(s.name for s in reproduce.MANIFEST)
+    assert all(len(g) == 1 for g in groups if "04_cliport" not in g)
+    assert reproduce.default_jobs(1) == 1 and reproduce.default_jobs(2) == 2 and reproduce.default_jobs(64) == 2
+
+
+def test_jobs_below_one_are_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        reproduce.main(["--jobs", "0"], manifest=(_spec(tmp_path / "a.ipynb"),), figures_root=tmp_path / "f",
+                       runs_root=tmp_path / "r")
+    assert "--jobs must be a whole number >= 1, got 0" in capsys.readouterr().err

@@ -40,6 +40,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         argv += ["--set", item]
     if args.rerun:
         argv.append("--rerun")
+    if args.jobs is not None:
+        argv += ["--jobs", str(args.jobs)]
     return reproduce.main(argv)
 
 
@@ -63,6 +65,36 @@ def _pytest(arguments: list[str], extra_env: dict[str, str] | None = None) -> in
     return code
 
 
+def _positive_int(text: str) -> int:
+    """argparse type: a whole number >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return value
+
+
+def default_test_workers(cpus: int | None = None) -> int:
+    """Processes the fast tier runs on: one per CPU, at most 4 (each may hold a notebook kernel
+    with a head and a simulator, about 2 GB)."""
+    return max(1, min(4, cpus if cpus is not None else (os.cpu_count() or 1)))
+
+
+def _parallel_arguments(workers: int) -> list[str]:
+    """pytest-xdist arguments for ``workers`` processes; notebooks that share a study's cache
+    folder stay in one process (``xdist_group``, ``--dist loadgroup``). None for one worker."""
+    return [] if workers == 1 else ["-n", str(workers), "--dist", "loadgroup"]
+
+
+def _single_thread_env(workers: int) -> dict[str, str]:
+    """With several test processes, each (and every kernel it starts) computes on one thread, so
+    that the processes share the cores instead of contending for them."""
+    return {} if workers == 1 else {name: "1" for name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS",
+                                                           "OPENBLAS_NUM_THREADS")}
+
+
 def cmd_test(args: argparse.Namespace) -> int:
     """Run pytest with the current interpreter: the fast tier (every notebook once under nbval),
     the slow tier, the CPU kernel-path tier or the packaging tier."""
@@ -77,7 +109,8 @@ def cmd_test(args: argparse.Namespace) -> int:
     if args.browser:
         return _browser_tier()
     lint = _lint()
-    code = _pytest(["-m", "not slow and not packaging and not browser", "--durations=15", "tests"])
+    code = _pytest(["-m", "not slow and not packaging and not browser", "--durations=15",
+                    *_parallel_arguments(args.workers), "tests"], _single_thread_env(args.workers))
     if lint:
         print("uanb test: FAILED: lint (ruff) or the layers contract (import-linter) failed; see above.",
               file=sys.stderr)
@@ -255,6 +288,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a notebook parameter (JSON value), e.g. --set run_missing=false")
     p.add_argument("--rerun", action="store_true",
                    help="paper mode: run the CLIPort-style study live instead of reading its committed records")
+    p.add_argument("--jobs", type=_positive_int, default=None, metavar="N",
+                   help="notebooks run at once, each in its own process on one thread (default: one per CPU, "
+                        "at most 2; 1 runs them in order with progress bars)")
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("student", help="write the student editions of the notebooks (nbgrader) to student/")
@@ -264,6 +300,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_student)
 
     p = sub.add_parser("test", help="run the test suite and the notebooks (nbval)")
+    p.add_argument("--workers", type=_positive_int, default=default_test_workers(), metavar="N",
+                   help=f"processes for the fast tier (default {default_test_workers()}: one per CPU, at most 4)")
     tier = p.add_mutually_exclusive_group()
     tier.add_argument("--slow", action="store_true", help="run only the tests marked slow")
     tier.add_argument("--kernel-paths", action="store_true",

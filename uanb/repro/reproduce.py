@@ -605,6 +605,82 @@ def _display(path: Path) -> str:
         return str(path) + os.sep
 
 
+def default_jobs(cpus: int | None = None) -> int:
+    """Notebooks a reproduction runs at once: one per CPU, at most 2 (a study notebook's kernel
+    holds a head and a simulator, about 2 GB, and a student's laptop may have 8 GB)."""
+    return max(1, min(2, cpus if cpus is not None else (os.cpu_count() or 1)))
+
+
+def cache_group(spec: NotebookSpec) -> str:
+    """The name shared by notebooks whose quick runs share a study cache folder (04 and 07 share
+    the CLIPort-style study's ``run_dir``): they run in one process, one after the other, so the
+    second reads the first one's caches and no two kernels write one cache; otherwise the
+    notebook's own name."""
+    study = spec.parameters.get("quick", {}).get("run_dir")
+    return f"study:{Path(study).name}" if study else spec.name
+
+
+def cache_groups(specs: Sequence[NotebookSpec]) -> list[list[NotebookSpec]]:
+    """``specs`` split by :func:`cache_group`, each group in manifest order, groups in the order
+    of their first notebook."""
+    groups: dict[str, list[NotebookSpec]] = {}
+    for spec in specs:
+        groups.setdefault(cache_group(spec), []).append(spec)
+    return list(groups.values())
+
+
+ONE_THREAD = {name: "1" for name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")}
+
+
+def _run_group(group: Sequence[NotebookSpec], mode: str, staging_root: Path, runs_dir: Path,
+               overrides: Mapping[str, Mapping[str, Any]], log_progress: bool,
+               environment: Mapping[str, str] | None = None) -> tuple[list[NotebookRun], ReproductionError | None]:
+    """Run ``group`` in order into ``staging_root/<name>``; stop at the first failure, which is
+    returned beside the runs that succeeded (nothing is published here)."""
+    os.environ.update(environment or {})  # the kernels this process starts inherit it
+    done: list[NotebookRun] = []
+    for spec in group:
+        staging = staging_root / spec.name
+        if staging.exists():
+            shutil.rmtree(staging)
+        print(f"[{spec.name}] ({mode}) started", flush=True)
+        try:
+            done.append(run_notebook(spec, mode, staging, runs_dir / f"{spec.name}.ipynb",
+                                     log_progress=log_progress, overrides=overrides[spec.name]))
+        except ReproductionError as exc:
+            return done, exc
+    return done, None
+
+
+def _run_groups(groups: Sequence[Sequence[NotebookSpec]], jobs: int, mode: str, staging_root: Path,
+                runs_dir: Path, overrides: Mapping[str, Mapping[str, Any]],
+                log_progress: bool) -> Iterator[tuple[list[NotebookRun], ReproductionError | None]]:
+    """Each group's outcome as it finishes: in this process, in order (``jobs == 1``), or in
+    ``jobs`` fresh processes, each computing on one thread (:data:`ONE_THREAD`). After a
+    failure no further group starts; the ones running finish and are reported."""
+    if jobs == 1:
+        for group in groups:
+            outcome = _run_group(group, mode, staging_root, runs_dir, overrides, log_progress)
+            yield outcome
+            if outcome[1] is not None:
+                return
+        return
+    import concurrent.futures
+    import multiprocessing
+
+    with concurrent.futures.ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        pending = [pool.submit(_run_group, g, mode, staging_root, runs_dir, overrides, False, ONE_THREAD)
+                   for g in groups]
+        for future in concurrent.futures.as_completed(pending):
+            if future.cancelled():
+                continue
+            outcome = future.result()
+            yield outcome
+            if outcome[1] is not None:
+                for other in pending:
+                    other.cancel()
+
+
 def _print_summary(runs: list[NotebookRun]) -> None:
     if not runs:
         return
@@ -627,10 +703,15 @@ def main(argv: Sequence[str] | None = None, *, manifest: Sequence[NotebookSpec] 
                         help="override a parameter of the notebooks' parameters cells (a JSON value "
                              "of the default's type; names and types are checked), recorded in the "
                              "provenance of what it writes; e.g. --set run_missing=false")
+    parser.add_argument("--jobs", type=int, default=default_jobs(), metavar="N",
+                        help=f"notebooks run at once, each in its own process on one thread (default "
+                             f"{default_jobs()}: one per CPU, at most 2; 1 runs them in order with progress bars)")
     parser.add_argument("--rerun", action="store_true",
                         help="paper mode: run the CLIPort-style study live (resumably, in its run "
                              "directory) instead of reading its committed records (same as --set source=live)")
     args = parser.parse_args(argv)
+    if args.jobs < 1:
+        parser.error(f"--jobs must be a whole number >= 1, got {args.jobs}")
     try:
         specs = select(manifest, args.only)
         overrides = overrides_for(specs, {**parse_overrides(args.set), **({"source": "live"} if args.rerun else {})})
@@ -642,35 +723,38 @@ def main(argv: Sequence[str] | None = None, *, manifest: Sequence[NotebookSpec] 
     staging_root = figures_dir / STAGING_NAME
     runs: list[NotebookRun] = []
     skipped: list[str] = []
-    for i, spec in enumerate(specs, start=1):
-        print(f"[{i}/{len(specs)}] {spec.name} ({args.mode}) ...", flush=True)
+    runnable: list[NotebookSpec] = []
+    for spec in specs:
         missing = spec.missing_for_paper(overrides=overrides[spec.name]) if args.mode == "paper" else []
-        if missing:
+        shortfall = None if missing or args.mode != "paper" else spec.paper_shortfall(overrides=overrides[spec.name])
+        if missing or shortfall:
             skipped.append(spec.name)
-            print(f"    SKIPPED: its study's committed files are not in this checkout yet ({', '.join(missing)}); "
-                  f"{spec.paper_cost or 'run its study first'}", flush=True)
+            why = (f"its study's committed files are not in this checkout yet ({', '.join(missing)}); "
+                   f"{spec.paper_cost or 'run its study first'}") if missing else shortfall
+            print(f"[{spec.name}] ({args.mode}) SKIPPED: {why}", flush=True)
             continue
-        shortfall = spec.paper_shortfall(overrides=overrides[spec.name]) if args.mode == "paper" else None
-        if shortfall:
-            skipped.append(spec.name)
-            print(f"    SKIPPED: {shortfall}", flush=True)
-            continue
-        staging = staging_root / spec.name
-        if staging.exists():
-            shutil.rmtree(staging)
-        try:
-            run = run_notebook(spec, args.mode, staging, runs_dir / f"{spec.name}.ipynb",
-                               log_progress=log_progress, overrides=overrides[spec.name])
-        except ReproductionError as exc:
-            print(f"\nFAILED: {exc}", file=sys.stderr)
-            print(f"{_display(figures_dir)} keeps its previous files; partial outputs of this "
-                  f"run are in {_display(staging)}", file=sys.stderr)
-            _print_summary(runs)
-            return 1
-        moved = publish(staging, figures_dir)
-        run.output_dir, run.files = figures_dir, tuple(moved)
-        runs.append(run)
-        print(f"    done in {run.seconds:.1f} s, {len(moved)} files", flush=True)
+        runnable.append(spec)
+    groups = cache_groups(runnable)
+    jobs = min(args.jobs, len(groups)) if groups else 1
+    if jobs > 1:
+        print(f"running {len(runnable)} notebooks in {jobs} processes (one thread each); notebooks that share "
+              "a study's cache folder run one after another", flush=True)
+    failure = None
+    for group_runs, error in _run_groups(groups, jobs, args.mode, staging_root, runs_dir,
+                                         {s.name: overrides[s.name] for s in runnable}, log_progress):
+        for run in group_runs:
+            moved = publish(staging_root / run.name, figures_dir)
+            run.output_dir, run.files = figures_dir, tuple(moved)
+            runs.append(run)
+            print(f"    {run.name} done in {run.seconds:.1f} s, {len(moved)} files", flush=True)
+        if error is not None and failure is None:
+            failure = error
+            print(f"\nFAILED: {error}", file=sys.stderr)
+    if failure is not None:
+        print(f"{_display(figures_dir)} keeps its previous files for the notebooks that failed or did not run; "
+              f"partial outputs are in {_display(staging_root)}", file=sys.stderr)
+        _print_summary(runs)
+        return 1
     with contextlib.suppress(OSError):
         staging_root.rmdir()
     _print_summary(runs)
