@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import uanb.selection.exact as exact_module
-from uanb.geometry import NeighbourhoodCoversGridWarning
+from uanb.geometry import NeighbourhoodCoversGridWarning, OneCellNeighbourhoodError
 from uanb.selection import greedy, neighbourhood_offsets, neighbourhood_sum, ua_select
 
 
@@ -129,6 +129,11 @@ def test_exact_sum_equals_brute_force_definition_on_small_grids(seed, grid, metr
         assert s.shape == p.shape
         np.testing.assert_allclose(s, ref, rtol=1e-12, atol=1e-12)
     want = brute_choice(p, ref)
+    if p.size > 1 and len(neighbourhood_offsets(p.shape, tau, metric, spacing, periodic, closed)) == 1:
+        with pytest.raises(OneCellNeighbourhoodError, match="one-cell neighbourhood"):
+            ua_select(p, tau, metric, spacing, periodic, closed)  # greedy by construction: refused
+        assert ua_select(p, tau, metric, spacing, periodic, closed, allow_one_cell=True) == want == greedy(p)
+        return
     assert ua_select(p, tau, metric, spacing, periodic, closed) == want
     with search_path_forced():
         assert ua_select(p, tau, metric, spacing, periodic, closed) == want
@@ -149,7 +154,7 @@ def test_channel_axis_is_never_summed_over(seed, channels, shape, metric, tau, p
     refs = [brute_sums(p[c], tau, metric, (1.0,) * len(shape), (periodic,) * len(shape), False)
             for c in range(channels)]
     np.testing.assert_allclose(s, np.stack(refs), rtol=1e-12, atol=1e-12)
-    choice = ua_select(p, tau, metric, periodic=periodic, channel_axis=True)
+    choice = ua_select(p, tau, metric, periodic=periodic, channel_axis=True, allow_one_cell=True)
     assert len(choice) == 1 + len(shape)
     assert choice == brute_choice(p, np.stack(refs))
 
@@ -159,7 +164,7 @@ def test_channel_axis_is_never_summed_over(seed, channels, shape, metric, tau, p
     seed=st.integers(0, 2**31 - 1),
     shape=st.sampled_from([(9,), (6, 7), (4, 5, 6), (40, 50)]),
     metric=st.sampled_from(["l2", "linf", "l1"]),
-    tau=st.sampled_from([1.0, 2.0, 3.5, 6.0]),
+    tau=st.sampled_from([1.5, 2.0, 3.5, 6.0]),
     sharpness=st.sampled_from([60.0, 300.0]),
 )
 def test_ua_becomes_greedy_as_temperature_goes_to_zero(seed, shape, metric, tau, sharpness):

@@ -68,7 +68,7 @@ def test_bad_settings_raise_value_error_naming_them(kwargs, message, function):
 def test_grids_of_the_wrong_rank_are_refused():
     with pytest.raises(ValueError, match="4 summed axes"):
         ua_select(np.ones((2, 2, 2, 2)), 1.0)
-    assert ua_select(np.ones((2, 2, 2, 2)), 1.0, channel_axis=True) == (0, 0, 0, 0)
+    assert ua_select(np.ones((2, 2, 2, 2)), 1.5, channel_axis=True) == (0, 0, 0, 0)
     with pytest.raises(ValueError, match="channel axis"):
         neighbourhood_sum(np.ones(5), 1.0, channel_axis=True)
     with pytest.raises(ValueError, match="method"):

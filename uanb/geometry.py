@@ -227,6 +227,34 @@ def within(d: np.ndarray | float, tau: float, closed: bool) -> np.ndarray | bool
     return d < tau * (1.0 - BOUNDARY_RTOL)
 
 
+class OneCellNeighbourhoodError(ValueError):
+    """A radius whose neighbourhood holds only the cell itself: UA selection would be greedy."""
+
+
+def check_not_one_cell(grid: Grid, tau: float, closed: bool, name: str = "tau", closable: bool = True) -> None:
+    """Refuse a radius τ whose neighbourhood {o : d(o) < τ} (d ≤ τ with ``closed``) is the cell
+    alone: the nearest other cell is one grid step s = min_k s_k away along an axis of more than
+    one cell (d = s under every metric), so the neighbourhood has another cell iff s is within τ
+    (:func:`within`). A one-cell neighbourhood makes the sum the cell's own probability and the
+    selection the argmax: greedy by construction, not UA (τ = 2 cm on PerAct's 2 cm voxels with
+    d < τ). ValueError (:class:`OneCellNeighbourhoodError`) naming τ, the grid step and
+    ``closed``; a grid of one cell is accepted (nothing else to reach). ``closable=False`` (Algorithm
+    2, always the open ball) leaves ``closed=True`` out of the accepted values."""
+    steps = [(s, k) for k, (n, s) in enumerate(zip(grid.shape, grid.spacing)) if n > 1]
+    if not steps:
+        return
+    step, axis = min(steps)
+    if within(step, tau, closed):
+        return
+    unit = grid.units[axis]
+    rule = "d <= tau" if closed else "d < tau"
+    other = "" if closed or not closable else f", or {name} = {step:g} with closed=True"
+    raise OneCellNeighbourhoodError(
+        f"{name} = {tau:g} {unit} makes a one-cell neighbourhood: the nearest other cell is one grid step, "
+        f"{step:g} {unit} (axis {axis}), away and with closed={closed} a cell counts when {rule}, so the "
+        f"selection would be the argmax (greedy). Accepted: {name} > {step:g} {unit}{other}")
+
+
 def check_metric(metric: str) -> None:
     """Raise ValueError unless ``metric`` is one of l2, linf, l1."""
     if metric not in METRICS:

@@ -22,9 +22,31 @@ import numpy as np
 from .._arrays import to_numpy
 from ..calibration import apply_temperature, divide_probabilities
 from ..calibration.neighbourhood import mass_within
-from ..geometry import Grid
+from ..geometry import Grid, check_not_one_cell
 from ..selection.multiview import MultiViewGrid
 from .methods import Method
+
+#: the committed arms that ran a one-cell neighbourhood, by :attr:`Method.id`: the PerAct-style
+#: study's exact_T1, exact_cal and authors_division (``figures/paper/05_preregistration.json``:
+#: τ = 2 cm with d < τ on 2 cm voxels, the argmax's own cell). The engine replays them as they
+#: were registered; every other one-cell method is refused (:func:`check_neighbourhood`)
+COMMITTED_ONE_CELL_ARMS: frozenset[str] = frozenset({"fcd459f36269", "f64909c17c1d", "248bb325a7e9"})
+
+
+def check_neighbourhood(method: Method, head: str, grid: Grid | MultiViewGrid) -> None:
+    """Refuse ``method`` on ``head`` when its neighbourhood on ``grid`` is the cell alone
+    (:func:`uanb.geometry.check_not_one_cell`; Algorithm 2 always uses the open ball): UA would be
+    greedy by construction. Gaussian kernels are checked by their selector; multi-view grids
+    (RVT-style translation) have no single step and are not checked here. The committed arms of
+    :data:`COMMITTED_ONE_CELL_ARMS` pass."""
+    if (method.selector not in ("ua", "sparse") or not method.applies_to(head) or not isinstance(grid, Grid)
+            or method.id in COMMITTED_ONE_CELL_ARMS):
+        return
+    try:
+        sparse = method.selector == "sparse"
+        check_not_one_cell(grid, float(method.tau), method.closed and not sparse, closable=not sparse)
+    except ValueError as err:
+        raise ValueError(f"method {method.name!r} on head {head!r}: {err}") from None
 
 
 @dataclass(frozen=True)
@@ -206,16 +228,19 @@ def select(method: Method, probs: np.ndarray, grid: Grid) -> tuple[int, ...]:
     """The method's selector on calibrated probabilities over ``grid``.
 
     Every selector gets the head's Grid, so τ and σ are read in its units (metres, pixels,
-    degrees) and converted to cells by the grid itself.
+    degrees) and converted to cells by the grid itself. A one-cell neighbourhood is refused
+    (ValueError), except for the committed arms of :data:`COMMITTED_ONE_CELL_ARMS`.
     """
     from .. import selection
 
     if method.padding == "zero":
         grid = dataclasses.replace(grid, periodic=(False,) * grid.ndim)
+    replay = method.id in COMMITTED_ONE_CELL_ARMS
     if method.selector == "ua":
-        idx = selection.ua_select(probs, method.tau, metric=method.metric, closed=method.closed, grid=grid)
+        idx = selection.ua_select(probs, method.tau, metric=method.metric, closed=method.closed, grid=grid,
+                                  allow_one_cell=replay)
     elif method.selector == "sparse":
-        idx = selection.ua_sparse_select(probs, method.tau, grid=grid, **method.sparse)
+        idx = selection.ua_sparse_select(probs, method.tau, grid=grid, allow_one_cell=replay, **method.sparse)
     elif method.selector == "gaussian" and method.sigma_unit == "cells":
         idx = selection.gaussian_select(probs, method.sigma, radius=method.radius, periodic=grid.periodic)
     elif method.selector == "gaussian":

@@ -227,6 +227,7 @@ def ua_select(
     *,
     channel_axis: bool = False,
     grid: Grid | None = None,
+    allow_one_cell: bool = False,
 ) -> tuple[int, ...]:
     """Algorithm 1, exact over the whole grid: argmax_a Σ_{a'} p̃(a') 1(d(a, a') < τ).
 
@@ -237,9 +238,12 @@ def ua_select(
     index tuple of the chosen action (channel index first with ``channel_axis=True``). Ties:
     highest p̃, then lowest flat index. When τ spans the whole grid along the axes it reaches (a warning says
     so), S is constant along them and the choice is made from their marginal sums in one pass.
+    A τ whose neighbourhood is one cell (no other cell within τ: S = p̃, the argmax) raises
+    ValueError naming τ, the grid step and ``closed``; ``allow_one_cell=True`` accepts it (only to
+    replay a committed arm that ran it: the result is :func:`greedy`'s).
     """
     p, layout, total, kernel, settings, covered = prepare(probs, tau, metric, spacing, periodic, closed,
-                                                          channel_axis, grid=grid)
+                                                          channel_axis, grid=grid, one_cell=allow_one_cell)
     if covered is not None:
         return index_tuple(_covered_winner(p, layout, covered, total), layout.shape)
     periodic_t = settings[4]

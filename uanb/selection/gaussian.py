@@ -16,10 +16,10 @@ axes): a larger σ (1e300, or metres read as cells) is refused with a ValueError
 largest σ accepted, instead of a kernel numpy cannot allocate; with ``radius`` given the
 kernel's size is the radius and any finite σ > 0 is accepted (a huge σ is a box). As σ → 0
 the kernel tends to the unit impulse, and a σ so small that every w(j ≠ 0) underflows *is*
-the impulse: the blur leaves p̃ unchanged and :func:`gaussian_select` returns the greedy
-action. RVT's setting, a 3×3 kernel with σ = 3 (nearly a box), is ``sigma=3, radius=1``. A
-Gaussian blur is a weighted version of Algorithm 1's neighbourhood sum; with a box kernel it
-is S / |box|.
+the impulse: the blur leaves p̃ unchanged, and :func:`gaussian_select` refuses it (a one-cell
+kernel would return the greedy action). RVT's setting, a 3×3 kernel with σ = 3 (nearly a
+box), is ``sigma=3, radius=1``. A Gaussian blur is a weighted version of Algorithm 1's
+neighbourhood sum; with a box kernel it is S / |box|.
 """
 
 from __future__ import annotations
@@ -86,6 +86,7 @@ def gaussian_blur(
     channel_axis: bool = False,
     spacing: float | Sequence[float] | None = None,
     grid: Grid | None = None,
+    allow_one_cell: bool = True,
 ) -> np.ndarray:
     """The blurred heatmap B (float64, same shape), per channel when ``channel_axis=True``.
 
@@ -94,6 +95,8 @@ def gaussian_blur(
     axes (not together with ``spacing`` / ``periodic``: TypeError). ``radius`` is in cells,
     scalar or per summed axis (default ⌈3σ_k⌉ in cells, at most the grid's number of cells:
     a larger σ raises ValueError); ``radius=0`` leaves an axis unblurred.
+    ``allow_one_cell=False`` (:func:`gaussian_select`) refuses a kernel that is the unit impulse on
+    every axis (radius 0, or every w(j ≠ 0) underflowing): the blur would leave p̃ unchanged.
     """
     p, layout, _ = check_probs(probs, channel_axis=channel_axis)
     nd = len(layout.summed)
@@ -109,6 +112,12 @@ def gaussian_blur(
         if any(int(r) != r or r < 0 for r in radii):
             raise ValueError(f"radius must be a non-negative integer (per axis), got {radius!r}")
         radii = tuple(int(r) for r in radii)
+    if not allow_one_cell and not any(r > 0 and gaussian_weights(s, r)[r + 1] > 0 for s, r in zip(sigmas, radii)):
+        raise ValueError(
+            f"sigma = {sigma!r} with radius {radii} (cells) makes a one-cell kernel: every weight off the centre "
+            f"is 0 on every axis (grid step {min(geometry.spacing):g} {geometry.units[0]}), so the blur leaves the "
+            f"probabilities unchanged and the selection would be the argmax (greedy). Accepted: a radius >= 1 and "
+            f"a sigma of at least about a tenth of a cell")
     out = p.astype(np.float64, copy=True)
     for k, (s, r, wrap) in enumerate(zip(sigmas, radii, geometry.periodic)):
         if r == 0:
@@ -127,13 +136,15 @@ def gaussian_select(
     channel_axis: bool = False,
     spacing: float | Sequence[float] | None = None,
     grid: Grid | None = None,
+    allow_one_cell: bool = False,
 ) -> tuple[int, ...]:
     """argmax of :func:`gaussian_blur` as an index tuple (ties: lowest flat index).
 
     σ in the units of ``spacing`` (default 1: cells) or of the head's ``grid``; ``radius`` in
     cells. With ``channel_axis=True`` the argmax runs over all channels (channel index first).
-    For heads selected independently (RVT's three Euler angles) call once per head.
+    For heads selected independently (RVT's three Euler angles) call once per head. A one-cell
+    kernel (:func:`gaussian_blur`) raises ValueError unless ``allow_one_cell=True``.
     """
     blurred = gaussian_blur(probs, sigma, radius, periodic, channel_axis=channel_axis,
-                            spacing=spacing, grid=grid)
+                            spacing=spacing, grid=grid, allow_one_cell=allow_one_cell)
     return index_tuple(int(np.argmax(blurred)), blurred.shape)

@@ -33,7 +33,7 @@ import numpy as np
 import scipy.fft as sfft
 
 from .._validate import check_bool, check_length, length_unit
-from ..geometry import Grid, Metric, check_metric, check_reach, warn_if_covering
+from ..geometry import Grid, Metric, check_metric, check_not_one_cell, check_reach, warn_if_covering
 from .kernel import Kernel, neighbourhood_kernel
 from .validation import Layout, check_probs, resolve_grid
 
@@ -261,6 +261,7 @@ def prepare(
     channel_axis: bool,
     build_kernel: bool = False,
     grid: Grid | None = None,
+    one_cell: bool = True,
 ):
     """Checked (array, layout, total, kernel, settings, covered) shared by the sums and selectors.
 
@@ -271,7 +272,8 @@ def prepare(
     ``covered`` is :meth:`uanb.geometry.Grid.covered_axes` (the summed axes τ spans entirely,
     with a :class:`~uanb.geometry.NeighbourhoodCoversGridWarning`), or None; when it is not
     None the kernel is not built (it would hold every offset of the grid) unless
-    ``build_kernel``, and ``kernel`` is None.
+    ``build_kernel``, and ``kernel`` is None. ``one_cell=False`` (the selectors) refuses a τ whose
+    neighbourhood is the cell alone (:func:`uanb.geometry.check_not_one_cell`).
     """
     p, layout, total = check_probs(probs, channel_axis=channel_axis)
     tau = check_length(tau, "tau", length_unit(grid, spacing))
@@ -279,6 +281,8 @@ def prepare(
     closed = check_bool(closed, "closed")
     grid = resolve_grid(layout.summed, grid, spacing, periodic)
     check_reach(tau, grid.spacing)
+    if not one_cell:
+        check_not_one_cell(grid, tau, closed)
     covered = warn_if_covering(grid, tau, metric, closed, stacklevel=4)
     settings = (layout.summed, tau, metric, grid.spacing, grid.periodic, closed)
     kernel = neighbourhood_kernel(*settings) if covered is None or build_kernel else None

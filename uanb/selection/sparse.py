@@ -44,7 +44,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .._validate import check_length, length_unit
-from ..geometry import Grid, within
+from ..geometry import Grid, check_not_one_cell, within
 from .validation import check_probs, index_tuple, resolve_grid
 
 
@@ -94,17 +94,22 @@ def sparse_search(
     *,
     spacing: float | Sequence[float] | None = None,
     grid: Grid | None = None,
+    allow_one_cell: bool = False,
 ) -> SparseSearch:
     """Run Algorithm 2 and return all its intermediate results (see the module docstring).
 
     τ is in the units of ``spacing`` (default 1: cells) or of ``grid`` (the head's Grid, of
     the shape of ``probs``, with no periodic axis: Algorithm 2 does not wrap), not both;
-    ``search_size`` D and ``search_step`` are in cells.
+    ``search_size`` D and ``search_step`` are in cells. A τ whose open ball holds no cell but the
+    centre (a candidate's score is one cell's p̃) raises ValueError naming τ and the grid step;
+    ``allow_one_cell=True`` accepts it (only to replay a committed arm that ran it).
     """
     p, layout, total = check_probs(probs, max_summed=None)
     tau = check_length(tau, "tau", length_unit(grid, spacing))
     geometry = resolve_grid(layout.shape, grid, spacing, None)
     _refuse_periodic(geometry)
+    if not allow_one_cell:
+        check_not_one_cell(geometry, tau, closed=False, closable=False)
     radius, scale = _radius_and_scale(geometry.cells(tau))
     if int(k) != k or k < 1:
         raise ValueError(f"k must be a positive integer, got {k!r}")
@@ -200,13 +205,15 @@ def ua_sparse_select(
     *,
     spacing: float | Sequence[float] | None = None,
     grid: Grid | None = None,
+    allow_one_cell: bool = False,
 ) -> tuple[int, ...]:
     """The action Algorithm 2 selects (paper settings: α = 1/|A|, k = 4000, D = 20, step 2).
 
     τ in the units of ``spacing`` (default 1: cells) or of the head's ``grid`` (no periodic
     axis); D and the step in cells (:func:`sparse_search`).
     """
-    return sparse_search(probs, tau, alpha, k, search_size, search_step, spacing=spacing, grid=grid).choice
+    return sparse_search(probs, tau, alpha, k, search_size, search_step, spacing=spacing, grid=grid,
+                         allow_one_cell=allow_one_cell).choice
 
 
 def sparse_miss_example(rng: np.random.Generator, shape: tuple[int, ...] = (100, 100, 100)) -> np.ndarray:

@@ -43,6 +43,7 @@ from ..calibration import (
     top_label_pairs,
 )
 from ..evaluate import EpisodeStore, Method, evaluate, greedy, summarize
+from ..evaluate.decoding import check_neighbourhood
 from ..geometry import Grid
 from ..selection.multiview import MultiViewGrid
 from ..threads import torch_threads
@@ -497,6 +498,9 @@ def sweep(family: StudyFamily, factory: Callable[[], Any], tasks: Sequence[str],
     if family.sweep_fixed_arms:
         methods += [replace(family.ua_method(v.name, v.fixed_tau), name=sweep_method(v.name, v.fixed_tau))
                     for v in family.variants if not v.swept]
+    for method in methods:  # before any episode: a one-cell τ would sweep greedy under another name
+        for head, grid in family.grids.items():
+            check_neighbourhood(method, head, grid)
     records = evaluate(factory, list(tasks), methods, list(seeds), store, temperatures=temperatures,
                        workers=workers, progress=progress, **family.engine_options)
     rows = summarize(records, bootstrap=False)
