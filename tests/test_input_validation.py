@@ -168,12 +168,14 @@ def test_gaussian_weights_refuse_a_sigma_that_is_not_positive_and_finite(sigma):
         gaussian_weights(sigma, 2)
 
 
-def test_gaussian_select_with_a_vanishing_sigma_is_greedy():
+def test_gaussian_select_with_a_vanishing_sigma_is_refused_as_one_cell_and_would_be_greedy():
     probs = np.random.default_rng(8).dirichlet(np.ones(100)).reshape(10, 10)
     assert gaussian_weights(1e-200, 2).tolist() == [0.0, 0.0, 1.0, 0.0, 0.0]
     blurred = gaussian_blur(probs, 1e-200)
     assert np.array_equal(blurred, probs)
-    assert gaussian_select(probs, 1e-200) == greedy(probs)
+    with pytest.raises(ValueError, match="one-cell kernel"):
+        gaussian_select(probs, 1e-200)
+    assert gaussian_select(probs, 1e-200, allow_one_cell=True) == greedy(probs)
 
 
 # ----------------------------------------------------------------------------- flags
@@ -262,7 +264,7 @@ def _fake_runs(monkeypatch) -> dict:
 def _main(tmp_path, specs, *sets):
     from uanb.repro import reproduce
 
-    argv = [a for s in sets for a in ("--set", s)]
+    argv = ["--jobs", "1", *(a for s in sets for a in ("--set", s))]  # run_notebook is patched in this process
     return reproduce.main(argv, manifest=tuple(specs), figures_root=tmp_path / "figures",
                           runs_root=tmp_path / "runs", log_progress=False)
 

@@ -239,13 +239,33 @@ def main(family: str, description: str, argv: list[str] | None = None) -> int:
                                  a.records_dir, a.preregistration, a.precision), args)
 
 
+def replay_bf16(path: str | os.PathLike[str], plan: dict[str, Any]) -> bool:
+    """Whether a committed study's replays run in bf16: as its pre-registration ``plan`` (of the
+    file ``path``) pins (:func:`uanb.studies.preregistration.plan_inference`); on a CPU without
+    native bf16 a warning says the replays will be slow and how to run them in fp32."""
+    import warnings
+
+    from ..heads.frozen import native_bf16
+    from .preregistration import plan_inference
+
+    bf16 = plan_inference(path, plan) == "bf16"
+    if bf16 and not native_bf16():
+        warnings.warn(f"{Path(path).name} registers bf16 inference and this CPU has no native bf16: the "
+                      "replayed pictures and cases will run 10-30 times slower than in fp32; pass "
+                      "precision=\"fp32\" (reproduce --set precision=fp32) to replay them in fp32 (the "
+                      "committed numbers are unchanged either way)", stacklevel=3)
+    return bf16
+
+
 def study_for(family: str, source: str, run_dir: str | os.PathLike[str] | None, records_dir: str | os.PathLike[str],
               weights: str | None = None, workers: int | None = None, precision: str = "trained"):
     """The study a keyframe notebook reads: ``live`` runs it in ``run_dir`` with the head in
     ``precision`` (:data:`uanb.heads.pretrained.PRECISIONS`); ``committed`` reads the committed files
     in ``records_dir`` (:class:`uanb.studies.committed.CommittedStudy`; what it computes live, the
-    pictures and step-by-step cases, runs the head in ``precision`` too, and ``"trained"`` is how
-    the records were made), reporting only at the prefixes the family's committed pre-registration names."""
+    pictures and step-by-step cases, runs the head in ``precision`` too, and ``"trained"`` there means
+    the precision the committed pre-registration pins, the one the records were made in: fp32 for
+    the RVT-style study although its weights were trained in bf16), reporting only at the prefixes
+    the family's committed pre-registration names."""
     from ..heads.pretrained import bf16_for
     from ..modes import SOURCES
     from .committed import CommittedStudy
@@ -257,7 +277,10 @@ def study_for(family: str, source: str, run_dir: str | os.PathLike[str] | None, 
         from .preregistration import read_registered
 
         path = Path(s.module.PREREGISTRATION)
-        prefixes = read_registered(path)["analysis"]["reporting_prefixes"] if path.is_file() else ()
+        registered = read_registered(path) if path.is_file() else None
+        prefixes = registered["analysis"]["reporting_prefixes"] if registered else ()
+        if registered and precision == "trained":
+            bf16 = replay_bf16(path, registered["plan"])
         return CommittedStudy(s.module.__dict__[family.upper()], records_dir, s.module.RECORDS_PREFIX,
                               prefixes=prefixes, weights=weights, bf16=bf16)
     raise ValueError(f"unknown study source {source!r}; sources: {', '.join(SOURCES)}")
