@@ -101,7 +101,7 @@ def cmd_test(args: argparse.Namespace) -> int:
     if args.slow:
         return _pytest(["-m", "slow", "tests"])
     if args.kernel_paths:
-        return _kernel_path_tier()
+        return _kernel_path_tier(args.workers)
     if args.packaging:
         return _pytest(["-m", "packaging", "tests/test_packaging.py"])
     if args.lint:
@@ -157,8 +157,11 @@ def _lint() -> int:
     return int(failed)
 
 
-def _kernel_path_tier() -> int:
-    """The notebooks and the key-number tests again under each alternative CPU kernel path."""
+def _kernel_path_tier(workers: int = 1) -> int:
+    """The notebooks and the key-number tests again under each alternative CPU kernel path, on
+    ``workers`` processes. Threads stay as each path sets them: the fast tier computes on one
+    thread per process, so the paths that leave torch its default count are the ones where a
+    reduction is split over threads."""
     import time
 
     from uanb.repro.kernel_paths import KERNEL_PATH_EXTRA_TESTS, KERNEL_PATH_TESTS, KERNEL_PATHS
@@ -166,7 +169,8 @@ def _kernel_path_tier() -> int:
     failed = []
     for name, env in KERNEL_PATHS.items():
         start = time.perf_counter()
-        code = _pytest(["-m", "not slow", *KERNEL_PATH_TESTS, *KERNEL_PATH_EXTRA_TESTS.get(name, ())],
+        code = _pytest(["-m", "not slow", *_parallel_arguments(workers), *KERNEL_PATH_TESTS,
+                        *KERNEL_PATH_EXTRA_TESTS.get(name, ())],
                        {**env, "UANB_KERNEL_PATH": name})
         print(f"uanb test: kernel path {name}: {'passed' if code == 0 else 'FAILED'} in "
               f"{time.perf_counter() - start:.0f} s", flush=True)
