@@ -172,10 +172,6 @@ def study_tasks(check: Mapping[str, Any], tasks: Sequence[str]) -> list[str]:
     return kept
 
 
-def _disjoint_below(after: Sequence[float] | None, before: Sequence[float] | None) -> bool:
-    return after is not None and before is not None and after[1] < before[0]
-
-
 def claims(paired: Sequence[Mapping[str, Any]], temperatures: Mapping[str, Mapping[str, float]],
            held_rows: Sequence[Mapping[str, Any]], claim5: Mapping[str, Any], tasks: Sequence[str],
            primary: str = "sparse_cal", uncalibrated: str = "sparse_T1", head: str = "translation",
@@ -189,6 +185,8 @@ def claims(paired: Sequence[Mapping[str, Any]], temperatures: Mapping[str, Mappi
     calibration needed) when T > 1 on most tasks and ``primary`` beats ``uncalibrated``; 4 when
     the held-out neighbourhood ECE of ``head`` falls on most tasks with disjoint intervals; 5 when
     Spearman's ρ of maximum entropy against gain has an interval above 0."""
+    from . import claims as rules
+
     by = {(r["method"], r["baseline"]): r for r in paired}
     needed = [(primary, "greedy"), (uncalibrated, "greedy"), (primary, uncalibrated)]
     missing = [f"{m} vs {b}" for m, b in needed if (m, b) not in by]
@@ -196,40 +194,23 @@ def claims(paired: Sequence[Mapping[str, Any]], temperatures: Mapping[str, Mappi
     if not tasks or missing:
         raise ValueError(f"the claims need tasks and every comparison and temperature; missing: {missing or 'tasks'}")
 
-    def test(method: str, base: str) -> tuple[str, str]:
+    def pair(method: str, base: str) -> rules.Paired:
         r = by[(method, base)]
-        shown = f"{method} − {base} = {r['diff']:+.3f} ± {r['diff_se']:.3f} (p = {r['p']:.3g}, {r['seeds']} seeds)"
-        if r["p"] <= alpha:
-            return ("better" if r["diff"] > 0 else "worse"), shown
-        return "no difference", shown
+        return rules.Paired(float(r["diff"]), float(r["diff_se"]), float(r["p"]), int(r["seeds"]))
 
-    out: dict[str, dict[str, str]] = {}
-    v1, e1 = test(primary, "greedy")
-    out["1"] = {"verdict": "holds" if v1 == "better" else "does not hold",
-                "evidence": f"over {len(tasks)} tasks {e1}"}
-    t = {task: float(temperatures[task][head]) for task in tasks}
-    hot = [k for k, v in t.items() if v > 1.0]
-    v_t1, e_t1 = test(uncalibrated, "greedy")
-    v_cal, e_cal = test(primary, uncalibrated)
-    over = len(hot) > len(t) / 2
-    out["2"] = {"verdict": "holds" if over and v_cal == "better" else "does not hold",
-                "evidence": f"T > 1 on {len(hot)} of {len(t)} tasks (T from {min(t.values()):.2f} to "
-                            f"{max(t.values()):.2f}; the paper's 2.6–6.9); {e_t1}; {e_cal}"}
+    family = "peract"  # the keyframe families share their rules and their origin
+    verdicts = [
+        rules.claim_1(family, pair(primary, "greedy"), primary, len(tasks), alpha),
+        rules.claim_2_overconfident(family, {t: temperatures[t][head] for t in tasks}, pair(uncalibrated, "greedy"),
+                                    pair(primary, uncalibrated), primary, uncalibrated, alpha),
+    ]
     held = {(r["task"], r["temperature"]): r for r in held_rows if r["head"] == head and r["task"] in tasks}
-    held = {k: v for k, v in held.items() if (k[0], "T=1") in held and (k[0], "fitted") in held}  # both T or neither
-    falls = [k for k in tasks if (k, "fitted") in held and _disjoint_below(
-        held[(k, "fitted")]["ece_neighbourhood_ci"], held[(k, "T=1")]["ece_neighbourhood_ci"])]
-    lower = [k for k in tasks if (k, "fitted") in held and
-             held[(k, "fitted")]["ece_neighbourhood"] < held[(k, "T=1")]["ece_neighbourhood"]]
-    out["4"] = {"verdict": "holds" if len(falls) > len(tasks) / 2 else "does not hold",
-                "evidence": f"held-out {head} neighbourhood ECE lower after scaling on {len(lower)} of {len(tasks)} "
-                            f"tasks, with disjoint 95 % intervals on {len(falls)}"}
+    both = [t for t in tasks if (t, "T=1") in held and (t, "fitted") in held]  # both T or neither
+    verdicts.append(rules.claim_4(
+        family, head, tasks,
+        {t: (held[(t, "T=1")]["ece_neighbourhood"], held[(t, "T=1")]["ece_neighbourhood_ci"]) for t in both},
+        {t: (held[(t, "fitted")]["ece_neighbourhood"], held[(t, "fitted")]["ece_neighbourhood_ci"]) for t in both}))
     rho = claim5.get("spearman")
-    if rho is None:
-        out["5"] = {"verdict": "not measured", "evidence": "fewer than three tasks"}
-    else:
-        above = rho["ci_low"] > 0
-        out["5"] = {"verdict": "holds" if above else "does not hold",
-                    "evidence": f"Spearman ρ = {rho['rho']:+.2f} [{rho['ci_low']:+.2f}, {rho['ci_high']:+.2f}] over "
-                                f"{len(claim5['rows'])} tasks"}
-    return out
+    interval = None if rho is None else (rho["ci_low"], rho["ci_high"])
+    verdicts.append(rules.claim_5(family, None if rho is None else rho["rho"], interval, len(claim5.get("rows", ()))))
+    return {v.claim: {"verdict": v.verdict, "evidence": v.evidence} for v in verdicts}
