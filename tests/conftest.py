@@ -81,3 +81,12 @@ def one_thread_and_tmp_demo_cache(tmp_path_factory: pytest.TempPathFactory):
         mp.setenv("UANB_DEMO_CACHE", str(tmp_path_factory.mktemp("demo-cache")))
         yield
     torch.set_num_threads(previous)
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Under pytest-xdist (``--dist loadgroup``) every test module without a group of its own runs
+    in one process, so a module-scoped fixture (a mini head trained once, a head loaded once) is
+    built once, not once per process; notebooks keep their study-cache groups."""
+    for item in items:
+        if item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(Path(str(item.fspath)).stem))
