@@ -79,3 +79,26 @@ def test_a_snapshot_row_fits_one_shared_temperature_per_task_and_measures_the_ga
 def test_a_snapshot_whose_median_t_is_not_finite_is_never_a_level():
     rows = _rows([1.4, float("nan"), 3.1])
     assert dial.choose_levels(rows) == {1: 1000, 2: 3000}
+
+
+@pytest.mark.usefixtures("one_thread_and_tmp_demo_cache")
+def test_a_cliport_snapshot_row_fits_the_pick_temperature_per_task_and_measures_the_gap():
+    from uanb.heads.pretrained import load_cliport
+    from uanb.train import demos as demo_io
+
+    task = "stack-block-pyramid-seq-seen-colors"
+    sets = {split: demo_io.load(demo_io.ensure_all([demo_io.DemoSet(task, split, 1)], progress=False))
+            for split in ("calibration", "validation", "train")}
+    row = dial.cliport_snapshot_row(3, load_cliport(), sets, [task])
+    assert row["step"] == 3 and set(row["temperatures"]) == {task}
+    assert row["median_T"] == row["temperatures"][task] > 0
+    assert row["calibration_nll_fitted"] <= row["calibration_nll_T1"] + 1e-6, "the fit did not lower its own NLL"
+    assert row["gap"] == pytest.approx(row["heldout_nll_T1"] - row["train_nll_T1"])
+    with pytest.raises(ValueError, match="no calibration demonstrations of 'packing-seen-objects-seq'"):
+        dial.cliport_snapshot_row(3, load_cliport(), sets, [task, "packing-seen-objects-seq"])
+
+
+def test_the_cliport_run_is_registered_and_runnable_from_the_command_line():
+    assert "cliport" in dial.RUNS and dial.registered("cliport")["family"] == "cliport"
+    with pytest.raises(SystemExit):  # argparse exits on an unknown run
+        dial.main(["--run", "nonsense"])

@@ -42,8 +42,12 @@ DESIGN_NAME = "09_design.json"
 TARGET_TEMPERATURES: tuple[float, ...] = (1.5, 3.0, 6.0)
 #: below this median T at the end of the cap, the notebook says the premise was not fully reached
 PREMISE_FLOOR = 2.5
-#: the keyframe runs this module trains (the CLIPort-style run is registered in the design too)
+#: the keyframe runs this module trains
 KEYFRAME_RUNS = ("peract", "peract-control")
+#: every run of the design: the keyframe runs and the CLIPort-style one
+RUNS = (*KEYFRAME_RUNS, "cliport")
+#: calibration demonstrations per task of the CLIPort-style snapshot fit (the study's 100)
+CLIPORT_CALIBRATION_DEMOS = 100
 
 
 def design_path() -> Path:
@@ -247,6 +251,67 @@ def keyframe_snapshot_row(step: int, head: torch.nn.Module, family: Any, config:
     return out
 
 
+def cliport_pick_logits(head: torch.nn.Module, data: Mapping[str, np.ndarray], rows: np.ndarray,
+                        batch: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """The pick head's float32 logits (rows, H·W) and flat target pixels of ``rows`` of the
+    CLIPort-style demonstration arrays ``data`` (no augmentation, fp32)."""
+    from ..train import cliport as cliport_train
+
+    logits, targets = [], []
+    head.eval()
+    with torch.no_grad():
+        for s in range(0, len(rows), batch):
+            b = cliport_train.make_batch(data, rows[s:s + batch], None)
+            z = head.pick_logits(b["x"], list(b["instruction"])).float()
+            n, h, w = z.shape
+            logits.append(z.reshape(n, -1).numpy())
+            targets.append(b["pick_rc"][:, 0] * w + b["pick_rc"][:, 1])
+    return np.concatenate(logits), np.concatenate(targets).astype(np.int64)
+
+
+def cliport_snapshot_row(step: int, head: torch.nn.Module, sets: Mapping[str, Mapping[str, np.ndarray]],
+                         tasks: Sequence[str]) -> dict[str, Any]:
+    """One snapshot row of the CLIPort-style run: per task the pick head's T fitted (NLL) on the
+    ``calibration`` demonstrations, and the pick NLL (nats per pick) on the calibration,
+    held-out (``validation``) and ``train`` demonstrations at T = 1 and fitted, averaged over the
+    tasks' rows; ``median_T`` over ``tasks`` is the dial's reading and ``gap`` = held-out − train
+    NLL at T = 1."""
+    from ..calibration.temperature import fit_temperature
+
+    temps, rows = {}, {"calibration_nll_T1": [], "calibration_nll_fitted": [], "heldout_nll_T1": [],
+                       "heldout_nll_fitted": [], "train_nll_T1": []}
+    weights: dict[str, list[int]] = {"calibration": [], "heldout": [], "train": []}
+    for task in tasks:
+        cal = np.flatnonzero(sets["calibration"]["task"] == task)
+        if not len(cal):
+            raise ValueError(f"no calibration demonstrations of {task!r} for the snapshot fit")
+        z, y = cliport_pick_logits(head, sets["calibration"], cal)
+        fitted = float(fit_temperature(z, y).temperature)
+        temps[task] = fitted
+        one = {"pick": z}
+        rows["calibration_nll_T1"].append(nll(one, {"pick": y}, 1.0))
+        rows["calibration_nll_fitted"].append(nll(one, {"pick": y}, fitted))
+        weights["calibration"].append(len(cal))
+        for name, key in (("heldout", "validation"), ("train", "train")):
+            part = np.flatnonzero(sets[key]["task"] == task)
+            if not len(part):
+                continue
+            z, y = cliport_pick_logits(head, sets[key], part)
+            rows[f"{name}_nll_T1"].append(nll({"pick": z}, {"pick": y}, 1.0))
+            if name == "heldout":
+                rows["heldout_nll_fitted"].append(nll({"pick": z}, {"pick": y}, fitted))
+            weights[name].append(len(part))
+    out: dict[str, Any] = {"step": int(step), "temperatures": temps,
+                           "median_T": float(np.median(list(temps.values())))}
+    for k, v in rows.items():
+        w = weights[k.split("_")[0]]
+        if not v:
+            raise ValueError(f"no {k.split('_')[0]} demonstrations for the snapshot fit")
+        out[k] = float(np.average(v, weights=w))
+    out["gap"] = out["heldout_nll_T1"] - out["train_nll_T1"]
+    return out
+
+
 # -- the level rule ---------------------------------------------------------------------------
 
 def choose_levels(rows: Sequence[Mapping[str, Any]], targets: Sequence[float] = TARGET_TEMPERATURES
@@ -376,6 +441,51 @@ def run_keyframe_continuation(run: str, workers: int = 2, threads: int = 1,
         f"{out.loop.cpu_seconds / 3600:.2f} CPU-hours")
 
 
+def run_cliport_continuation(workers: int = 2, threads: int = 1, stop_after_seconds: float | None = None,
+                             log: Any = print) -> None:
+    """Train (or resume) the registered CLIPort-style run (``runs/dial/cliport``), fitting the
+    pick head's T on the first :data:`CLIPORT_CALIBRATION_DEMOS` calibration demonstrations of
+    each training task as each snapshot is written, recording the row and exporting the current
+    level candidates, as the keyframe runs do."""
+    from ..train import cliport as cliport_train
+    from ..train import demos as demo_io
+    from ..train.cliport import TrainConfig
+
+    entry = registered("cliport")
+    config = TrainConfig.from_dict(entry["config"])
+    cal_paths = demo_io.ensure_all([demo_io.DemoSet(t, "calibration", CLIPORT_CALIBRATION_DEMOS)
+                                    for t in config.tasks], workers=workers, progress=True)
+    train_data, train_records = cliport_train.load_demos(config, "train", workers=workers)
+    val_data, _ = cliport_train.load_demos(config, "validation", workers=workers)
+    sets = {"calibration": demo_io.load(cal_paths), "validation": val_data, "train": train_data}
+    rows_path = snapshot_rows_path("cliport")
+
+    def on_snapshot(step: int, path: Path) -> None:
+        if any(r["step"] == step for r in read_rows(rows_path)):
+            return
+        head = cliport_train.head_for(config)
+        head.load_state_dict(torch.load(path, map_location="cpu", weights_only=True))
+        started = time.process_time()
+        row = cliport_snapshot_row(step, head, sets, config.tasks)
+        row["fit_cpu_seconds"] = time.process_time() - started
+        _append_row(rows_path, row)
+        log(f"snapshot {step}: median pick T {row['median_T']:.3f}, held-out NLL {row['heldout_nll_T1']:.3f} "
+            f"(fitted {row['heldout_nll_fitted']:.3f}), gap {row['gap']:.3f}")
+        chosen = choose_levels(read_rows(rows_path))
+        for s in chosen.values():
+            snap = path.parent / f"step-{s:06d}.pt"
+            if snap.is_file() and not (candidates_dir() / f"cliport-step-{s:06d}.json").is_file():
+                export_candidate("cliport", s, snap, config.parent, config,
+                                 next(r for r in read_rows(rows_path) if r["step"] == s), train_records)
+        keep_candidates("cliport", chosen)
+
+    with torch_threads(int(threads)):
+        out = cliport_train.train(config, repo_root() / "runs" / "dial" / "cliport", workers=workers, log=log,
+                                  stop_after_seconds=stop_after_seconds, on_snapshot=on_snapshot)
+    log(f"cliport: {out.stop_reason} at {out.curve[-1]['step'] if out.curve else 0} steps, "
+        f"{out.cpu_seconds / 3600:.2f} CPU-hours")
+
+
 def _parent_name(parent: str) -> tuple[str, Path | None]:
     from ..heads.pretrained import split_weights_name
 
@@ -385,7 +495,7 @@ def _parent_name(parent: str) -> tuple[str, Path | None]:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m uanb.studies.premise_dial", description=__doc__.split("\n")[0])
     parser.add_argument("--write-design", action="store_true", help="write figures/paper/09_design.json once")
-    parser.add_argument("--run", choices=KEYFRAME_RUNS, help="train (or resume) a registered keyframe run")
+    parser.add_argument("--run", choices=RUNS, help="train (or resume) a registered run")
     parser.add_argument("--workers", type=int, default=2, help="processes generating demonstrations (>= 1)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads while training (>= 1)")
     parser.add_argument("--max-hours", type=float, default=None, help="stop (resumably) after this many hours")
@@ -396,9 +506,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.write_design:
             print(write_design())
-        if args.run:
-            run_keyframe_continuation(args.run, args.workers, args.threads,
-                                      None if args.max_hours is None else args.max_hours * 3600)
+        stop = None if args.max_hours is None else args.max_hours * 3600
+        if args.run == "cliport":
+            run_cliport_continuation(args.workers, args.threads, stop)
+        elif args.run:
+            run_keyframe_continuation(args.run, args.workers, args.threads, stop)
     except (ValueError, FileNotFoundError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
