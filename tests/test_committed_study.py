@@ -4,6 +4,7 @@ the τ choice is recomputed from the records, and the test stage stops at a pre-
 from __future__ import annotations
 
 import json
+import warnings
 
 import numpy as np
 import pytest
@@ -131,8 +132,10 @@ def test_the_committed_heldout_table_is_regenerated_from_the_committed_pairs():
 @pytest.mark.parametrize("family", ["cliport", "peract", "rvt"])
 def test_a_committed_study_runs_its_live_pictures_in_the_precision_asked_for(family):
     """What a committed study computes live (step-by-step cases, views) runs the head in the
-    ``precision`` the notebook names; ``"trained"`` leaves it to the weights, as the records were
-    made. The policy itself is not built: its factory carries the choice."""
+    ``precision`` the notebook names; ``"trained"`` leaves it to the weights for the CLIPort-style
+    study and, for the keyframe studies, takes the precision their pre-registration pins (bf16
+    for PerAct-style, fp32 for RVT-style, whose records ran in fp32). The policy itself is not
+    built: its factory carries the choice."""
     from uanb.artifacts import repo_root
     from uanb.studies import keyframe_run
 
@@ -142,7 +145,10 @@ def test_a_committed_study_runs_its_live_pictures_in_the_precision_asked_for(fam
     else:
         make = lambda precision: keyframe_run.study_for(family, "committed", None, paper,  # noqa: E731
                                                         precision=precision)
-    assert [make(p).bf16 for p in ("fp32", "bf16", "trained")] == [False, True, "trained"]
+    registered = {"cliport": "trained", "peract": True, "rvt": False}[family]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # bf16 without native kernels: the replay warns it is slow
+        assert [make(p).bf16 for p in ("fp32", "bf16", "trained")] == [False, True, registered]
     with pytest.raises(ValueError, match="unknown precision"):
         make("fp16")
 

@@ -188,7 +188,7 @@ def restore_run_state(study: Study, dest: str | os.PathLike[str], prefix: str, s
     if body["settings"] != wanted or body["tasks"] != list(tasks):
         raise ValueError(f"the committed study in {dest} ran {body['tasks']} with {body['settings']}, this run "
                          f"{list(tasks)} with {wanted}: nothing is restored from it")
-    registered = _registered_precision(study) if p["test"].is_file() else None
+    registered = _registered_precision(study, checkpoint) if p["test"].is_file() else None
     if registered is not None and registered != str(getattr(study.policy, "inference", "")):
         raise ValueError(f"the committed test records in {dest} were made with the head in {registered} (as "
                          f"{Path(study.family.preregistration).name} registers), this run's head runs in "
@@ -217,14 +217,20 @@ def restore_run_state(study: Study, dest: str | os.PathLike[str], prefix: str, s
     return restored
 
 
-def _registered_precision(study: Study) -> str | None:
-    """The inference precision the family's committed pre-registration pins (None: none yet)."""
+def _registered_precision(study: Study, checkpoint: str) -> str | None:
+    """The inference precision the family's committed pre-registration pins for the head of
+    ``checkpoint`` (None: no pre-registration yet, or one about another head, such as a quick
+    run's mini head on development seeds)."""
     from .preregistration import plan_inference, read_registered
 
     path = study.family.preregistration
     if path is None or not Path(path).is_file():
         return None
-    return plan_inference(path, read_registered(path)["plan"])
+    plan = read_registered(path)["plan"]
+    registered_head = str(plan.get("checkpoint_sha256", ""))
+    if registered_head and not (registered_head.startswith(checkpoint) or checkpoint.startswith(registered_head)):
+        return None
+    return plan_inference(path, plan)
 
 
 def unique_episodes(records: list[dict[str, Any]], what: str) -> list[dict[str, Any]]:
