@@ -378,3 +378,14 @@ def test_jobs_below_one_are_refused(tmp_path: Path, capsys: pytest.CaptureFixtur
         reproduce.main(["--jobs", "0"], manifest=(_spec(tmp_path / "a.ipynb"),), figures_root=tmp_path / "f",
                        runs_root=tmp_path / "r")
     assert "--jobs must be a whole number >= 1, got 0" in capsys.readouterr().err
+
+
+def test_every_failure_of_a_parallel_run_is_reported(make_notebook, kernel_can_import_uanb, tmp_path: Path,
+                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    specs = tuple(NotebookSpec(name=f"{p}_tiny", parameters={"quick": {}}, figures=(f"{p}_fig.png",),
+                               path=make_notebook(f"{p}_tiny", PARAMETERS, [f"raise ValueError('broken {p}')"]))
+                  for p in ("00", "01"))
+    code = reproduce.main(["--jobs", "2"], manifest=specs, figures_root=tmp_path / "figures",
+                          runs_root=tmp_path / "runs", log_progress=False)
+    err = capsys.readouterr().err
+    assert code == 1 and "broken 00" in err and "broken 01" in err

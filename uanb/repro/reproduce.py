@@ -669,12 +669,16 @@ def _run_groups(groups: Sequence[Sequence[NotebookSpec]], jobs: int, mode: str, 
     import multiprocessing
 
     with concurrent.futures.ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-        pending = [pool.submit(_run_group, g, mode, staging_root, runs_dir, overrides, False, ONE_THREAD)
-                   for g in groups]
+        pending = {pool.submit(_run_group, g, mode, staging_root, runs_dir, overrides, False, ONE_THREAD):
+                   [s.name for s in g] for g in groups}
         for future in concurrent.futures.as_completed(pending):
             if future.cancelled():
                 continue
-            outcome = future.result()
+            try:
+                outcome = future.result()
+            except Exception as exc:  # the process itself failed (killed, out of memory): say which notebooks
+                outcome = ([], ReproductionError(f"notebook(s) {', '.join(pending[future])} ({mode}) could not run "
+                                                 f"in their process: {type(exc).__name__}: {exc}"))
             yield outcome
             if outcome[1] is not None:
                 for other in pending:
@@ -747,8 +751,8 @@ def main(argv: Sequence[str] | None = None, *, manifest: Sequence[NotebookSpec] 
             run.output_dir, run.files = figures_dir, tuple(moved)
             runs.append(run)
             print(f"    {run.name} done in {run.seconds:.1f} s, {len(moved)} files", flush=True)
-        if error is not None and failure is None:
-            failure = error
+        if error is not None:  # every failure is shown; the first decides nothing more than the others
+            failure = failure or error
             print(f"\nFAILED: {error}", file=sys.stderr)
     if failure is not None:
         print(f"{_display(figures_dir)} keeps its previous files for the notebooks that failed or did not run; "
