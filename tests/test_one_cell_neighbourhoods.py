@@ -78,7 +78,28 @@ def test_the_engine_refuses_a_new_one_cell_method_and_replays_only_the_committed
             check_not_one_cell(VOXELS, float(method.tau), method.closed) if method.tau else None
         except OneCellNeighbourhoodError:
             one_cell.add(method.id)
-    assert one_cell == COMMITTED_ONE_CELL_ARMS  # exact_T1, exact_cal, authors_division: nothing else
+    assert len(one_cell) == 3 and one_cell <= COMMITTED_ONE_CELL_ARMS  # exact_T1, exact_cal, authors_division
+    # and the committed sweeps' methods at 2 cm (05 and 06 swept τ ∈ {2, …, 6} cm): nothing else
+    from dataclasses import replace
+
+    from uanb.selection.multiview import MultiViewGrid
+    from uanb.studies import peract, rvt
+    from uanb.studies.pipeline import sweep_method
+
+    swept = set()
+    for family, prefix in ((peract.PERACT, "05"), (rvt.RVT, "06")):
+        grid_cm = json.loads((REPO / "figures" / "paper" / f"{prefix}_study.json").read_text())["settings"]["taus_cm"]
+        for v in family.swept_variants:
+            for tau in grid_cm:
+                method = replace(family.ua_method(v.name, tau), name=sweep_method(v.name, tau))
+                grid = family.grids["translation"]
+                grid = grid.candidates if isinstance(grid, MultiViewGrid) else grid
+                if method.selector in ("ua", "sparse"):
+                    try:
+                        check_not_one_cell(grid, float(method.tau), method.closed and method.selector == "ua")
+                    except OneCellNeighbourhoodError:
+                        swept.add(method.id)
+    assert one_cell | swept == COMMITTED_ONE_CELL_ARMS
     for method in committed:
         if method.id in COMMITTED_ONE_CELL_ARMS and method.selector == "ua":
             check_neighbourhood(method, "translation", VOXELS)
@@ -86,12 +107,21 @@ def test_the_engine_refuses_a_new_one_cell_method_and_replays_only_the_committed
 
 
 def test_the_sweep_refuses_a_one_cell_tau_before_any_episode(tmp_path: Path):
+    """A new study's sweep (a variant the committed studies never ran) refuses τ = 2 cm on the
+    voxels and on the RVT-style candidate points; the committed sweeps' own methods replay."""
+    from dataclasses import replace
+
     from uanb.studies import pipeline
     from uanb.studies.peract import PERACT
+    from uanb.studies.pipeline import Variant
+    from uanb.studies.rvt import RVT
 
     def no_policy():
         raise AssertionError("the sweep started an episode")
 
-    with pytest.raises(ValueError, match="sparse_T1@2.*one-cell neighbourhood"):
-        pipeline.sweep(PERACT, no_policy, ["reach_target"], [11500], {}, tmp_path / "store", taus=[2.0, 3.0],
-                       workers=1, progress=False)
+    for family in (PERACT, RVT):
+        new = replace(family, variants=(Variant("exact_new", True, ("translation",)),), primary_variant="exact_new",
+                      ua_method=lambda v, tau, name=None, f=family: replace(f.ua_method("exact_cal", tau), name=v))
+        with pytest.raises(ValueError, match="exact_new@2.*one-cell neighbourhood"):
+            pipeline.sweep(new, no_policy, ["reach_target"], [11500], {}, tmp_path / family.name, taus=[2.0, 3.0],
+                           workers=1, progress=False)

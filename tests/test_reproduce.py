@@ -371,6 +371,11 @@ def test_notebooks_sharing_a_study_cache_run_in_one_group_in_manifest_order() ->
     assert sorted(n for g in groups for n in g) == sorted(s.name for s in reproduce.MANIFEST)
     assert all(len(g) == 1 for g in groups if "04_cliport" not in g)
     assert reproduce.default_jobs(1) == 1 and reproduce.default_jobs(2) == 2 and reproduce.default_jobs(64) == 2
+    # one study folder for all (``--set run_dir=…``): the notebooks that declare it run in one group
+    shared = {s.name: {"run_dir": "../runs/elsewhere"}
+              for s in reproduce.MANIFEST if "run_dir" in s.parameters["quick"]}
+    together = [[s.name for s in g] for g in reproduce.cache_groups(reproduce.MANIFEST, "quick", shared)]
+    assert ["04_cliport", "05_peract", "06_rvt", "07_distractors"] in together
 
 
 def test_jobs_below_one_are_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

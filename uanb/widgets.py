@@ -134,7 +134,9 @@ def ua_explorer(logits: Any, tau: float = 3.0, temperature: float = 1.0, metric:
     from IPython.display import display
 
     out = widgets.Output()
-    tau_slider = widgets.FloatSlider(value=tau, min=0.5, max=15.0, step=0.25, description="τ",
+    # from 1.25 cells: at τ ≤ 1 (open ball) the neighbourhood is the cell alone, which ua_select
+    # refuses (UA would be the argmax; notebook 02's τ curve shows that limit)
+    tau_slider = widgets.FloatSlider(value=max(float(tau), 1.25), min=1.25, max=15.0, step=0.25, description="τ",
                                      continuous_update=False)
     t_slider = widgets.FloatLogSlider(value=temperature, base=10, min=-2, max=2, step=0.02, description="T",
                                       continuous_update=False)

@@ -26,21 +26,28 @@ from ..geometry import Grid, check_not_one_cell
 from ..selection.multiview import MultiViewGrid
 from .methods import Method
 
-#: the committed arms that ran a one-cell neighbourhood, by :attr:`Method.id`: the PerAct-style
-#: study's exact_T1, exact_cal and authors_division (``figures/paper/05_preregistration.json``:
-#: τ = 2 cm with d < τ on 2 cm voxels, the argmax's own cell). The engine replays them as they
-#: were registered; every other one-cell method is refused (:func:`check_neighbourhood`)
-COMMITTED_ONE_CELL_ARMS: frozenset[str] = frozenset({"fcd459f36269", "f64909c17c1d", "248bb325a7e9"})
+#: the committed methods that ran a one-cell neighbourhood (τ = 2 cm with d < τ on 2 cm voxels or
+#: 2 cm candidate points: the argmax's own cell), by :attr:`Method.id`: the PerAct-style test arms
+#: exact_T1, exact_cal and authors_division (``figures/paper/05_preregistration.json``) and the
+#: τ = 2 cm methods of the committed PerAct- and RVT-style sweeps (``sparse_T1@2``,
+#: ``sparse_cal@2``, ``exact_T1@2``, ``exact_cal@2``, ``authors_division@2``; RVT's ``exact_cal@2``
+#: has the same description as PerAct's). The engine replays them as they ran, so a committed
+#: study reruns as it was; every other one-cell method is refused (:func:`check_neighbourhood`)
+COMMITTED_ONE_CELL_ARMS: frozenset[str] = frozenset({
+    "fcd459f36269", "f64909c17c1d", "248bb325a7e9",  # the PerAct-style test arms
+    "92f0da128edc", "9d1890eccf28", "0f5314583795", "36340f207784", "7c4533cd35f6",  # the sweeps at 2 cm
+})
 
 
 def check_neighbourhood(method: Method, head: str, grid: Grid | MultiViewGrid) -> None:
     """Refuse ``method`` on ``head`` when its neighbourhood on ``grid`` is the cell alone
     (:func:`uanb.geometry.check_not_one_cell`; Algorithm 2 always uses the open ball): UA would be
-    greedy by construction. Gaussian kernels are checked by their selector; multi-view grids
-    (RVT-style translation) have no single step and are not checked here. The committed arms of
-    :data:`COMMITTED_ONE_CELL_ARMS` pass."""
-    if (method.selector not in ("ua", "sparse") or not method.applies_to(head) or not isinstance(grid, Grid)
-            or method.id in COMMITTED_ONE_CELL_ARMS):
+    greedy by construction. Gaussian kernels are checked by their selector; on a multi-view grid
+    (RVT-style translation) Algorithm 1 runs over the candidate points, whose grid is checked.
+    The committed methods of :data:`COMMITTED_ONE_CELL_ARMS` pass."""
+    if isinstance(grid, MultiViewGrid):
+        grid = grid.candidates
+    if method.selector not in ("ua", "sparse") or not method.applies_to(head) or method.id in COMMITTED_ONE_CELL_ARMS:
         return
     try:
         sparse = method.selector == "sparse"
@@ -194,7 +201,8 @@ class Decoder:
                 elif m.selector == "ua":
                     from ..selection import ua_select
 
-                    chosen = ua_select(scores, m.tau, metric=m.metric, closed=m.closed, grid=grid.candidates)
+                    chosen = ua_select(scores, m.tau, metric=m.metric, closed=m.closed, grid=grid.candidates,
+                                       allow_one_cell=m.id in COMMITTED_ONE_CELL_ARMS)
                 else:
                     raise ValueError(f"method {m.name!r}: the {m.selector!r} selector has no multi-view form "
                                      f"(head {head!r}); use greedy, ua or gaussian")

@@ -611,21 +611,22 @@ def default_jobs(cpus: int | None = None) -> int:
     return max(1, min(2, cpus if cpus is not None else (os.cpu_count() or 1)))
 
 
-def cache_group(spec: NotebookSpec) -> str:
-    """The name shared by notebooks whose quick runs share a study cache folder (04 and 07 share
-    the CLIPort-style study's ``run_dir``): they run in one process, one after the other, so the
-    second reads the first one's caches and no two kernels write one cache; otherwise the
-    notebook's own name."""
-    study = spec.parameters.get("quick", {}).get("run_dir")
+def cache_group(spec: NotebookSpec, mode: str = "quick", overrides: Mapping[str, Any] | None = None) -> str:
+    """The name shared by notebooks whose runs in ``mode`` (with ``overrides``, e.g. ``--set
+    run_dir=…``) share a study cache folder (04 and 07 share the CLIPort-style study's
+    ``run_dir``): they run in one process, one after the other, so the second reads the first
+    one's caches and no two kernels write one cache; otherwise the notebook's own name."""
+    study = {**spec.parameters.get(mode, {}), **dict(overrides or {})}.get("run_dir")
     return f"study:{Path(study).name}" if study else spec.name
 
 
-def cache_groups(specs: Sequence[NotebookSpec]) -> list[list[NotebookSpec]]:
-    """``specs`` split by :func:`cache_group`, each group in manifest order, groups in the order
-    of their first notebook."""
+def cache_groups(specs: Sequence[NotebookSpec], mode: str = "quick",
+                 overrides: Mapping[str, Mapping[str, Any]] | None = None) -> list[list[NotebookSpec]]:
+    """``specs`` split by :func:`cache_group` (``overrides``: per notebook), each group in manifest
+    order, groups in the order of their first notebook."""
     groups: dict[str, list[NotebookSpec]] = {}
     for spec in specs:
-        groups.setdefault(cache_group(spec), []).append(spec)
+        groups.setdefault(cache_group(spec, mode, (overrides or {}).get(spec.name)), []).append(spec)
     return list(groups.values())
 
 
@@ -649,6 +650,11 @@ def _run_group(group: Sequence[NotebookSpec], mode: str, staging_root: Path, run
                                      log_progress=log_progress, overrides=overrides[spec.name]))
         except ReproductionError as exc:
             return done, exc
+        except Exception as exc:  # anything else (a full disk, a vanished file) is this notebook's failure too
+            import traceback
+
+            return done, ReproductionError(f"notebook {spec.name} ({mode}) could not be run: {type(exc).__name__}: "
+                                           f"{exc}\n{traceback.format_exc()}")
     return done, None
 
 
@@ -668,21 +674,33 @@ def _run_groups(groups: Sequence[Sequence[NotebookSpec]], jobs: int, mode: str, 
     import concurrent.futures
     import multiprocessing
 
-    with concurrent.futures.ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-        pending = {pool.submit(_run_group, g, mode, staging_root, runs_dir, overrides, False, ONE_THREAD):
-                   [s.name for s in g] for g in groups}
-        for future in concurrent.futures.as_completed(pending):
-            if future.cancelled():
-                continue
-            try:
-                outcome = future.result()
-            except Exception as exc:  # the process itself failed (killed, out of memory): say which notebooks
-                outcome = ([], ReproductionError(f"notebook(s) {', '.join(pending[future])} ({mode}) could not run "
-                                                 f"in their process: {type(exc).__name__}: {exc}"))
-            yield outcome
-            if outcome[1] is not None:
-                for other in pending:
-                    other.cancel()
+    queue = list(groups)
+    pool = concurrent.futures.ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"))
+    running: dict[concurrent.futures.Future, list[str]] = {}
+    try:
+        def submit_next() -> None:  # at most ``jobs`` groups are ever handed to the pool
+            group = queue.pop(0)
+            future = pool.submit(_run_group, group, mode, staging_root, runs_dir, overrides, False, ONE_THREAD)
+            running[future] = [s.name for s in group]
+
+        while queue and len(running) < jobs:
+            submit_next()
+        while running:
+            done, _ = concurrent.futures.wait(running, return_when=concurrent.futures.FIRST_COMPLETED)
+            for future in done:
+                names = running.pop(future)
+                try:
+                    outcome = future.result()
+                except Exception as exc:  # the process itself failed (killed, out of memory): say which notebooks
+                    outcome = ([], ReproductionError(f"notebook(s) {', '.join(names)} ({mode}) could not run in "
+                                                     f"their process: {type(exc).__name__}: {exc}"))
+                if outcome[1] is not None:
+                    queue.clear()  # no further group starts; the running ones finish
+                yield outcome
+            while queue and len(running) < jobs:
+                submit_next()
+    finally:  # also when the caller stops early or publishing failed: nothing queued is left to start
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _print_summary(runs: list[NotebookRun]) -> None:
@@ -738,7 +756,7 @@ def main(argv: Sequence[str] | None = None, *, manifest: Sequence[NotebookSpec] 
             print(f"[{spec.name}] ({args.mode}) SKIPPED: {why}", flush=True)
             continue
         runnable.append(spec)
-    groups = cache_groups(runnable)
+    groups = cache_groups(runnable, args.mode, overrides)
     jobs = min(args.jobs, len(groups)) if groups else 1
     if jobs > 1:
         print(f"running {len(runnable)} notebooks in {jobs} processes (one thread each); notebooks that share "

@@ -112,7 +112,9 @@ def gaussian_blur(
         if any(int(r) != r or r < 0 for r in radii):
             raise ValueError(f"radius must be a non-negative integer (per axis), got {radius!r}")
         radii = tuple(int(r) for r in radii)
-    if not allow_one_cell and not any(r > 0 and gaussian_weights(s, r)[r + 1] > 0 for s, r in zip(sigmas, radii)):
+    reaching = [r > 0 and n > 1 and gaussian_weights(s, r)[r + 1] > 0
+                for s, r, n in zip(sigmas, radii, geometry.shape)]  # an axis of one cell reaches nothing
+    if not allow_one_cell and geometry.size > 1 and not any(reaching):
         raise ValueError(
             f"sigma = {sigma!r} with radius {radii} (cells) makes a one-cell kernel: every weight off the centre "
             f"is 0 on every axis (grid step {min(geometry.spacing):g} {geometry.units[0]}), so the blur leaves the "

@@ -67,6 +67,8 @@ class Paired:
     se: float
     p: float
     seeds: int
+    #: decimals shown (None: 3, or 4 where the SE is below 0.001 but not 0)
+    digits: int | None = None
 
     def compare(self, alpha: float = ALPHA) -> str:
         """"better" (Δ > 0, p ≤ α), "worse" (Δ < 0, p ≤ α) or "no difference"."""
@@ -77,8 +79,8 @@ class Paired:
         return "no difference"
 
     def shown(self, what: str) -> str:
-        """``what = Δ ± SE (p, seeds)``, to 3 decimals, or 4 where the SE is below 0.001 but not 0."""
-        d = 4 if 0 < self.se < 0.001 else 3
+        """``what = Δ ± SE (p, seeds)``, to :attr:`digits` decimals."""
+        d = self.digits if self.digits is not None else (4 if 0 < self.se < 0.001 else 3)
         return f"{what} = {self.diff:+.{d}f} ± {self.se:.{d}f} (p = {self.p:.3g}, {self.seeds} seeds)"
 
 

@@ -196,7 +196,8 @@ def claims(paired: Sequence[Mapping[str, Any]], temperatures: Mapping[str, Mappi
 
     def pair(method: str, base: str) -> rules.Paired:
         r = by[(method, base)]
-        return rules.Paired(float(r["diff"]), float(r["diff_se"]), float(r["p"]), int(r["seeds"]))
+        # three decimals, as this function printed before its rules moved to uanb.studies.claims
+        return rules.Paired(float(r["diff"]), float(r["diff_se"]), float(r["p"]), r["seeds"], digits=3)
 
     family = "peract"  # the keyframe families share their rules and their origin
     verdicts = [
