@@ -90,9 +90,11 @@ def _parallel_arguments(workers: int) -> list[str]:
 
 def _single_thread_env(workers: int) -> dict[str, str]:
     """With several test processes, each (and every kernel it starts) computes on one thread, so
-    that the processes share the cores instead of contending for them."""
-    return {} if workers == 1 else {name: "1" for name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS",
-                                                           "OPENBLAS_NUM_THREADS")}
+    that the processes share the cores instead of contending for them (the variables parallel
+    reproductions set, :data:`uanb.repro.reproduce.ONE_THREAD`)."""
+    from uanb.repro.reproduce import ONE_THREAD
+
+    return {} if workers == 1 else dict(ONE_THREAD)
 
 
 def cmd_test(args: argparse.Namespace) -> int:
