@@ -12,10 +12,23 @@ import tomllib
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _layers() -> list[str]:
+def _layers(container: str = "uanb") -> list[str]:
     config = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
-    (contract,) = (c for c in config["tool"]["importlinter"]["contracts"] if c["type"] == "layers")
+    (contract,) = (c for c in config["tool"]["importlinter"]["contracts"]
+                   if c["type"] == "layers" and c["containers"] == [container])
     return [name.strip() for layer in contract["layers"] for name in layer.split("|")]
+
+
+def _modules_and_packages(folder: Path) -> set[str]:
+    return {p.stem for p in folder.glob("*.py") if p.stem != "__init__"} | \
+        {p.parent.name for p in folder.glob("*/__init__.py")}
+
+
+def test_every_module_of_the_studies_has_a_layer() -> None:
+    placed = _layers("uanb.studies")
+    found = _modules_and_packages(ROOT / "uanb" / "studies")
+    assert len(placed) == len(set(placed)) and sorted(found ^ set(placed)) == []
+    assert {"cliport", "keyframe", "pipeline"} <= found  # a sub-package per family beside the pipeline
 
 
 def test_every_top_level_module_has_a_layer() -> None:

@@ -145,7 +145,12 @@ def test_every_committed_records_file_names_the_commits_that_made_it():
     body = json.loads((PAPER / "records_provenance.json").read_text())
     assert sorted(body["files"]) == [p.name for p in RECORD_FILES]
     for name, entry in body["files"].items():
-        assert entry["code_commit"] is None  # version-1 records dropped it: it cannot be recovered
+        records = read_compact(PAPER / name)
+        if {r["record_version"] for r in records} == {1}:
+            assert entry["code_commit"] is None  # version-1 records dropped it: it cannot be recovered
+        else:  # version-2 records keep theirs: the file names each commit its episodes were made under
+            commits = sorted({r["code_commit"] for r in records})
+            assert entry["code_commit"] == commits and not any(c.endswith("-dirty") for c in commits), name
         assert len(entry["first_chunk_commit"]) == 40 and len(entry["last_chunk_commit"]) == 40
         assert ("preregistration_commit" in entry) == ("_test." in name)
 

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from uanb.heads import frozen
-from uanb.studies import keyframe_run
+from uanb.studies.keyframe import run as keyframe_run
 
 PAPER = Path(__file__).resolve().parents[1] / "figures" / "paper"
 

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from test_studies_cliport import _record, _stub_study, _synthetic_collect
 
+from uanb.artifacts import to_jsonable
 from uanb.sim import splits
 from uanb.studies import cliport as st
 from uanb.studies import committed, pipeline
@@ -34,7 +35,9 @@ def _live(tmp_path, monkeypatch):
             m = pipeline.size_gain_method("ua_pick_cal", 5, n)
             val.append({**_record(TASK, s, m, ["missed"], [0.0]), "checkpoint_hash": checkpoint})
     study.validation_store().append(val)
-    rows = pipeline.summarize(val, bootstrap=False)
+    from uanb.evaluate import summarize
+
+    rows = summarize(val, bootstrap=False)
     chosen = pipeline.choose_taus(st.CLIPORT, rows, TAUS)
     pipeline.save_json(study.run_dir / "taus.json", {"chosen": chosen, "rows": rows, "tasks": [TASK],
                                                      "validation_seeds": SETTINGS["n_validation"]})
@@ -61,12 +64,12 @@ def test_export_and_read_back(tmp_path, monkeypatch):
     assert back.temperatures([TASK], 2) == study.temperatures([TASK], 2)
     rows, pairs = study.calibration_table([TASK], 2)
     rows_b, pairs_b = back.calibration_table([TASK], 2)
-    assert json.dumps(rows_b, sort_keys=True) == json.dumps(pipeline.to_jsonable(rows), sort_keys=True)
+    assert json.dumps(rows_b, sort_keys=True) == json.dumps(to_jsonable(rows), sort_keys=True)
     assert set(pairs_b) == set(pairs)
     for k in pairs:
         np.testing.assert_array_equal(pairs_b[k][0], pairs[k][0])
         np.testing.assert_array_equal(pairs_b[k][1], pairs[k][1])
-    assert back.size_study([TASK], [1, 2], 2) == pipeline.to_jsonable(study.size_study([TASK], [1, 2], 2))
+    assert back.size_study([TASK], [1, 2], 2) == to_jsonable(study.size_study([TASK], [1, 2], 2))
     held = back.heldout_rows([TASK], 2, 2)
     assert {(r["head"], r["temperature"]) for r in held} == {(h, t) for h in ("pick", "place")
                                                               for t in ("T=1", "fitted")}
@@ -137,7 +140,7 @@ def test_a_committed_study_runs_its_live_pictures_in_the_precision_asked_for(fam
     for PerAct-style, fp32 for RVT-style, whose records ran in fp32). The policy itself is not
     built: its factory carries the choice."""
     from uanb.artifacts import repo_root
-    from uanb.studies import keyframe_run
+    from uanb.studies.keyframe import run as keyframe_run
 
     paper = repo_root() / "figures" / "paper"
     if family == "cliport":
@@ -157,7 +160,7 @@ def test_committed_episode_records_are_named_by_their_head_family():
     """Each study's committed test and validation records carry its head family's name; its other
     files (pre-registration, fits, pairs, settings) only the notebook's number."""
     from uanb.artifacts import repo_root
-    from uanb.studies import peract, rvt
+    from uanb.studies.keyframe import peract, rvt
 
     assert committed.file_name("06", "rvt", "test.jsonl.gz") == "06_rvt_test.jsonl.gz"
     assert committed.file_name("06", "rvt", "calibration.json") == "06_calibration.json"

@@ -9,7 +9,7 @@ import pytest
 
 from uanb.evaluate import summarize
 from uanb.evaluate.records import COMPACT_VERSION, compact, expand, read_compact, write_compact
-from uanb.studies.cliport_analysis import failure_counts, pick_offsets
+from uanb.studies.cliport.analysis import failure_counts, pick_offsets
 
 
 def _records():

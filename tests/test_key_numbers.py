@@ -135,6 +135,15 @@ EXPECTED: dict[str, dict[str, tuple[float, float]]] = {
         "ua_pick_cal_stack_diff_sizes": (1.0, EPISODES + 1e-12),
         "ua_pick_cal_assembling_diff_sizes": (1 / 15, EPISODES + 1e-12),
     },
+    # read from the committed records in both modes: the same numbers as the paper-mode tables
+    "08_paper_tables_and_figures": {
+        "peract_greedy_success": (0.426, EXACT),
+        "rvt_greedy_success": (0.352, EXACT),
+        "cliport_greedy_reward": (0.894, EXACT),
+        "claims_holding": (0, EXACT),
+        "claims_decided": (13, EXACT),
+        "test_episodes_read": (48_100, EXACT),
+    },
 }
 
 

@@ -83,7 +83,7 @@ def test_the_engine_refuses_a_new_one_cell_method_and_replays_only_the_committed
     from dataclasses import replace
 
     from uanb.selection.multiview import MultiViewGrid
-    from uanb.studies import peract, rvt
+    from uanb.studies.keyframe import peract, rvt
     from uanb.studies.pipeline import sweep_method
 
     swept = set()
@@ -112,9 +112,9 @@ def test_the_sweep_refuses_a_one_cell_tau_before_any_episode(tmp_path: Path):
     from dataclasses import replace
 
     from uanb.studies import pipeline
-    from uanb.studies.peract import PERACT
+    from uanb.studies.keyframe.peract import PERACT
+    from uanb.studies.keyframe.rvt import RVT
     from uanb.studies.pipeline import Variant
-    from uanb.studies.rvt import RVT
 
     def no_policy():
         raise AssertionError("the sweep started an episode")

@@ -280,7 +280,7 @@ def test_peract_config_refuses_unknown_tasks_and_round_trips():
 
 
 def test_study_variants_are_the_papers_sparse_search_the_exact_sum_and_the_authors_division():
-    from uanb.studies import peract as st
+    from uanb.studies.keyframe import peract as st
 
     assert [m.name for m in st.PERACT.final_methods({v.name: 5.0 for v in st.VARIANTS})] == [
         "greedy", "sparse_T1", "sparse_cal", "exact_T1", "exact_cal", "authors_division"]
@@ -350,7 +350,7 @@ def _step(outcome="reached", err=0.0, rot=0, grip=True, coll=True, index=(10, 10
 
 
 def test_the_first_wrong_keyframe_of_a_failed_episode_is_named_by_its_kind():
-    from uanb.studies import peract_analysis as pa
+    from uanb.studies.keyframe import analysis as pa
 
     records = [
         _record("t", "greedy", 1, False, [_step(), _step(err=0.08), _step(rot=5)]),
@@ -370,7 +370,7 @@ def test_the_first_wrong_keyframe_of_a_failed_episode_is_named_by_its_kind():
 
 
 def test_translation_shift_and_entropy_against_gain():
-    from uanb.studies import peract_analysis as pa
+    from uanb.studies.keyframe import analysis as pa
 
     records = []
     for k, task in enumerate(("a", "b", "c", "d")):
@@ -411,7 +411,7 @@ def test_training_resumes_bit_for_bit_from_the_committed_resume_parts(mini_run, 
 
 
 def test_the_real_policy_check_counts_tasks_above_the_bar_and_below_the_expert():
-    from uanb.studies import peract_analysis as pa
+    from uanb.studies.keyframe import analysis as pa
 
     tasks = [f"t{k}" for k in range(7)]
     greedy_records = [_record(t, "greedy", s, s < (10 + 5 * k), []) for k, t in enumerate(tasks) for s in range(50)]
@@ -431,7 +431,7 @@ def test_the_quick_study_runs_every_stage_on_a_mini_head(mini_run, tmp_path, cap
     head: shared temperatures, greedy and the expert, the τ sweep, the size study, the committed
     files, and the test stage's compact records with the expert diagnostics."""
     from uanb.evaluate.records import read_compact
-    from uanb.studies import peract_run
+    from uanb.studies.keyframe import peract_run
 
     result, _ = mini_run
     peract.export(result, "peract-mini", out_dir=tmp_path / "weights")
@@ -463,8 +463,8 @@ def test_the_quick_study_runs_every_stage_on_a_mini_head(mini_run, tmp_path, cap
     assert write_compact(tmp_path / "again.jsonl.gz", restored).read_bytes() == committed  # recompacts bit for bit
     from uanb.modes import PERACT_STUDY
     from uanb.studies.committed import restore_run_state
-    from uanb.studies.keyframe_run import EXPORTED_SETTINGS
-    from uanb.studies.peract import PerActStudy
+    from uanb.studies.keyframe.peract import PerActStudy
+    from uanb.studies.keyframe.run import EXPORTED_SETTINGS
 
     other = {**{k: PERACT_STUDY["quick"][k] for k in EXPORTED_SETTINGS}, "taus_cm": [2, 5]}
     fresh = PerActStudy(tmp_path / "other", weights=str(tmp_path / "weights" / "peract-mini"))
@@ -493,7 +493,7 @@ def test_the_studys_environments_observe_the_voxels_and_skip_the_views():
     import pickle
 
     import uanb.sim.rlbench as rlb
-    from uanb.studies.peract import PERACT
+    from uanb.studies.keyframe.peract import PERACT
 
     factory = pickle.loads(pickle.dumps(PERACT.env_factory))  # workers receive it pickled
     lean, full = factory("reach_target"), rlb.make("reach_target")
@@ -526,13 +526,13 @@ def test_diagnostics_survive_an_expert_with_no_keyframe_from_the_state_reached(e
         outside_is_refused = True
     assert outside_is_refused
     assert policy.diagnose(obs, action, LostExpert()) == {"expert_valid": False}
-    from uanb.studies.peract_analysis import keyframe_fault
+    from uanb.studies.keyframe.analysis import keyframe_fault
 
     assert keyframe_fault({"outcome": "reached", "diagnostics": {"expert_valid": False}}) is None
 
 
 def test_the_claims_are_decided_by_the_stated_rules():
-    from uanb.studies import peract_analysis as pa
+    from uanb.studies.keyframe import analysis as pa
 
     def pair(m, b, d, p):
         return {"method": m, "baseline": b, "seeds": 100, "diff": d, "diff_se": 0.01, "p": p}
@@ -560,7 +560,7 @@ def test_the_claims_are_decided_by_the_stated_rules():
 
 
 def test_a_weak_head_is_tested_on_the_tasks_at_the_weak_bar_only():
-    from uanb.studies import peract_analysis as pa
+    from uanb.studies.keyframe import analysis as pa
 
     rows = [{"task": t, "success": v} for t, v in (("a", 0.3), ("b", 0.1), ("c", 0.05))]
     assert pa.study_tasks({"verdict": "real", "rows": rows}, ["a", "b", "c"]) == ["a", "b", "c"]

@@ -122,7 +122,8 @@ def test_a_notebook_names_the_precision_and_a_wrong_name_is_refused(tmp_path):
     """Quick mode runs the heads in fp32 on every CPU, paper mode as they were trained; a live
     study gets the ``bf16`` of the named precision; an unknown name fails with the choices."""
     from uanb.modes import NOTEBOOK_PARAMETERS
-    from uanb.studies import cliport, keyframe_run
+    from uanb.studies import cliport
+    from uanb.studies.keyframe import run as keyframe_run
 
     for name in ("04_cliport", "05_peract", "06_rvt", "07_distractors"):
         assert NOTEBOOK_PARAMETERS[name]["quick"]["precision"] == "fp32"

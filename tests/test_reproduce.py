@@ -166,8 +166,9 @@ def _value(v):
 
 @pytest.mark.parametrize("mode", reproduce.MODES)
 def test_the_cliport_run_uses_the_settings_notebooks_04_and_07_read(mode) -> None:
-    """`python -m uanb.studies.cliport_run --mode M` produces what notebooks 04 and 07 read in mode M."""
-    from uanb.studies import cliport, cliport_run
+    """`python -m uanb.studies.cliport.run --mode M` produces what notebooks 04 and 07 read in mode M."""
+    from uanb.studies import cliport
+    from uanb.studies.cliport import run as cliport_run
 
     settings = cliport_run.MODES[mode]
     specs = {s.name: s for s in reproduce.MANIFEST}
@@ -186,7 +187,7 @@ def test_the_cliport_run_uses_the_settings_notebooks_04_and_07_read(mode) -> Non
 
 
 def test_quick_and_paper_studies_never_share_a_run_directory() -> None:
-    from uanb.studies import cliport_run
+    from uanb.studies.cliport import run as cliport_run
 
     assert cliport_run.MODES["quick"].run_dir != cliport_run.MODES["paper"].run_dir
 
@@ -203,7 +204,7 @@ def test_every_notebook_defaults_to_its_quick_settings() -> None:
 
 def test_unknown_modes_and_notebooks_are_refused() -> None:
     from uanb import modes
-    from uanb.studies import cliport_run
+    from uanb.studies.cliport import run as cliport_run
 
     with pytest.raises(ValueError, match="valid modes: quick, paper"):
         modes.notebook_parameters("01_calibration_and_ece", "interactive")
@@ -303,7 +304,8 @@ def test_paper_mode_skips_a_notebook_whose_committed_test_records_fall_short_of_
 
 
 def test_notebooks_05_and_06_report_only_once_their_test_records_reach_a_prefix() -> None:
-    from uanb.studies import committed, peract, rvt
+    from uanb.studies import committed
+    from uanb.studies.keyframe import peract, rvt
 
     for name, study, family in (("05_peract", peract, peract.PERACT), ("06_rvt", rvt, rvt.RVT)):
         spec = next(s for s in reproduce.MANIFEST if s.name == name)

@@ -332,7 +332,7 @@ def test_the_pipeline_spools_fits_and_scores_a_multiview_head_per_view(tmp_path)
 def test_the_study_arms_are_rvts_fixed_blur_with_both_paddings_and_the_exact_3d_sum():
     from uanb.evaluate import Decoder
     from uanb.sim.rlbench.geometry import ROTATION_GRID
-    from uanb.studies import rvt as st
+    from uanb.studies.keyframe import rvt as st
 
     methods = {m.name: m for m in st.RVT.final_methods(st.RVT.final_taus({"exact_cal": 4.0}))}
     assert list(methods) == ["greedy", "gaussian_T1", "gaussian_cal", "gaussian_cal_circular", "exact_cal"]
@@ -359,7 +359,7 @@ def test_the_quick_study_runs_every_stage_on_a_mini_head(tmp_path):
     import json
 
     from uanb.evaluate.records import read_compact
-    from uanb.studies import rvt_run
+    from uanb.studies.keyframe import rvt_run
 
     result = rvt.train(MINI, tmp_path / "train", progress=False, log=lambda _: None)
     from uanb.train import keyframe_heads
@@ -385,7 +385,7 @@ def test_the_quick_study_runs_every_stage_on_a_mini_head(tmp_path):
     # the Gaussian ones and read back by a committed study that writes nothing into its folder
     from uanb.modes import RVT_STUDY
     from uanb.studies.committed import CommittedStudy
-    from uanb.studies.rvt import RVT
+    from uanb.studies.keyframe.rvt import RVT
 
     n_cal = RVT_STUDY["quick"]["n_calibration"]
     extra = json.loads((run_dir / "records" / "06_study.json").read_text())["extras"]["target_comparison"]
@@ -405,7 +405,7 @@ def test_the_quick_study_runs_every_stage_on_a_mini_head(tmp_path):
 
 
 def test_target_shift_summarises_the_one_hot_against_the_gaussian_temperatures():
-    from uanb.studies.rvt import target_shift
+    from uanb.studies.keyframe.rvt import target_shift
 
     rows = [{"T_gaussian": 2.0, "T_one_hot": 1.0}, {"T_gaussian": 0.8, "T_one_hot": 1.6},
             {"T_gaussian": 1.5, "T_one_hot": 3.0}]
@@ -432,8 +432,8 @@ def test_the_keyframe_policies_warn_when_bf16_would_run_on_reference_kernels(mon
 
 def test_the_rvt_style_study_runs_on_the_peract_style_study_s_tasks():
     """Both keyframe heads are studied on one task list, with reach_target reported apart."""
-    from uanb.studies import peract
-    from uanb.studies import rvt as rvt_study
+    from uanb.studies.keyframe import peract
+    from uanb.studies.keyframe import rvt as rvt_study
 
     assert (rvt_study.TASKS, rvt_study.PAPER_TASKS, rvt_study.SEPARATE_TASKS) == (
         peract.TASKS, peract.PAPER_TASKS, peract.SEPARATE_TASKS)

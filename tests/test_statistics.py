@@ -75,7 +75,7 @@ def test_largest_prefix():
 
 def test_the_cliport_preregistration_analysis_fixes_the_comparisons_and_the_detectable_effect():
     from uanb.studies import cliport as st
-    from uanb.studies import cliport_preregistration as prereg
+    from uanb.studies.cliport import preregistration as prereg
 
     rng = np.random.default_rng(0)
     taus = st.CLIPORT.final_taus({v.name: 2 for v in st.SWEPT_VARIANTS})

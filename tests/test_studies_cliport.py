@@ -9,8 +9,8 @@ import pytest
 from uanb.evaluate import Decoder, EpisodeStore
 from uanb.sim.camera import PICK_GRID, PIXEL_SIZE, PLACE_GRID, pixel_to_world
 from uanb.studies import cliport as st
-from uanb.studies import cliport_analysis as analysis
 from uanb.studies import pipeline
+from uanb.studies.cliport import analysis
 
 
 def test_tau_5_px_is_the_authors_11_by_11_window():
@@ -179,8 +179,11 @@ def _synthetic_collect(monkeypatch):
             out[head] = pipeline.HeadData(logits, targets, demo)
         return out
 
-    monkeypatch.setattr(pipeline, "collect", fake_collect)
-    monkeypatch.setattr(pipeline, "spooled_seeds", lambda policy, task, split, n, run_dir: list(range(n)))
+    # the study's stages reach these through the module that holds the Study class
+    from uanb.studies.pipeline import study as study_module
+
+    monkeypatch.setattr(study_module, "collect", fake_collect)
+    monkeypatch.setattr(study_module, "spooled_seeds", lambda policy, task, split, n, run_dir: list(range(n)))
     return collected
 
 
@@ -194,7 +197,7 @@ def _stub_study(run_dir, checkpoint_hash="ab" * 32):
 
 
 def test_cached_temperatures_are_not_refitted_and_a_changed_argument_refits(tmp_path, monkeypatch):
-    fits = _counting(monkeypatch, pipeline, "fit")
+    fits = _counting(monkeypatch, pipeline.study, "fit")  # the module that holds the Study class
     collected = _synthetic_collect(monkeypatch)
     study = _stub_study(tmp_path)
     task, other = "stack-block-pyramid-seq-seen-colors", "put-block-in-bowl-seen-colors"
@@ -219,7 +222,7 @@ def test_cached_temperatures_are_not_refitted_and_a_changed_argument_refits(tmp_
 
 
 def test_cached_size_study_is_not_recomputed_and_changed_arguments_recompute(tmp_path, monkeypatch):
-    fits = _counting(monkeypatch, pipeline, "fit")
+    fits = _counting(monkeypatch, pipeline.study, "fit")  # the module that holds the Study class
     collected = _synthetic_collect(monkeypatch)
     study = _stub_study(tmp_path)
     task, other = "stack-block-pyramid-seq-seen-colors", "put-block-in-bowl-seen-colors"
@@ -239,7 +242,7 @@ def test_cached_size_study_is_not_recomputed_and_changed_arguments_recompute(tmp
 
 
 def test_the_size_study_repeats_a_size_on_disjoint_subsets(tmp_path, monkeypatch):
-    fits = _counting(monkeypatch, pipeline, "fit")
+    fits = _counting(monkeypatch, pipeline.study, "fit")  # the module that holds the Study class
     _synthetic_collect(monkeypatch)
     study = _stub_study(tmp_path)
     task = "stack-block-pyramid-seq-seen-colors"

@@ -280,6 +280,17 @@ def save_key_numbers(numbers: Mapping[str, Any], output_dir: str | os.PathLike[s
                           (text + "\n").encode("utf-8"), provenance)
 
 
+def save_document(document: Mapping[str, Any], output_dir: str | os.PathLike[str], name: str,
+                  provenance: Mapping[str, Any]) -> Path:
+    """Write ``name.json`` = {**document, "provenance"} (indexed like every output); rejects NaN/inf."""
+    body = {**to_jsonable(dict(document)), "provenance": to_jsonable(dict(provenance))}
+    try:
+        text = json.dumps(body, indent=2, sort_keys=True, allow_nan=False)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"document {name!r} is not JSON-serialisable: {exc}") from exc
+    return _write_indexed(Path(output_dir), f"{_stem(name, ['json'])}.json", (text + "\n").encode("utf-8"), provenance)
+
+
 def load_key_numbers(output_dir: str | os.PathLike[str], name: str) -> dict[str, Any]:
     """The ``numbers`` mapping stored by :func:`save_key_numbers` in ``name.json``."""
     path = Path(output_dir) / f"{_stem(name, ['json'])}.json"

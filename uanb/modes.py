@@ -6,7 +6,7 @@ nowhere else:
 
 * the reproduction driver (:mod:`uanb.repro.reproduce`) injects :func:`notebook_parameters`
   into each notebook with papermill;
-* the CLIPort-style study's command line (:mod:`uanb.studies.cliport_run`) runs
+* the CLIPort-style study's command line (:mod:`uanb.studies.cliport.run`) runs
   :data:`CLIPORT_STUDY` of a mode;
 * a notebook opened by hand uses its own ``parameters`` cell, whose defaults are the quick
   values (a test checks that they agree).
@@ -48,6 +48,16 @@ PERACT_STUDY: dict[str, dict[str, Any]] = {
 RVT_STUDY: dict[str, dict[str, Any]] = {
     "quick": {**PERACT_STUDY["quick"], "run_dir": "runs/rvt-quick"},
     "paper": {**PERACT_STUDY["paper"], "run_dir": "runs/rvt"},
+}
+
+#: PerAct's exact arm (:mod:`uanb.studies.keyframe.peract_exact`): the PerAct-style study's calibration
+#: demonstrations and sweep seeds, Algorithm 1's τ over 3-6 cm, no held-out or size study
+#: (``05`` has them for the same head), 100 test seeds of its own range
+PERACT_EXACT_STUDY: dict[str, dict[str, Any]] = {
+    "quick": {**PERACT_STUDY["quick"], "run_dir": "runs/peract-exact-quick", "calibration_sizes": [2],
+              "n_holdout": 0, "taus_cm": [3]},
+    "paper": {**PERACT_STUDY["paper"], "run_dir": "runs/peract-exact", "calibration_sizes": [25], "n_holdout": 0,
+              "n_greedy": 20, "taus_cm": [3, 4, 5, 6]},
 }
 
 #: Study settings that only the command-line run uses (the notebooks read what it stored).
@@ -107,6 +117,11 @@ NOTEBOOK_PARAMETERS: dict[str, dict[str, dict[str, Any]]] = {
                   for mode in ("quick", "paper")},
     "06_rvt": {mode: {**_study_for_notebook(mode, study=RVT_STUDY), **STUDY_SOURCE[mode], **STUDY_INFERENCE[mode]}
                for mode in ("quick", "paper")},
+    # reads the committed files of 04-07 in both modes; paper mode adds the PDF exports
+    "08_paper_tables_and_figures": {
+        mode: {"records_dir": "../figures/paper", "formats": formats, "distractor_search": 40}
+        for mode, formats in (("quick", ["png"]), ("paper", ["png", "pdf"]))
+    },
 }
 
 
@@ -126,7 +141,8 @@ def notebook_parameters(name: str, mode: str) -> dict[str, Any]:
 #: ``--set`` values against it before a notebook runs, and each notebook checks its parameters
 #: again (:func:`check_parameters`) for papermill users.
 PARAMETER_RANGES: dict[str, tuple[float, float]] = {
-    "brute_force_max_cells": (1, 10**7), "calibration_sizes": (1, 1000), "frame_every": (1, 10**4),
+    "brute_force_max_cells": (1, 10**7), "calibration_sizes": (1, 1000), "distractor_search": (1, 1000),
+    "frame_every": (1, 10**4),
     "max_frames": (1, 100), "n_calibration": (1, 1000), "n_cases": (1, 100), "n_directions": (1, 360),
     "n_episodes": (1, 1000), "n_expert_seeds": (1, 1000), "n_greedy": (1, 1000), "n_heatmaps": (1, 10**5),
     "n_holdout": (1, 1000), "n_kit_shapes": (1, 100), "n_simulations": (1, 10**6), "n_test": (1, 1000),
@@ -135,10 +151,19 @@ PARAMETER_RANGES: dict[str, tuple[float, float]] = {
 }
 
 
+#: the figure formats a notebook's ``formats`` parameter may list (matplotlib writes each)
+FIGURE_FORMATS: tuple[str, ...] = ("png", "pdf", "svg")
+
+
 def parameter_problem(name: str, value: Any) -> str | None:
-    """Why ``value`` is outside the range of parameter ``name`` (:data:`PARAMETER_RANGES`), or None."""
+    """Why ``value`` is outside the range of parameter ``name`` (:data:`PARAMETER_RANGES`; for
+    ``formats`` a non-empty list of :data:`FIGURE_FORMATS`), or None."""
     import math
 
+    if name == "formats":
+        if not isinstance(value, (list, tuple)) or not value or any(f not in FIGURE_FORMATS for f in value):
+            return f"formats={value!r}: formats must be a non-empty list of {', '.join(FIGURE_FORMATS)}"
+        return None
     if name not in PARAMETER_RANGES:
         return None
     lo, hi = PARAMETER_RANGES[name]
@@ -154,7 +179,8 @@ def parameter_problem(name: str, value: Any) -> str | None:
 def check_parameters(values: Mapping[str, Any]) -> None:
     """Refuse (ValueError) any notebook parameter of ``values`` (a notebook's ``globals()``)
     outside its range, before the notebook computes anything with it."""
-    problems = [p for p in (parameter_problem(k, v) for k, v in values.items() if k in PARAMETER_RANGES) if p]
+    problems = [p for p in (parameter_problem(k, v) for k, v in values.items()
+                            if k in PARAMETER_RANGES or k == "formats") if p]
     if problems:
         raise ValueError("; ".join(problems))
 

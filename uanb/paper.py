@@ -16,8 +16,13 @@ class Reported:
 
     mean: float
     se: float
+    #: the decimals the paper prints (Table I three, Table II four: "0.8090 ± 0.0104"); None: the
+    #: shortest form (four significant digits, the SE to two)
+    digits: int | None = None
 
     def __str__(self) -> str:
+        if self.digits is not None:
+            return f"{self.mean:.{self.digits}f} ± {self.se:.{self.digits}f}"
         return f"{self.mean:.4g} ± {self.se:.2g}"
 
 
@@ -32,13 +37,14 @@ TABLE_I: dict[str, dict[str, Reported]] = {
 """Table I: overall score per model and method (success rate; CLIPort: mean reward)."""
 
 TABLE_II: dict[str, dict[str, Reported]] = {
-    "stack-block-pyramid-seq-seen-colors": {"greedy": Reported(0.9475, 0.0047), "ua": Reported(0.9815, 0.0027)},
-    "packing-seen-google-objects-seq": {"greedy": Reported(0.8090, 0.0104), "ua": Reported(0.8275, 0.0100)},
-    "packing-seen-google-objects-group": {"greedy": Reported(0.8846, 0.0080), "ua": Reported(0.9108, 0.0072)},
-    "assembling-kits-seq-seen-colors": {"greedy": Reported(0.5706, 0.0116), "ua": Reported(0.6134, 0.0115)},
-    "stack-block-pyramid-seq-seen-colors-diff-sizes": {"greedy": Reported(0.7963, 0.0073),
-                                                       "ua": Reported(0.9711, 0.0031)},
-    "assembling-kits-seq-seen-colors-diff-sizes": {"greedy": Reported(0.4832, 0.0028), "ua": Reported(0.5544, 0.0030)},
+    "stack-block-pyramid-seq-seen-colors": {"greedy": Reported(0.9475, 0.0047, 4), "ua": Reported(0.9815, 0.0027, 4)},
+    "packing-seen-google-objects-seq": {"greedy": Reported(0.8090, 0.0104, 4), "ua": Reported(0.8275, 0.0100, 4)},
+    "packing-seen-google-objects-group": {"greedy": Reported(0.8846, 0.0080, 4), "ua": Reported(0.9108, 0.0072, 4)},
+    "assembling-kits-seq-seen-colors": {"greedy": Reported(0.5706, 0.0116, 4), "ua": Reported(0.6134, 0.0115, 4)},
+    "stack-block-pyramid-seq-seen-colors-diff-sizes": {"greedy": Reported(0.7963, 0.0073, 4),
+                                                       "ua": Reported(0.9711, 0.0031, 4)},
+    "assembling-kits-seq-seen-colors-diff-sizes": {"greedy": Reported(0.4832, 0.0028, 4),
+                                                   "ua": Reported(0.5544, 0.0030, 4)},
 }
 """Table II: CLIPort mean reward per task (the last two rows add small distractors)."""
 

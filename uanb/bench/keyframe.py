@@ -51,8 +51,8 @@ def main(argv: list[str] | None = None) -> int:
     from ..heads.timing import median_ms
     from ..sim import splits
     from ..sim.rlbench.registry import make
-    from ..studies import peract as peract_study
-    from ..studies import rvt as rvt_study
+    from ..studies.keyframe import peract as peract_study
+    from ..studies.keyframe import rvt as rvt_study
 
     torch.set_num_threads(1)
     rows: list[tuple[str, float, str]] = []

@@ -131,16 +131,23 @@ def heldout_display(rows: Sequence[Mapping[str, Any]], neighbourhood: str = "nei
                     ) -> list[dict[str, Any]]:
     """The held-out calibration table as shown: per row of
     :meth:`~uanb.studies.pipeline.Study.heldout_rows`, NLL (nats), Brier and the ECE of both
-    events in per cent, each with its bootstrap interval; ``neighbourhood`` names the second
-    event's column ("ECE <neighbourhood> %")."""
+    events in per cent, each with its percentile bootstrap interval (the pre-registered one) and
+    the bias-corrected (BCa) interval beside it; ``neighbourhood`` names the second event's
+    columns ("ECE <neighbourhood> % …")."""
 
     def pct(r: Mapping[str, Any], key: str) -> str:
         ci = r[f"{key}_ci"]
         return fmt_interval(100 * r[key], None if ci is None else [100 * v for v in ci], 2)
 
+    def bca(r: Mapping[str, Any], key: str) -> str:
+        ci = r.get(f"{key}_ci_bca")
+        return "—" if ci is None else f"[{100 * ci[0]:.2f}, {100 * ci[1]:.2f}]"
+
     return [{"task": r["task"], "head": r["head"], "T": r["temperature"], "demos": r["demos"], "steps": r["rows"],
              "NLL (nats)": fmt_interval(r["nll"], r["nll_ci"]), "Brier": fmt_interval(r["brier"], r["brier_ci"], 4),
-             "ECE exact %": pct(r, "ece_exact"), f"ECE {neighbourhood} %": pct(r, "ece_neighbourhood")}
+             "ECE exact % [percentile]": pct(r, "ece_exact"), "ECE exact % BCa": bca(r, "ece_exact"),
+             f"ECE {neighbourhood} % [percentile]": pct(r, "ece_neighbourhood"),
+             f"ECE {neighbourhood} % BCa": bca(r, "ece_neighbourhood")}
             for r in rows]
 
 

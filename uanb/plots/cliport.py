@@ -107,7 +107,7 @@ def offsets_figure(offsets: Mapping[tuple[str, str], np.ndarray], tasks: Sequenc
 def failures_figure(counts: Sequence[Mapping[str, Any]], tasks: Sequence[str],
                     methods: Sequence[str] = ("greedy", "ua_pick_cal")):
     """Failure types per step (fraction of steps) for each task and method, stacked bars."""
-    from ..studies.cliport_analysis import FAILURES
+    from ..studies.cliport.analysis import FAILURES
 
     plt = _pyplot()
     by = {(c["task"], c["method"]): c for c in counts}
@@ -184,7 +184,7 @@ def size_study_figure(ece_rows: Sequence[Mapping[str, Any]], gain_rows: Sequence
 def offset_success_figure(rows: Sequence[Mapping[str, Any]], expert: Sequence[Mapping[str, Any]] = (),
                           methods: Sequence[str] = ("greedy", "ua_pick_cal")):
     """Step success against the pick's offset from the goal object's centre (mm): the learned
-    head's steps per method (points ± SE, :func:`uanb.studies.cliport_analysis.offset_success`)
+    head's steps per method (points ± SE, :func:`uanb.studies.cliport.analysis.offset_success`)
     beside the expert's compensated and uncompensated curves (notebook 03's ``03_offset_curve``)."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6.2, 3.4))
@@ -214,9 +214,9 @@ def _groups(rows: Sequence[Mapping[str, Any]]) -> dict[tuple[str, str], list[Map
 
 
 def landings_figure(rows: Sequence[Mapping[str, Any]]):
-    """Where picks land (:func:`uanb.studies.cliport_analysis.pick_landings` rows, one panel
+    """Where picks land (:func:`uanb.studies.cliport.analysis.pick_landings` rows, one panel
     per τ): what lies under each selector's pick, and the share of its τ-box on a goal object."""
-    from ..studies.cliport_analysis import LANDINGS
+    from ..studies.cliport.analysis import LANDINGS
 
     plt = _pyplot()
     taus = sorted({r["tau_px"] for r in rows})

@@ -127,18 +127,18 @@ class NotebookSpec:
 #: why notebooks 04 and 07 cannot run paper mode inside the test budget
 CLIPORT_STUDY_COST = ("paper mode runs the CLIPort study at full size (100 calibration demonstrations and "
                       "1000 test episodes per task and method: many CPU hours); run it with "
-                      "`python -m uanb.studies.cliport_run`, then `make reproduce MODE=paper`")
+                      "`python -m uanb.studies.cliport.run`, then `make reproduce MODE=paper`")
 
 #: why notebook 05 cannot run its study inside the test budget
 PERACT_STUDY_COST = ("paper mode reads the PerAct-style study's committed records (figures/paper/05_*); the study "
                      "itself (25 calibration demonstrations, a τ sweep and 100 test episodes per task and method) "
-                     "takes CPU hours: run it with `python -m uanb.studies.peract_run`, then "
+                     "takes CPU hours: run it with `python -m uanb.studies.keyframe.peract_run`, then "
                      "`make reproduce MODE=paper`")
 
 #: why notebook 06 cannot run its study inside the test budget
 RVT_STUDY_COST = ("paper mode reads the RVT-style study's committed records (figures/paper/06_*); the study "
                   "itself (25 calibration demonstrations, a τ sweep and 100 test episodes per task and method) "
-                  "takes CPU hours: run it with `python -m uanb.studies.rvt_run`, then "
+                  "takes CPU hours: run it with `python -m uanb.studies.keyframe.rvt_run`, then "
                   "`make reproduce MODE=paper`")
 
 #: the notebooks in order; their quick and paper parameters are :data:`uanb.modes.NOTEBOOK_PARAMETERS`
@@ -243,7 +243,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
                      "greedy_mean_reward", "ua_pick_cal_mean_reward", "tau_ua_pick_cal_px",
                      "authors_window_mean_reward"),
         paper_cost=CLIPORT_STUDY_COST,
-        paper_records=CommittedTestRecords("04", "cliport", "python -m uanb.studies.cliport_run --stage test"),
+        paper_records=CommittedTestRecords("04", "cliport", "python -m uanb.studies.cliport.run --stage test"),
     ),
     NotebookSpec(
         name="05_peract",
@@ -254,7 +254,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
         key_numbers=("parameters", "test_episodes_per_task", "mean_T", "greedy_mean_success",
                      "sparse_cal_mean_success", "sparse_T1_mean_success", "tau_sparse_cal_cm", "real_policy_tasks"),
         paper_cost=PERACT_STUDY_COST,
-        paper_records=CommittedTestRecords("05", "peract", "python -m uanb.studies.peract_run --stage test"),
+        paper_records=CommittedTestRecords("05", "peract", "python -m uanb.studies.keyframe.peract_run --stage test"),
     ),
     NotebookSpec(
         name="06_rvt",
@@ -265,7 +265,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
         key_numbers=("parameters", "test_episodes_per_task", "mean_T", "greedy_mean_success",
                      "gaussian_cal_mean_success", "gaussian_T1_mean_success", "tau_exact_cal_cm", "real_policy_tasks"),
         paper_cost=RVT_STUDY_COST,
-        paper_records=CommittedTestRecords("06", "rvt", "python -m uanb.studies.rvt_run --stage test"),
+        paper_records=CommittedTestRecords("06", "rvt", "python -m uanb.studies.keyframe.rvt_run --stage test"),
     ),
     NotebookSpec(
         name="07_distractors",
@@ -275,7 +275,17 @@ MANIFEST: tuple[NotebookSpec, ...] = (
                      "greedy_stack_diff_sizes", "greedy_assembling_diff_sizes",
                      "ua_pick_cal_stack_diff_sizes", "ua_pick_cal_assembling_diff_sizes"),
         paper_cost=CLIPORT_STUDY_COST,
-        paper_records=CommittedTestRecords("04", "cliport", "python -m uanb.studies.cliport_run --stage test"),
+        paper_records=CommittedTestRecords("04", "cliport", "python -m uanb.studies.cliport.run --stage test"),
+    ),
+    NotebookSpec(
+        name="08_paper_tables_and_figures",
+        parameters=NOTEBOOK_PARAMETERS["08_paper_tables_and_figures"],
+        figures=("08_fig1_overview.png", "08_fig2_cliport_examples.png", "08_fig3_peract_tasks.png",
+                 "08_fig4_rvt_tasks.png", "08_fig5_peract_entropy.png", "08_fig6_peract_reliability.png",
+                 "08_fig7_distractor.png"),
+        key_numbers=("peract_greedy_success", "rvt_greedy_success", "cliport_greedy_reward", "claims_holding",
+                     "claims_decided", "test_episodes_read"),
+        paper_requires=tuple(f"figures/paper/{p}_preregistration.json" for p in ("04", "05", "06")),
     ),
 )
 

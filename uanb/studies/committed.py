@@ -377,7 +377,7 @@ class CommittedStudy(Study):
 
     def target_comparison(self, tasks: Sequence[str], n_calibration: int) -> list[dict[str, Any]]:
         """The committed Gaussian- against one-hot-target temperatures (the RVT-style study's
-        :meth:`~uanb.studies.rvt.RVTStudy.target_comparison`)."""
+        :meth:`~uanb.studies.keyframe.rvt.RVTStudy.target_comparison`)."""
         return [r for r in self._extra("target_comparison", n_calibration=n_calibration) if r["task"] in tasks]
 
     def heldout_rows(self, tasks: Sequence[str], n_calibration: int, n_holdout: int) -> list[dict[str, Any]]:

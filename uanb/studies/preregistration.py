@@ -194,3 +194,15 @@ def require_preregistered(path: str | Path, plan: Mapping[str, Any]) -> Registra
         raise PreregistrationError(f"the run differs from pre-registration {path} in: {', '.join(differ)}")
     body = json.loads(path.read_text(encoding="utf-8"))
     return Registration.of(str(path), plan.get("seeds", {}), registered_config_ids(path, body).values())
+
+
+def registered_comparisons(analysis: Mapping[str, Any]) -> list[tuple[str, str, str]]:
+    """(JSON path, method, baseline) of every paired comparison a pre-registration's ``analysis``
+    names: its primary, each secondary and, where it has one, each arm of its calibration claim
+    (CLIPort: calibrated − T = 1 of pick-only and two-head UA)."""
+    out = [("analysis.primary", analysis["primary"]["method"], analysis["primary"]["baseline"])]
+    out += [(f"analysis.secondary[{i}]", c["method"], c["baseline"]) for i, c in enumerate(analysis["secondary"])]
+    if "calibration_claim" in analysis:
+        out += [("analysis.calibration_claim", "ua_pick_cal", "ua_pick_T1"),
+                ("analysis.calibration_claim", "ua_both_cal", "ua_both_T1")]
+    return out

@@ -1,5 +1,5 @@
 """What every study's background runner shares: the clock, the chunked test stage, the stage order
-and the command line (``uanb.studies.cliport_run``, ``uanb.studies.peract_run``).
+and the command line (``uanb.studies.cliport.run``, ``uanb.studies.keyframe.peract_run``).
 
 A runner subclass sets ``study`` (a :class:`~uanb.studies.pipeline.Study`), ``tasks``, ``split``,
 ``records_dir``, ``records_prefix``, ``n_test`` and ``test_chunk``, and writes ``frozen()`` (τ per

@@ -24,26 +24,12 @@ import json
 import os
 from collections.abc import Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..artifacts import repo_root, write_atomic
-
-
-@dataclass(frozen=True)
-class DemoSet:
-    """Which demonstrations: ``count`` successful episodes of ``task`` from seed index ``start``."""
-
-    task: str
-    split: str
-    count: int
-    start: int = 0
-
-    @property
-    def stem(self) -> str:
-        return f"{self.task}--{self.split}-{self.start}-{self.count}"
+from .demo_set import DemoSet
 
 
 def default_cache() -> Path:

@@ -48,7 +48,7 @@ from ..sim.rlbench.geometry import (  # noqa: F401 (FINE_VOXELS: re-exported for
 from ..sim.rlbench.views import cloud_view_features as views_of_cloud
 from ..sim.rlbench.views import view_pixels
 from ..sim.rlbench.voxels import VoxelGrid, voxelise
-from .demos import DemoSet
+from .demo_set import DemoSet
 
 MAX_SHIFT = 0.125  # m, per axis (PerAct's trans_aug_range); upward only on z, see draw_transform
 MAX_YAW = 45.0  # degrees (PerAct's rot_aug_range about z)
