@@ -155,6 +155,34 @@ def test_every_committed_records_file_names_the_commits_that_made_it():
         assert ("preregistration_commit" in entry) == ("_test." in name)
 
 
+def _in_history(commit: str) -> bool | None:
+    """Whether ``commit`` is a commit of this clone's history (None where there is no full history)."""
+    import subprocess
+
+    root = repo_root()
+    shallow = subprocess.run(["git", "rev-parse", "--is-shallow-repository"], cwd=root, capture_output=True,
+                             text=True)
+    if shallow.returncode != 0 or shallow.stdout.strip() != "false":
+        return None
+    return subprocess.run(["git", "cat-file", "-e", f"{commit}^{{commit}}"], cwd=root,
+                          capture_output=True).returncode == 0
+
+
+def test_every_commit_the_records_name_is_in_the_history_or_declared_lost():
+    """A commit a records file names is one a reader can check out, unless the file lists it among
+    ``lost_commits`` and names the commit of this history that restored its bytes."""
+    body = json.loads((PAPER / "records_provenance.json").read_text())
+    if _in_history(body["files"][RECORD_FILES[0].name]["first_chunk_commit"]) is None:
+        pytest.skip("this clone has no full git history, so the named commits cannot be looked up")
+    for name, entry in body["files"].items():
+        named = {entry[k] for k in ("first_chunk_commit", "last_chunk_commit", "preregistration_commit")
+                 if entry.get(k)} | set(entry["code_commit"] or [])
+        missing = {c for c in named if not _in_history(c)}
+        assert missing == set(entry.get("lost_commits", [])), name
+        if missing:
+            assert _in_history(entry["restored_in"]) and "lost_history" in body, name
+
+
 def test_paper_mode_04_and_07_check_their_committed_records_before_running(tmp_path):
     """A truncated records file stops notebooks 04 and 07 before their first cell, naming it."""
     from uanb.repro import reproduce
