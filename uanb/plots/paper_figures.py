@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from .calibration import _pyplot, draw_reliability
-from .style import COLUMN_IN, FULL_WIDTH_IN, GREY, OKABE_ITO, method_colour, rc
+from .style import COLUMN_IN, FULL_WIDTH_IN, GREY, MARK_COLOURS, OKABE_ITO, method_colour, rc
 
 MAP_GAMMA = 0.4
 LABELS = {"greedy": "greedy", "sparse_T1": "UA, T = 1", "sparse_cal": "UA, calibrated",
@@ -117,8 +117,8 @@ def _map(ax, fig, image: np.ndarray, title: str) -> None:
 
 
 def _marks(ax, case: Mapping[str, Any], which: Sequence[str]) -> None:
-    styles = {"greedy": ("x", OKABE_ITO["vermillion"], "greedy (argmax)"),
-              "ua": ("+", OKABE_ITO["sky blue"], "UA choice")}
+    styles = {"greedy": ("x", MARK_COLOURS["greedy"], "greedy (argmax)"),
+              "ua": ("+", MARK_COLOURS["ua"], "UA choice")}
     for name in which:
         (r, c), (marker, colour, label) = case[f"{name}_pick"], styles[name]
         ax.plot(c, r, marker, color=colour, markersize=10, markeredgewidth=2, label=label)

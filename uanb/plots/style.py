@@ -38,6 +38,11 @@ METHOD_COLOURS: dict[str, str] = {
     "authors_window": OKABE_ITO["bluish green"], "authors_division": OKABE_ITO["bluish green"],
 }
 
+#: marks on a heatmap, one colour per meaning in every figure (drawn to stand out on the colour maps):
+#: greedy's argmax white, the UA choice sky blue, the expert bluish green, Algorithm 2's set orange
+MARK_COLOURS: dict[str, str] = {"greedy": "#ffffff", "ua": OKABE_ITO["sky blue"], "expert": OKABE_ITO["bluish green"],
+                                "sparse": OKABE_ITO["orange"]}
+
 
 def method_colour(method: str) -> str:
     """The colour of ``method`` (a sweep's ``arm@τ`` and a size study's ``arm@τ|n=…`` take their
