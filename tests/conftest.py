@@ -90,3 +90,23 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     for item in items:
         if item.get_closest_marker("xdist_group") is None:
             item.add_marker(pytest.mark.xdist_group(Path(str(item.fspath)).stem))
+    items[:] = notebook_groups_first(items)
+
+
+def notebook_groups_first(items: list[pytest.Item]) -> list[pytest.Item]:
+    """The items of each notebook's group (the longest first, by the notebooks' measured quick
+    seconds, :attr:`uanb.repro.reproduce.NotebookSpec.quick_seconds`), then every other item in
+    collection order. xdist hands groups to its processes in this order, so the long notebook
+    executions start at once instead of running alone at the end (longest processing time first)."""
+    from uanb.repro.reproduce import MANIFEST, cache_group
+
+    seconds: dict[str, float] = {}
+    for spec in MANIFEST:
+        seconds[cache_group(spec)] = seconds.get(cache_group(spec), 0.0) + spec.quick_seconds
+
+    def group(item: pytest.Item) -> str:
+        return str(item.get_closest_marker("xdist_group").args[0])
+
+    timed = [i for i in items if group(i) in seconds]
+    timed.sort(key=lambda i: -seconds[group(i)])  # stable: a group's items keep their order
+    return timed + [i for i in items if group(i) not in seconds]

@@ -139,6 +139,7 @@ def test_the_committed_manifest_maps_every_paper_artifact_to_a_clean_paper_mode_
     assert collected.manifest_problems(PAPER) == []
 
 
+@pytest.mark.slow  # reads every committed study (42 s); the tables it checks change only with a paper run
 def test_every_statistic_of_every_reportable_committed_preregistration_is_reported():
     from uanb.studies import coverage
 

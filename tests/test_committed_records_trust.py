@@ -141,6 +141,7 @@ def test_each_task_family_s_simulator_version_enters_the_configuration_id():
                                                                              "greedy")]
 
 
+@pytest.mark.slow  # walks the history of every records file (45 s); the files change only with a chunk commit
 def test_every_committed_records_file_names_the_commits_that_made_it():
     body = json.loads((PAPER / "records_provenance.json").read_text())
     assert sorted(body["files"]) == [p.name for p in RECORD_FILES]

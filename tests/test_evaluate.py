@@ -155,6 +155,7 @@ def test_one_and_two_workers_give_identical_records(tmp_path):
     assert strip_timing(one) == strip_timing(two)
 
 
+@pytest.mark.slow  # starts a Ray cluster (16 s); the local executor's test stays in the fast tier
 def test_ray_executor_gives_identical_records(tmp_path, monkeypatch):
     pytest.importorskip("ray", reason="ray is not installed (cluster extra)")
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(Path(__file__).parent), *sys.path]))

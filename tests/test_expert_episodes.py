@@ -191,7 +191,16 @@ def _check_against_provenance(record: dict) -> None:
     assert (run.kept, run.discarded, steps) == expected, record["task"]
 
 
-@pytest.mark.parametrize("record", _provenance_sets("validation"), ids=lambda r: r["task"])
+#: tasks whose validation set takes more than 5 s to regenerate on 2 cores: under ``make test-slow``
+SLOW_TO_REGENERATE = ("towers-of-hanoi-seq-seen-colors", "assembling-kits-seq-seen-colors",
+                      "stack-block-pyramid-seq-seen-colors")
+
+
+def _slow_tasks_marked(records: list[dict]) -> list:
+    return [pytest.param(r, marks=pytest.mark.slow) if r["task"] in SLOW_TO_REGENERATE else r for r in records]
+
+
+@pytest.mark.parametrize("record", _slow_tasks_marked(_provenance_sets("validation")), ids=lambda r: r["task"])
 def test_pipeline_reproduces_the_committed_checkpoints_validation_demonstrations(record):
     _check_against_provenance(record)
 

@@ -27,6 +27,7 @@ from uanb.heads.peract import (  # noqa: E402
     proprio_of,
     split_heads,
 )
+from uanb.modes import PERACT_STUDY  # noqa: E402
 from uanb.sim.rlbench.cameras import PointCloud  # noqa: E402
 from uanb.sim.rlbench.geometry import BOUNDS, VOXEL_SIZE, in_workspace, voxel_to_world  # noqa: E402
 from uanb.sim.rlbench.keyframe import Keyframe  # noqa: E402
@@ -35,6 +36,7 @@ from uanb.train import demos as demo_io  # noqa: E402
 from uanb.train import keyframes, peract  # noqa: E402
 
 TASKS = ("reach_target", "slide_block_to_color_target")
+QUICK_TASKS = tuple(PERACT_STUDY["quick"]["tasks"])  # the runners' quick mode: a subset of TASKS
 #: fp32, so the mini head runs as fast on a CPU without native bf16 kernels as on one with them
 MINI = peract.PerActTrainConfig(tasks=TASKS, demos_per_task=3, val_demos_per_task=2, steps=6, batch=2,
                                 warmup=2, eval_every=3, lr=1e-3, checkpoint_seconds=1e9, bf16=False)
@@ -427,7 +429,7 @@ def test_the_real_policy_check_counts_tasks_above_the_bar_and_below_the_expert()
 
 @pytest.mark.slow
 def test_the_quick_study_runs_every_stage_on_a_mini_head(mini_run, tmp_path, capsys):
-    """The PerAct-style runner end to end in quick mode (two tasks, a seed or two each) on the mini
+    """The PerAct-style runner end to end in quick mode (the quick study's tasks, a seed or two each) on the mini
     head: shared temperatures, greedy and the expert, the τ sweep, the size study, the committed
     files, and the test stage's compact records with the expert diagnostics."""
     from uanb.evaluate.records import read_compact
@@ -438,15 +440,15 @@ def test_the_quick_study_runs_every_stage_on_a_mini_head(mini_run, tmp_path, cap
     run_dir = tmp_path / "run"
     peract_run.run("quick", run_dir, workers=1, weights=str(tmp_path / "weights" / "peract-mini"))
     fits = json.loads((run_dir / "records" / "05_calibration.json").read_text())
-    assert {f["task"] for f in fits.values()} == set(TASKS)
+    assert {f["task"] for f in fits.values()} == set(QUICK_TASKS)
     assert all(len(set(f["temperatures"].values())) == 1 and f["shared"] for f in fits.values())
     records = read_compact(run_dir / "records" / "05_peract_test.jsonl.gz")
     assert {r["method"] for r in records} == {"greedy", "sparse_T1", "sparse_cal", "exact_T1", "exact_cal",
                                               "authors_division"}
-    assert {r["task"] for r in records} == set(TASKS) and all(r["seed"] >= 12_000 for r in records)
+    assert {r["task"] for r in records} == set(QUICK_TASKS) and all(r["seed"] >= 12_000 for r in records)
     assert "translation_error_m" in records[0]["step_records"][0]["diagnostics"]
     study = json.loads((run_dir / "records" / "05_study.json").read_text())
-    assert {r["task"] for r in study["extras"]["expert_rows"]["rows"]} == set(TASKS)
+    assert {r["task"] for r in study["extras"]["expert_rows"]["rows"]} == set(QUICK_TASKS)
 
     # on another machine: an empty run directory resumes the test stage from the committed files
     committed = (run_dir / "records" / "05_peract_test.jsonl.gz").read_bytes()
@@ -469,7 +471,7 @@ def test_the_quick_study_runs_every_stage_on_a_mini_head(mini_run, tmp_path, cap
     other = {**{k: PERACT_STUDY["quick"][k] for k in EXPORTED_SETTINGS}, "taus_cm": [2, 5]}
     fresh = PerActStudy(tmp_path / "other", weights=str(tmp_path / "weights" / "peract-mini"))
     with pytest.raises(ValueError, match="nothing is restored"):
-        restore_run_state(fresh, run_dir / "records", "05", other, list(TASKS))
+        restore_run_state(fresh, run_dir / "records", "05", other, list(QUICK_TASKS))
     assert not (tmp_path / "other" / "taus.json").exists()
     said = capsys.readouterr().out
     assert "restored from the committed files" in said and f"{len(records)} test episodes" in said

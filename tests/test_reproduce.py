@@ -380,6 +380,17 @@ def test_notebooks_sharing_a_study_cache_run_in_one_group_in_manifest_order() ->
     assert ["04_cliport", "05_peract", "06_rvt", "07_distractors"] in together
 
 
+def test_a_parallel_reproduction_starts_the_longest_groups_first() -> None:
+    """Longest processing time first: with two processes the 04+07 group and the other long
+    notebooks start at once, and the short ones fill in at the end."""
+    ordered = reproduce.longest_first(reproduce.cache_groups(reproduce.MANIFEST))
+    costs = [sum(s.quick_seconds for s in g) for g in ordered]
+    assert costs == sorted(costs, reverse=True) and all(s.quick_seconds > 0 for s in reproduce.MANIFEST)
+    assert [s.name for s in ordered[0]] == ["04_cliport", "07_distractors"]
+    a, b = (NotebookSpec(name=n, parameters={"quick": {}}, quick_seconds=c) for n, c in (("a", 1), ("b", 9)))
+    assert [[s.name for s in g] for g in reproduce.longest_first([[a], [b]])] == [["b"], ["a"]]
+
+
 def test_jobs_below_one_are_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit):
         reproduce.main(["--jobs", "0"], manifest=(_spec(tmp_path / "a.ipynb"),), figures_root=tmp_path / "f",

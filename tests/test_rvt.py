@@ -15,11 +15,13 @@ torch = pytest.importorskip("torch")
 from uanb.heads.cliport import state_dict_sha256  # noqa: E402
 from uanb.heads.peract import PROPRIO  # noqa: E402
 from uanb.heads.rvt import VIEW_FEATURES, RVTHead, gaussian_target, translation_loss  # noqa: E402
+from uanb.modes import PERACT_STUDY  # noqa: E402
 from uanb.sim.rlbench import views  # noqa: E402
 from uanb.train import keyframes, rvt  # noqa: E402
 from uanb.train.keyframe_heads import KeyframeTrainConfig  # noqa: E402
 
 TASKS = ("reach_target", "slide_block_to_color_target")
+QUICK_TASKS = tuple(PERACT_STUDY["quick"]["tasks"])  # the runners' quick mode: a subset of TASKS
 #: fp32, so the mini head runs as fast on a CPU without native bf16 kernels as on one with them
 MINI = KeyframeTrainConfig(tasks=TASKS, demos_per_task=3, val_demos_per_task=2, steps=4, batch=2,
                            warmup=2, eval_every=2, lr=1e-3, checkpoint_seconds=1e9,
@@ -352,6 +354,7 @@ def test_the_study_arms_are_rvts_fixed_blur_with_both_paddings_and_the_exact_3d_
     assert st.AUTHORS_WINDOW_CM == pytest.approx(0.78125)
 
 
+@pytest.mark.slow  # notebook 06 runs the same runner stages in quick mode in the fast tier
 def test_the_quick_study_runs_every_stage_on_a_mini_head(tmp_path):
     """The RVT-style runner end to end in quick mode (two tasks, one seed each) on a mini head:
     shared temperatures with the per-view Gaussian targets, greedy and the expert, the τ sweep
@@ -372,12 +375,12 @@ def test_the_quick_study_runs_every_stage_on_a_mini_head(tmp_path):
         warnings.simplefilter("ignore")  # a mini head's temperatures may sit on the search bound
         rvt_run.run("quick", run_dir, workers=1, weights=str(tmp_path / "weights" / "rvt-mini"))
     fits = json.loads((run_dir / "records" / "06_calibration.json").read_text())
-    assert {f["task"] for f in fits.values()} == set(TASKS)
+    assert {f["task"] for f in fits.values()} == set(QUICK_TASKS)
     assert all(len(set(f["temperatures"].values())) == 1 and f["shared"] for f in fits.values())
     records = read_compact(run_dir / "records" / "06_rvt_test.jsonl.gz")
     assert {r["method"] for r in records} == {"greedy", "gaussian_T1", "gaussian_cal", "gaussian_cal_circular",
                                               "exact_cal"}
-    assert {r["task"] for r in records} == set(TASKS) and all(r["seed"] >= 12_000 for r in records)
+    assert {r["task"] for r in records} == set(QUICK_TASKS) and all(r["seed"] >= 12_000 for r in records)
     sweep = {r["method"] for r in read_compact(run_dir / "records" / "06_rvt_validation.jsonl.gz")}
     assert {"gaussian_cal@0.78125", "exact_cal@5"} <= sweep
 
@@ -393,15 +396,15 @@ def test_the_quick_study_runs_every_stage_on_a_mini_head(tmp_path):
     assert (run_dir.with_name("run-onehot") / "calibration_target.txt").read_text().strip() == "one_hot"
     before = sorted(p.name for p in (run_dir / "records").iterdir())
     committed = CommittedStudy(RVT, run_dir / "records", "06", weights=str(tmp_path / "weights" / "rvt-mini"))
-    rows = committed.target_comparison(list(TASKS), n_cal)
-    assert [r["task"] for r in rows] == list(TASKS) and rows == extra["rows"]
-    fitted = committed.temperatures(list(TASKS), n_cal)[0]
+    rows = committed.target_comparison(list(QUICK_TASKS), n_cal)
+    assert [r["task"] for r in rows] == list(QUICK_TASKS) and rows == extra["rows"]
+    fitted = committed.temperatures(list(QUICK_TASKS), n_cal)[0]
     assert all(r["T_gaussian"] == pytest.approx(fitted[r["task"]]["translation"]) for r in rows)
     assert all(r["T_one_hot"] > 0 and np.isfinite(r["nll_one_hot_fitted"]) for r in rows)
     assert committed.policy.calibration_target == "gaussian"
     assert sorted(p.name for p in (run_dir / "records").iterdir()) == before
     with pytest.raises(ValueError, match="used"):
-        committed.target_comparison(list(TASKS), n_cal + 1)
+        committed.target_comparison(list(QUICK_TASKS), n_cal + 1)
 
 
 def test_target_shift_summarises_the_one_hot_against_the_gaussian_temperatures():

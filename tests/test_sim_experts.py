@@ -1,6 +1,8 @@
 """The oracle solves every task: mean reward ≥ 0.9 on consecutive validation seeds, none dropped.
 
-10 seeds per task in the fast suite, 50 under ``make test-slow``."""
+10 seeds per task in the fast suite, 50 under ``make test-slow``. The fast suite takes the tasks
+in their training form; their variants (unseen colours, other sizes, tiny shapes), which share
+the same expert code, run on 10 and 50 seeds under ``make test-slow``."""
 
 from __future__ import annotations
 
@@ -18,7 +20,15 @@ def _rewards(name: str, n: int) -> list[float]:
         return [rollout(env, seed, keep_images=False).total_reward for seed in sim.seeds("validation", n)]
 
 
-@pytest.mark.parametrize("name", sim.task_names("ravens"))
+VARIANT_SUFFIXES = ("-unseen-colors", "-diff-sizes", "-tiny-shapes")
+
+
+def _variants_slow(names: list[str]) -> list:
+    """``names``, the variants of a task marked slow (the same expert as their training form)."""
+    return [pytest.param(n, marks=pytest.mark.slow) if n.endswith(VARIANT_SUFFIXES) else n for n in names]
+
+
+@pytest.mark.parametrize("name", _variants_slow(sim.task_names("ravens")))
 def test_expert_mean_reward_is_at_least_0_9_on_10_consecutive_validation_seeds(name):
     rewards = _rewards(name, 10)
     assert len(rewards) == 10

@@ -24,9 +24,9 @@ MODES: tuple[str, ...] = ("quick", "paper")
 #: The CLIPort-style study's sizes per mode (demonstrations and episodes per task; τ in pixels).
 #: ``run_dir`` is relative to the repository root; quick and paper never share a directory.
 CLIPORT_STUDY: dict[str, dict[str, Any]] = {
-    "quick": {"run_dir": "runs/cliport-quick", "n_calibration": 5, "calibration_sizes": [2, 5],
-              "n_holdout": 2, "n_validation": 2, "taus_px": [5], "n_test": 3,
-              "test_chunk": 3},
+    "quick": {"run_dir": "runs/cliport-quick", "n_calibration": 3, "calibration_sizes": [1, 3],
+              "n_holdout": 2, "n_validation": 2, "taus_px": [5], "n_test": 2,
+              "test_chunk": 2},
     "paper": {"run_dir": "runs/cliport", "n_calibration": 100, "calibration_sizes": [5, 10, 25, 50, 100],
               "n_holdout": 50, "n_validation": 50, "taus_px": [1, 2, 3, 5, 7, 10], "n_test": 1000,
               "test_chunk": 25},
@@ -36,7 +36,7 @@ CLIPORT_STUDY: dict[str, dict[str, Any]] = {
 #: ``tasks`` empty means every RLBench-style task of the kit. ``n_greedy``: sweep seeds per task on
 #: which greedy's validation success decides whether the head is a real policy.
 PERACT_STUDY: dict[str, dict[str, Any]] = {
-    "quick": {"run_dir": "runs/peract-quick", "tasks": ["reach_target", "slide_block_to_color_target"],
+    "quick": {"run_dir": "runs/peract-quick", "tasks": ["reach_target"],
               "n_calibration": 2, "calibration_sizes": [1, 2], "n_holdout": 1, "n_validation": 1, "n_greedy": 1,
               "taus_cm": [5], "n_test": 2, "test_chunk": 1},
     "paper": {"run_dir": "runs/peract", "tasks": [], "n_calibration": 25, "calibration_sizes": [5, 10, 25],

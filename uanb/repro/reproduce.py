@@ -77,6 +77,10 @@ class NotebookSpec:
     #: records fall short of the smallest pre-registered reporting prefix, a paper reproduction
     #: skips the notebook and says why
     paper_records: CommittedTestRecords | None = None
+    #: seconds the quick run took from a fresh clone on a 2-core machine (demonstrations not yet
+    #: cached): a parallel reproduction starts the longest groups first, so that no long notebook
+    #: is left to run alone at the end
+    quick_seconds: float = 0.0
 
     def __post_init__(self) -> None:
         if self.path is None:
@@ -145,6 +149,7 @@ RVT_STUDY_COST = ("paper mode reads the RVT-style study's committed records (fig
 MANIFEST: tuple[NotebookSpec, ...] = (
     NotebookSpec(
         name="01_calibration_and_ece",
+        quick_seconds=16,
         parameters=NOTEBOOK_PARAMETERS["01_calibration_and_ece"],
         figures=(
             "01_reliability_classifier.png",
@@ -164,6 +169,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
     ),
     NotebookSpec(
         name="02_uncertainty_aware_selection",
+        quick_seconds=16,
         parameters=NOTEBOOK_PARAMETERS["02_uncertainty_aware_selection"],
         figures=(
             "02_toy_greedy_vs_ua.png",
@@ -197,6 +203,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
     ),
     NotebookSpec(
         name="03_tasks",
+        quick_seconds=45,
         parameters=NOTEBOOK_PARAMETERS["03_tasks"],
         figures=(
             "03_scenes.png",
@@ -216,6 +223,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
     ),
     NotebookSpec(
         name="03b_rlbench_tasks",
+        quick_seconds=13,
         parameters=NOTEBOOK_PARAMETERS["03b_rlbench_tasks"],
         figures=("03b_scenes.png", "03b_cameras.png", "03b_cloud_voxels.png",
                  "03b_virtual_views.png", "03b_rollouts.png"),
@@ -224,6 +232,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
     ),
     NotebookSpec(
         name="03c_evaluation_engine",
+        quick_seconds=50,
         parameters=NOTEBOOK_PARAMETERS["03c_evaluation_engine"],
         figures=("03c_pick_outcomes.png",),
         key_numbers=(
@@ -235,6 +244,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
     ),
     NotebookSpec(
         name="04_cliport",
+        quick_seconds=134,
         parameters=NOTEBOOK_PARAMETERS["04_cliport"],
         figures=("04_training_curve.png", "04_reliability_pick.png", "04_reliability_place.png",
                  "04_tau_sweep.png", "04_kits_landings.png", "04_calibration_size.png", "04_results.png",
@@ -247,6 +257,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
     ),
     NotebookSpec(
         name="05_peract",
+        quick_seconds=56,
         parameters=NOTEBOOK_PARAMETERS["05_peract"],
         figures=("05_training_curve.png", "05_reliability_translation.png", "05_reliability_heldout.png",
                  "05_outputs.png", "05_tau_sweep.png", "05_calibration_size.png", "05_results.png",
@@ -258,6 +269,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
     ),
     NotebookSpec(
         name="06_rvt",
+        quick_seconds=59,
         parameters=NOTEBOOK_PARAMETERS["06_rvt"],
         figures=("06_training_curve.png", "06_views.png", "06_reliability_translation.png",
                  "06_reliability_heldout.png", "06_tau_sweep.png", "06_calibration_size.png", "06_results.png",
@@ -269,6 +281,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
     ),
     NotebookSpec(
         name="07_distractors",
+        quick_seconds=13,
         parameters=NOTEBOOK_PARAMETERS["07_distractors"],
         figures=("07_distractor_case.png", "07_results.png"),
         key_numbers=("test_episodes_per_task", "greedy_distractor_grasps_replayed", "ua_avoids_distractor_cases",
@@ -279,6 +292,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
     ),
     NotebookSpec(
         name="08_paper_tables_and_figures",
+        quick_seconds=55,
         parameters=NOTEBOOK_PARAMETERS["08_paper_tables_and_figures"],
         figures=("08_fig1_overview.png", "08_fig2_cliport_examples.png", "08_fig3_peract_tasks.png",
                  "08_fig4_rvt_tasks.png", "08_fig5_peract_entropy.png", "08_fig6_peract_reliability.png",
@@ -640,6 +654,14 @@ def cache_groups(specs: Sequence[NotebookSpec], mode: str = "quick",
     return list(groups.values())
 
 
+def longest_first(groups: Sequence[Sequence[NotebookSpec]]) -> list[list[NotebookSpec]]:
+    """``groups`` ordered by their summed :attr:`NotebookSpec.quick_seconds`, longest first (ties
+    keep their order): the longest-processing-time rule, whose makespan on ``m`` processes is at
+    most 4/3 of the best possible (Graham 1969), where manifest order can leave the longest
+    notebook to start last."""
+    return sorted((list(g) for g in groups), key=lambda g: -sum(s.quick_seconds for s in g))
+
+
 ONE_THREAD = {name: "1" for name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")}
 
 
@@ -768,6 +790,8 @@ def main(argv: Sequence[str] | None = None, *, manifest: Sequence[NotebookSpec] 
         runnable.append(spec)
     groups = cache_groups(runnable, args.mode, overrides)
     jobs = min(args.jobs, len(groups)) if groups else 1
+    if jobs > 1:
+        groups = longest_first(groups)
     if jobs > 1:
         print(f"running {len(runnable)} notebooks in {jobs} processes (one thread each); notebooks that share "
               "a study's cache folder run one after another", flush=True)
