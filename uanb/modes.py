@@ -25,7 +25,7 @@ MODES: tuple[str, ...] = ("quick", "paper")
 #: ``run_dir`` is relative to the repository root; quick and paper never share a directory.
 CLIPORT_STUDY: dict[str, dict[str, Any]] = {
     "quick": {"run_dir": "runs/cliport-quick", "n_calibration": 3, "calibration_sizes": [1, 3],
-              "n_holdout": 2, "n_validation": 2, "taus_px": [5], "n_test": 2,
+              "n_holdout": 2, "n_validation": 1, "taus_px": [5], "n_test": 2,
               "test_chunk": 2},
     "paper": {"run_dir": "runs/cliport", "n_calibration": 100, "calibration_sizes": [5, 10, 25, 50, 100],
               "n_holdout": 50, "n_validation": 50, "taus_px": [1, 2, 3, 5, 7, 10], "n_test": 1000,
@@ -98,9 +98,9 @@ NOTEBOOK_PARAMETERS: dict[str, dict[str, dict[str, Any]]] = {
         "paper": {"speed_sides": [8, 12, 16, 20, 24, 32, 48, 64, 80, 100], "speed_repeats": 9,
                   "brute_force_max_cells": 13824},
     },
-    "03_tasks": {"quick": {"n_directions": 4, "n_kit_shapes": 6, "n_expert_seeds": 3},
+    "03_tasks": {"quick": {"n_directions": 4, "n_kit_shapes": 6, "n_expert_seeds": 2},
                  "paper": {"n_directions": 16, "n_kit_shapes": 20, "n_expert_seeds": 20}},
-    "03b_rlbench_tasks": {"quick": {"n_expert_seeds": 3, "max_frames": 7},
+    "03b_rlbench_tasks": {"quick": {"n_expert_seeds": 2, "max_frames": 7},
                           "paper": {"n_expert_seeds": 50, "max_frames": 8}},
     "03c_evaluation_engine": {"quick": {"n_calibration": 5, "n_episodes": 4},
                               "paper": {"n_calibration": 25, "n_episodes": 50}},

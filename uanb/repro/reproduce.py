@@ -203,7 +203,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
     ),
     NotebookSpec(
         name="03_tasks",
-        quick_seconds=45,
+        quick_seconds=38,
         parameters=NOTEBOOK_PARAMETERS["03_tasks"],
         figures=(
             "03_scenes.png",
@@ -244,7 +244,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
     ),
     NotebookSpec(
         name="04_cliport",
-        quick_seconds=134,
+        quick_seconds=110,
         parameters=NOTEBOOK_PARAMETERS["04_cliport"],
         figures=("04_training_curve.png", "04_reliability_pick.png", "04_reliability_place.png",
                  "04_tau_sweep.png", "04_kits_landings.png", "04_calibration_size.png", "04_results.png",
