@@ -38,19 +38,21 @@ class HeadData:
         return HeadData(self.logits[lo:hi], self.targets[lo:hi], self.demo[lo:hi])
 
 
-def _collect_dir(run_dir: Path, checkpoint_hash: str, task: str, split: str, n: int) -> Path:
-    return run_dir / "calibration" / checkpoint_hash[:16] / f"{task}--{split}-{n}"
+def _collect_dir(run_dir: Path, checkpoint_hash: str, task: str, split: str, n: int, start: int = 0) -> Path:
+    return run_dir / "calibration" / checkpoint_hash[:16] / (f"{task}--{split}-{n}" + (f"@{start}" if start else ""))
 
 
 def collect(policy: Any, family: StudyFamily, task: str, n_demos: int, split: str, run_dir: Path,
-            progress: bool = True) -> dict[str, HeadData]:
+            progress: bool = True, start: int = 0) -> dict[str, HeadData]:
     """Spool every head's logits over the first ``n_demos`` successful expert demonstrations
-    (consecutive seeds of ``split``; ``"holdout"``: the validation seeds reserved for held-out
-    calibration metrics), each head in its family's spool dtype."""
+    (consecutive seeds of ``split`` from its ``start``-th seed; ``"holdout"``: the validation seeds
+    reserved for held-out calibration metrics), each head in its family's spool dtype."""
     from ...sim import splits
     from ...sim.demos import expert_episodes, seed_budget, tries_for
 
-    out = _collect_dir(run_dir, policy.checkpoint_hash, task, split, n_demos)
+    if start and split == "holdout":
+        raise ValueError("start applies to the splits of uanb.sim.splits.SPLITS, not to 'holdout'")
+    out = _collect_dir(run_dir, policy.checkpoint_hash, task, split, n_demos, start)
     heads = family.heads
     target_kind = str(getattr(policy, "calibration_target", ""))  # RVT's: "gaussian" or "one_hot"
     if not (out / "meta.json").is_file():
@@ -59,7 +61,7 @@ def collect(policy: Any, family: StudyFamily, task: str, n_demos: int, split: st
         targets: dict[str, list[int]] = {h: [] for h in heads}
         demo: list[int] = []
         tries = (splits.validation_seeds("holdout", tries_for(n_demos)) if split == "holdout"
-                 else seed_budget(split, n_demos))
+                 else seed_budget(split, n_demos, start))
         env = family.env_factory(task) if family.env_factory is not None else None
         run = expert_episodes(task, seeds=tries, n=n_demos, record=policy.calibration_logits,
                               begin=lambda seed: policy.begin_episode(task, seed), env=env)
@@ -125,7 +127,7 @@ def collect(policy: Any, family: StudyFamily, task: str, n_demos: int, split: st
             for h in heads}
 
 
-def spooled_seeds(policy: Any, task: str, split: str, n_demos: int, run_dir: Path) -> list[int]:
+def spooled_seeds(policy: Any, task: str, split: str, n_demos: int, run_dir: Path, start: int = 0) -> list[int]:
     """The seeds of the demonstrations :func:`collect` spooled (in order)."""
-    meta = _collect_dir(run_dir, policy.checkpoint_hash, task, split, n_demos) / "meta.json"
+    meta = _collect_dir(run_dir, policy.checkpoint_hash, task, split, n_demos, start) / "meta.json"
     return [int(s) for s in json.loads(meta.read_text())["seeds"]]

@@ -106,8 +106,11 @@ class Study:
     def calibration_store(self) -> CalibrationStore:
         return CalibrationStore(self.run_dir / "calibration.json")
 
-    def calibration_data(self, task: str, n_demos: int, split: str = "calibration") -> dict[str, HeadData]:
-        return collect(self.policy, self.family, task, n_demos, split, self.run_dir, self.progress)
+    def calibration_data(self, task: str, n_demos: int, split: str = "calibration", start: int = 0
+                         ) -> dict[str, HeadData]:
+        """Every head's spooled logits over ``n_demos`` demonstrations of ``split`` from its
+        ``start``-th seed (:func:`~uanb.studies.pipeline.spooling.collect`)."""
+        return collect(self.policy, self.family, task, n_demos, split, self.run_dir, self.progress, start)
 
     def calibrations(self, tasks: Sequence[str], pool: int, n_demos: int) -> dict[str, PolicyCalibration]:
         """{task: calibration} fitted on the first ``n_demos`` of the ``pool`` spooled calibration
