@@ -167,7 +167,7 @@ def _synthetic_collect(monkeypatch):
 
     collected = []
 
-    def fake_collect(policy, family, task, n_demos, split, run_dir, progress=True):
+    def fake_collect(policy, family, task, n_demos, split, run_dir, progress=True, start=0):
         collected.append((task, n_demos, split))
         rng = np.random.default_rng(zlib.crc32(f"{task}|{split}".encode()))
         demo = np.repeat(np.arange(n_demos), 2)
