@@ -115,12 +115,21 @@ class Decoder:
     """
 
     def __init__(self, method: Method, temperatures: Mapping[str, float] | None = None,
-                 keep: bool = False, cache: DecodeCache | None = None) -> None:
+                 keep: bool = False, cache: DecodeCache | None = None,
+                 ask_rng: np.random.Generator | None = None) -> None:
         self.method = method
         self.temperatures = dict(temperatures or {})
         self.keep = bool(keep)
         self.cache = cache
         self.choices: list[HeadChoice] = []
+        #: the ask rule's decision on this step (:func:`uanb.evaluate.asking.decide`), once its head is decoded
+        self.ask: dict[str, Any] | None = None
+        self._ask_rng = ask_rng
+
+    @property
+    def asked(self) -> bool:
+        """Whether this step's ask rule asked for help (False without a rule)."""
+        return bool(self.ask and self.ask["asked"])
 
     def temperature(self, head: str) -> float:
         """T for ``head``, by the method's rule (:meth:`Method.temperature_for`)."""
@@ -165,6 +174,10 @@ class Decoder:
                     mass = min(1.0, mass_within(p, grid, index, m.tau, m.metric, m.closed))
                 e["selected"][key] = (index, mass)
             index, mass = e["selected"][key]
+        if self.method.ask and head == self.method.ask["head"]:
+            from .asking import decide
+
+            self.ask = decide(self.method.ask, p, grid, index, e["entropy"], self._ask_rng)
         kept = {"logits": z, "probs": p} if self.keep else {}
         choice = HeadChoice(head, index, greedy_index, t, float(p[index]), e["entropy"], mass, **kept)
         self.choices.append(choice)
@@ -179,6 +192,9 @@ class Decoder:
         the largest of the views' entropies H(p̃_v) (nats)."""
         from ..selection.multiview import multiview_gaussian_select
 
+        if self.method.ask and head == self.method.ask["head"]:
+            raise ValueError(f"method {self.method.name!r}: asking for help decides on a head with one grid; "
+                             f"{head!r} is decoded over several views")
         z = _checked(head, logits, grid)
         t = self.temperature(head)
         divided = self.method.divides_probabilities

@@ -50,10 +50,15 @@ class Method:
     sparse: dict[str, Any] = field(default_factory=dict)
     padding: str = "grid"
     sigma_unit: str = "grid"
+    #: asking for help (:mod:`uanb.evaluate.asking`): the deciding head and its trigger; empty: never ask
+    ask: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if not self.name:
             raise ValueError("a method needs a name")
+        from .asking import check_rule
+
+        object.__setattr__(self, "ask", check_rule(self.ask, self.name))
         if self.padding not in PADDINGS:
             raise ValueError(f"method {self.name!r}: padding must be one of {PADDINGS}, got {self.padding!r}")
         if self.padding != "grid" and self.selector != "gaussian":
@@ -109,14 +114,16 @@ class Method:
         return {k: float(v) for k, v in fitted.items()} if self.uses_fitted_temperatures else {}
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready description (``from_dict`` inverts it). ``padding`` and ``sigma_unit`` appear
-        only when they are not the default, so the descriptions (and ids) of methods made before
-        they existed hold."""
+        """JSON-ready description (``from_dict`` inverts it). ``padding``, ``sigma_unit`` and ``ask``
+        appear only when they are not the default, so the descriptions (and ids) of methods made
+        before they existed hold."""
         d = asdict(self)
         d["heads"] = list(self.heads) if self.heads is not None else None
         for key in ("padding", "sigma_unit"):
             if d[key] == "grid":
                 del d[key]
+        if not d["ask"]:
+            del d["ask"]
         return d
 
     @classmethod

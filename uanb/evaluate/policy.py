@@ -12,6 +12,7 @@ from collections.abc import Mapping
 from typing import Any, Protocol, runtime_checkable
 
 from ..artifacts import to_jsonable
+from . import asking
 from .decoding import DecodeCache, Decoder
 from .methods import Method
 
@@ -46,8 +47,11 @@ def run_episode(env: Any, policy: Policy, method: Method, temperatures: Mapping[
     obs, info = env.reset(seed=seed)
     total, steps, terminated, truncated = 0.0, [], False, False
     while not (terminated or truncated):
-        decoder = Decoder(method, temperatures, cache=cache)
+        rng = asking.episode_rng(seed, len(steps)) if method.ask.get("trigger") == "random" else None
+        decoder = Decoder(method, temperatures, cache=cache, ask_rng=rng)
         action = policy.act(obs, decoder, env)
+        if decoder.asked:  # the helper (the expert, re-planned from this state) acts instead
+            action = asking.helper_action(env)
         diagnose = getattr(policy, "diagnose", None)  # optional: measured before the step
         diagnostics = to_jsonable(diagnose(obs, action, env)) if diagnose is not None else None
         obs, reward, terminated, truncated, info = env.step(action)
@@ -58,6 +62,8 @@ def run_episode(env: Any, policy: Policy, method: Method, temperatures: Mapping[
             "reward": float(reward),
             "outcome": to_jsonable(info.get("outcome", info.get("motion"))),  # RLBench-style: the motion's status
             **({"diagnostics": diagnostics} if diagnostics is not None else {}),
+            **({"ask": {**to_jsonable(decoder.ask), **({"helper_valid": asking.helper_valid(info)}
+                                                        if decoder.asked else {})}} if decoder.ask else {}),
         })
     if "success" not in info:
         raise KeyError(f"{type(env).__name__}.step did not report info['success']: the engine records "

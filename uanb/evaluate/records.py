@@ -71,6 +71,8 @@ def compact(record: Mapping[str, Any], distractors: bool | None = None) -> dict[
                        "confidence": _round(h["confidence"]), "entropy": _round(h["entropy"]),
                        "mass": _round(h.get("neighbourhood_mass"))} for h in s.get("heads", [])],
             **({"diag": extra} if extra else {}),
+            **({"ask": {k: (_round(v) if isinstance(v, float) else v) for k, v in sorted(s["ask"].items())}}
+               if s.get("ask") else {}),  # asking for help (uanb.evaluate.asking); absent otherwise
         })
     task = record["task"]
     # an episode keyed by the engine's old id formula stays a version-1 record, byte for byte
@@ -100,7 +102,8 @@ def expand(row: Mapping[str, Any]) -> dict[str, Any]:
                                       **s.get("diag", {})},
                       "heads": [{"head": h["head"], "index": h["index"], "greedy_index": h["greedy"],
                                  "confidence": h["confidence"], "entropy": h["entropy"],
-                                 "neighbourhood_mass": h["mass"]} for h in s["heads"]]})
+                                 "neighbourhood_mass": h["mass"]} for h in s["heads"]],
+                      **({"ask": s["ask"]} if "ask" in s else {})})
     return {"task": row["task"], "seed": row["seed"], "method": row["method"], "config_id": row["config_id"],
             "checkpoint_hash": row["checkpoint"], "reward": row["reward"], "success": row["success"],
             "steps": row["steps"], "truncated": row["truncated"], "distractors": row["distractors"],

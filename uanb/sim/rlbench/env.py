@@ -140,6 +140,19 @@ class RLBenchEnv:
         except StopIteration:
             return stay(self.gripper)
 
+    def replan_action(self) -> Keyframe:
+        """The expert's next keyframe planned afresh from the current state (a new plan replaces
+        the one in progress): what a helper supplies mid-episode, after the robot's own steps.
+        The task's expert was written for its start state; from another state its first keyframe
+        may not reach (the step's motion status tells)."""
+        if self._over or self._oracle_rng is None:
+            raise RuntimeError("no episode in progress: call reset(seed=...) first")
+        self._plan = self.task.expert(self.world, self.gripper, self._oracle_rng)
+        try:
+            return next(self._plan)
+        except StopIteration:
+            return stay(self.gripper)
+
     def step(self, action):
         """Execute one keyframe; reward 1 (and terminated) once the task succeeds."""
         if self._over:
