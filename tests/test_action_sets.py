@@ -99,3 +99,29 @@ def test_tables_read_a_pool_file():
 
 def test_rounding_keeps_nine_digits_and_turns_nan_into_null():
     assert sc.rounded([1 / 3, float("nan"), 2]) == [0.333333333, None, 2]
+
+
+def test_a_matched_threshold_asks_on_the_conformal_triggers_share_of_steps():
+    from uanb.studies.action_sets import triggers as tr
+
+    stats = np.random.default_rng(5).random(1000)
+    for trigger in ("max_prob", "ua_mass", "entropy"):
+        for rate in (0.05, 0.2, 0.5):
+            t = tr.matched_threshold(trigger, stats, rate)
+            assert abs(tr.would_ask(trigger, stats, t).mean() - rate) <= 0.002, (trigger, rate)
+    assert tr.matched_threshold("random", stats, 0.3) == 0.3
+    assert not tr.would_ask("max_prob", stats, tr.NEVER["max_prob"]).any()
+    assert not tr.would_ask("entropy", stats, tr.NEVER["entropy"]).any()
+    with pytest.raises(ValueError, match="fraction"):
+        tr.matched_threshold("entropy", stats, 1.5)
+    with pytest.raises(ValueError, match="no matched threshold"):
+        tr.matched_threshold("conformal", stats, 0.1)
+
+
+def test_help_rate_has_both_definitions():
+    from uanb.studies.action_sets import triggers as tr
+
+    records = [{"step_records": [{"ask": {"asked": True, "statistic": 1}}, {"ask": {"asked": False, "statistic": 2}}]},
+               {"step_records": [{"ask": {"asked": False, "statistic": 3}}]}]
+    assert tr.help_rate(records) == {"per_step": 1 / 3, "per_episode": 0.5, "steps": 3, "episodes": 2}
+    assert tr.step_statistics(records).tolist() == [1.0, 2.0, 3.0]
