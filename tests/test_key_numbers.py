@@ -16,10 +16,11 @@ Tolerances, by where a number comes from:
 - ``FP32``: the CLIPort-style head's fp32 probe loss (a sum over many pixels: about 1e-7 apart
   between kernel paths) and its temperatures on fp32 logits (quick mode runs every head in
   fp32, ``uanb.modes.STUDY_INFERENCE``; the bf16 temperatures were 1e-3 away);
-- ``KEYFRAME_T``: the PerAct- and RVT-style heads' fp32 temperatures. Measured: the PerAct-style
-  one is 1.1767087 on the default path of a 2-core AVX2 AMD EPYC and 1.1769770 on both
-  alternative paths (which agree to 1e-7); where between point cloud and logits the paths part
-  is not pinned down;
+- ``KEYFRAME_T``: the PerAct- and RVT-style heads' fp32 temperatures. Measured in the two-task
+  quick study: the PerAct-style one was 1.1767087 on the default path of a 2-core AVX2 AMD EPYC
+  and 1.1769770 on both alternative paths (which agree to 1e-7); the one-task quick study
+  (reach_target) gives 1.1474484 on the default path, and both alternative paths pass within
+  this tolerance; where between point cloud and logits the paths part is not pinned down;
 - ``EPISODES``: rewards of the head's quick-mode episodes. Each step is an argmax over fp32
   maps; on every kernel path tried here every episode came out the same, so they are compared
   exactly. A near-tie that breaks the other way on some CPU would change one episode, and this
