@@ -54,12 +54,20 @@ def _study(family: str, run_dir: Path) -> Any:
     return PerActStudy(run_dir, bf16=False)
 
 
+#: α at which a family's set diameters are measured, where not at every α: the diameter compares
+#: every pair of a set's boundary cells (O(m²)), minutes per task on the 50³ voxel grid
+DIAMETER_ALPHAS: dict[str, tuple[float, ...]] = {"peract": (0.1,)}
+
+
 def settings(setup: pl.FamilySetup, n_pool: int, checkpoint: str) -> dict[str, Any]:
     """What a task's numbers depend on; a stored task with other settings is recomputed."""
-    return {"format": FORMAT, "head": setup.head, "checkpoint": checkpoint, "n_pool": n_pool,
-            "pool_start_seed": pl.POOL_START, "tau": setup.tau, "tau_label": setup.tau_label,
-            "metric": setup.metric, "closed": setup.closed, "alphas": list(ALPHAS), "n_set_splits": N_SET_SPLITS,
-            "split_seed": SPLIT_SEED, "u_seed": sc.U_SEED, "precision": "fp32", "fit_demos": setup.n_fit}
+    out = {"format": FORMAT, "head": setup.head, "checkpoint": checkpoint, "n_pool": n_pool,
+           "pool_start_seed": pl.POOL_START, "tau": setup.tau, "tau_label": setup.tau_label,
+           "metric": setup.metric, "closed": setup.closed, "alphas": list(ALPHAS), "n_set_splits": N_SET_SPLITS,
+           "split_seed": SPLIT_SEED, "u_seed": sc.U_SEED, "precision": "fp32", "fit_demos": setup.n_fit}
+    if setup.name in DIAMETER_ALPHAS:
+        out["diameter_alphas"] = list(DIAMETER_ALPHAS[setup.name])
+    return out
 
 
 def score_task(study: Any, setup: pl.FamilySetup, task: str, n_pool: int, log=print) -> dict[str, Any]:
@@ -102,7 +110,8 @@ def score_task(study: Any, setup: pl.FamilySetup, task: str, n_pool: int, log=pr
                 for k, cal in enumerate(halves):
                     test = np.setdiff1d(np.arange(len(demos)), cal)
                     q = conformal_quantile(per_demo[cal], alpha)
-                    shape = [sc.set_shape(cells[d], q, grid, dilate) for d in test]
+                    measure = alpha in DIAMETER_ALPHAS.get(setup.name, ALPHAS)
+                    shape = [sc.set_shape(cells[d], q, grid, dilate, diameter=measure) for d in test]
                     merged = {key: np.concatenate([s[key] for s in shape]) for key in shape[0]}
                     covered = [bool(np.all(steps[d] <= q)) for d in test]
                     rows[str(alpha)].append({"split": k, "quantile": q, "demo_coverage": float(np.mean(covered)),
