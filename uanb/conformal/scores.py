@@ -181,10 +181,18 @@ def scores_for(
     closed: bool = False,
 ) -> np.ndarray:
     """The expert's ``score`` per map (dispatch on the name; ``rng`` for ``aps_randomised``)."""
+    return gather(drawn_cell_scores(probs, score, rng=rng, tau=tau, grid=grid, metric=metric, closed=closed),
+                  expert)
+
+
+def drawn_cell_scores(probs: Any, score: Score, *, rng: np.random.Generator | None = None,
+                      tau: float | None = None, grid: Grid | None = None, metric: Metric = "l2",
+                      closed: bool = False) -> np.ndarray:
+    """:func:`cell_scores` of checked maps, U drawn from ``rng`` (one per map) for ``aps_randomised``."""
     score = check_score(score)
     p = probs_batch(probs, None if grid is None else grid.shape)
     u = draw_u(score, rng, p.shape[0])
-    return gather(cell_scores(p, score, u=u, tau=tau, grid=grid, metric=metric, closed=closed), expert)
+    return cell_scores(p, score, u=u, tau=tau, grid=grid, metric=metric, closed=closed)
 
 
 def draw_u(score: str, rng: Any, n: int) -> np.ndarray | None:

@@ -22,8 +22,8 @@ from typing import Any
 import numpy as np
 
 from ..geometry import Grid, Metric
-from ._inputs import check_real, probs_batch
-from .scores import Score, cell_scores, check_score, draw_u
+from ._inputs import check_real
+from .scores import Score, drawn_cell_scores
 
 
 def prediction_sets(
@@ -42,11 +42,8 @@ def prediction_sets(
     ``rng`` (a ``numpy.random.Generator``) draws the one U per map of ``aps_randomised``; ``tau``
     (in the grid's units), ``grid``, ``metric`` and ``closed`` define the ball of ``neighbourhood``.
     """
-    score = check_score(score)
     q = check_real(quantile, "quantile")
-    p = probs_batch(probs, None if grid is None else grid.shape)
-    u = draw_u(score, rng, p.shape[0])
-    return cell_scores(p, score, u=u, tau=tau, grid=grid, metric=metric, closed=closed) <= q
+    return drawn_cell_scores(probs, score, rng=rng, tau=tau, grid=grid, metric=metric, closed=closed) <= q
 
 
 def lac_set(probs: Any, quantile: float) -> np.ndarray:
