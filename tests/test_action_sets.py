@@ -125,3 +125,10 @@ def test_help_rate_has_both_definitions():
                {"step_records": [{"ask": {"asked": False, "statistic": 3}}]}]
     assert tr.help_rate(records) == {"per_step": 1 / 3, "per_episode": 0.5, "steps": 3, "episodes": 2}
     assert tr.step_statistics(records).tolist() == [1.0, 2.0, 3.0]
+
+
+def test_shift_coverage_falls_when_the_target_scores_are_larger():
+    body = {"tasks": {"base": {"scores": {"T1": {"lac": [[float(x)] for x in np.linspace(0, 0.5, 99)]}}},
+                      "target": {"scores": {"T1": {"lac": [[float(x)] for x in np.linspace(0.25, 0.75, 99)]}}}}}
+    out = va.shift_coverage(body, "base", "target", 0.1)
+    assert out["shifted"] < 0.6 < out["own"] and out["guaranteed"] == 0.9

@@ -87,3 +87,18 @@ def efficiency_table(body: Mapping[str, Any], alpha: float) -> list[dict[str, An
                                   "demo_coverage", "step_coverage")}
                 rows.append({"task": task, "temperature": temperature, "score": score, "alpha": alpha, **mean})
     return rows
+
+
+def shift_coverage(body: Mapping[str, Any], base: str, target: str, alpha: float, temperature: str = "T1",
+                   score: str = "lac") -> dict[str, Any]:
+    """Coverage on ``target``'s pool when q̂ comes from all of ``base``'s (the guarantee's
+    exchangeability broken by the shift), beside ``target`` calibrated on its own pool (random
+    halves). At ``temperature="T1"`` both pools are scored on the same maps' scale; at ``"cal"``
+    each pool carries its own task's fitted T."""
+    base_scores = task_demo_scores(body["tasks"][base], temperature, score)
+    target_scores = task_demo_scores(body["tasks"][target], temperature, score)
+    q = conformal_quantile(base_scores, alpha)
+    own = coverage_summary(target_scores, alpha, n_splits=200)
+    return {"base": base, "target": target, "alpha": alpha, "temperature": temperature, "score": score,
+            "n_base": len(base_scores), "n_target": len(target_scores), "shifted": float(np.mean(target_scores <= q)),
+            "own": own["mean"], "guaranteed": 1.0 - alpha}
