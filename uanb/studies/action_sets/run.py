@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from ...artifacts import repo_root, write_atomic
+from ...artifacts import code_commit, repo_root, write_atomic
 from ...conformal import conformal_quantile
 from . import pool as pl
 from . import scores as sc
@@ -143,7 +143,7 @@ def run(family: str, tasks: Sequence[str] | None = None, n_pool: int | None = No
         if task in body["tasks"]:
             log(f"{task}: stored, skipped")
             continue
-        body["tasks"][task] = score_task(study, setup, task, n, log)
+        body["tasks"][task] = {**score_task(study, setup, task, n, log), "code_commit": code_commit()}
         write_atomic(path, json.dumps(body, sort_keys=True, separators=(",", ":")) + "\n")
         log(f"{task}: written to {path}")
     return path
