@@ -554,3 +554,16 @@ def test_lac_sets_match_mapie_on_flattened_maps():
         _, sets = mapie.conformalize(cal, y).predict_set(test)
         model = ConformalActionSets(alpha=alpha, aggregate="step").fit([cal], [y])
         assert np.array_equal(model.predict_set(test), sets[:, :, 0])
+
+
+def test_the_diameter_of_a_large_set_from_its_hull_equals_the_pairwise_one():
+    from uanb.conformal import set_stats
+
+    grid = Grid.of((20, 20, 20), spacing=(0.02, 0.02, 0.01))
+    mask = np.random.default_rng(11).random(grid.shape) < 0.4
+    assert int(mask.sum()) > set_stats.HULL_ABOVE
+    fast = set_stats.set_diameter(mask, grid)
+    pts = np.argwhere(mask) * np.asarray(grid.spacing)
+    brute = max(float(np.sqrt(((pts[i:i + 500, None] - pts[None]) ** 2).sum(-1)).max())
+                for i in range(0, len(pts), 500))
+    assert fast == pytest.approx(brute, rel=1e-12)

@@ -152,6 +152,24 @@ def set_diameter(mask: Any, grid: Grid | None = None, *, metric: Metric = "l2") 
     return _out(out, single)
 
 
+#: boundary cells above which only the vertices of their convex hull are compared (a norm's
+#: largest pairwise distance over a set is attained at two extreme points of its hull)
+HULL_ABOVE = 2000
+
+
+def _hull_vertices(points: np.ndarray) -> np.ndarray:
+    """The vertices of the convex hull of ``points`` (in grid units); all points when the hull
+    is degenerate (the points on a line or a plane of a 3-D grid)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    if points.shape[1] < 2:
+        return points[[int(np.argmin(points[:, 0])), int(np.argmax(points[:, 0]))]]
+    try:
+        return points[ConvexHull(points).vertices]
+    except (QhullError, ValueError):
+        return points
+
+
 def _diameter(mask: np.ndarray, grid: Grid, metric: str) -> float:
     if not mask.any():
         return float("nan")
@@ -159,6 +177,9 @@ def _diameter(mask: np.ndarray, grid: Grid, metric: str) -> float:
         interior = ndimage.binary_erosion(mask, ndimage.generate_binary_structure(grid.ndim, 1), border_value=0)
         mask = mask & ~interior
     pts = np.argwhere(mask)
+    if not any(grid.periodic) and len(pts) > HULL_ABOVE:
+        pts = _hull_vertices(pts * np.asarray(grid.spacing)) / np.asarray(grid.spacing)
+        pts = np.rint(pts).astype(np.int64)
     n = np.asarray(grid.shape)
     spacing = np.asarray(grid.spacing)
     periodic = np.asarray(grid.periodic)
