@@ -24,6 +24,7 @@ from ..calibration import apply_temperature, divide_probabilities
 from ..calibration.neighbourhood import mass_within
 from ..geometry import Grid, check_not_one_cell
 from ..selection.multiview import MultiViewGrid
+from .asking import decide
 from .methods import Method
 
 #: the committed methods that ran a one-cell neighbourhood (τ = 2 cm with d < τ on 2 cm voxels or
@@ -175,8 +176,6 @@ class Decoder:
                 e["selected"][key] = (index, mass)
             index, mass = e["selected"][key]
         if self.method.ask and head == self.method.ask["head"]:
-            from .asking import decide
-
             self.ask = decide(self.method.ask, p, grid, index, e["entropy"], self._ask_rng)
         kept = {"logits": z, "probs": p} if self.keep else {}
         choice = HeadChoice(head, index, greedy_index, t, float(p[index]), e["entropy"], mass, **kept)

@@ -17,6 +17,8 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+from .asking import check_rule
+
 SELECTORS = ("greedy", "ua", "sparse", "gaussian")
 #: "one": softmax(z); "fitted": softmax(z / T), the paper's calibrated model; "fitted_on_probabilities":
 #: softmax(softmax(z) / T), what the authors' PerAct code deployed (:func:`uanb.calibration.divide_probabilities`)
@@ -56,8 +58,6 @@ class Method:
     def __post_init__(self) -> None:
         if not self.name:
             raise ValueError("a method needs a name")
-        from .asking import check_rule
-
         object.__setattr__(self, "ask", check_rule(self.ask, self.name))
         if self.padding not in PADDINGS:
             raise ValueError(f"method {self.name!r}: padding must be one of {PADDINGS}, got {self.padding!r}")

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from ...artifacts import code_commit, repo_root, write_atomic
-from ...conformal import conformal_quantile
+from ...conformal import check_alpha, conformal_quantile
 from . import pool as pl
 from . import scores as sc
 
@@ -105,7 +105,9 @@ def score_task(study: Any, setup: pl.FamilySetup, task: str, n_pool: int, log=pr
             rows: dict[str, list[dict[str, Any]]] = {}
             for alpha in ALPHAS:
                 rows[str(alpha)] = []
-                if alpha < 1.0 / (len(halves[0]) + 1):  # refused by the quantile: too few demonstrations
+                try:
+                    check_alpha(alpha, len(halves[0]))
+                except ValueError:  # too few calibration demonstrations for this α: no set
                     continue
                 for k, cal in enumerate(halves):
                     test = np.setdiff1d(np.arange(len(demos)), cal)
