@@ -3,13 +3,14 @@ MODE ?= quick
 WHAT ?= calibration
 ARGS ?=
 
-.PHONY: help bootstrap reproduce student test test-slow test-kernels test-packaging test-browser lab bench pretrain
+.PHONY: help bootstrap reproduce book student test test-slow test-kernels test-packaging test-browser lab bench pretrain
 .DEFAULT_GOAL := help
 
 help:
 	@echo "uanb targets:"
 	@echo "  make bootstrap                            create .venv from environment.txt (no-op when up to date)"
 	@echo "  make reproduce [MODE=quick|paper]         execute the notebooks, write figures/<mode>/"
+	@echo "  make book [STUDENT=1]                     the executed notebooks as a static site, book/_build/"
 	@echo "  make student                              write the student editions (nbgrader) to student/"
 	@echo "  make test                                 fast tests + notebooks through nbval"
 	@echo "  make test-slow                            heavier tests marked slow"
@@ -25,6 +26,9 @@ bootstrap:
 
 reproduce: bootstrap
 	.venv/bin/python -m uanb reproduce --mode $(MODE)
+
+book: bootstrap
+	.venv/bin/python -m uanb book $(if $(STUDENT),--student,)
 
 student: bootstrap
 	.venv/bin/python -m uanb student

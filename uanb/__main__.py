@@ -1,4 +1,4 @@
-"""Command line of the kit: ``python -m uanb {bootstrap,reproduce,student,test,lab,bench,pretrain}``.
+"""Command line of the kit: ``python -m uanb {bootstrap,reproduce,book,student,test,lab,bench,pretrain}``.
 
 Only the standard library is imported at module level, so ``python -m uanb bootstrap``
 works under a bare Python; heavy modules are imported inside the subcommands.
@@ -14,6 +14,12 @@ import sys
 from pathlib import Path
 
 PYTEST_NO_TESTS_COLLECTED = 5
+
+
+def _version() -> str:
+    from uanb import __version__  # the package's __init__ imports only the standard library
+
+    return __version__
 
 
 def _repo_root() -> Path:
@@ -50,6 +56,13 @@ def cmd_student(args: argparse.Namespace) -> int:
     from uanb.repro import coursework
 
     return coursework.main((["--dest", str(args.dest)] if args.dest else []) + (["--force"] if args.force else []))
+
+
+def cmd_book(args: argparse.Namespace) -> int:
+    """Build the course site from the executed notebooks (Sphinx with MyST-NB)."""
+    from uanb.repro import book
+
+    return book.main(["--student"] if args.student else [])
 
 
 def _pytest(arguments: list[str], extra_env: dict[str, str] | None = None) -> int:
@@ -137,7 +150,7 @@ def _browser_tier() -> int:
             print("uanb test --browser: FAILED: could not install chromium with apt (run the line above "
                   "as root, or install the packages chromium and chromium-driver).", file=sys.stderr)
             return 1
-    command = [sys.executable, "-m", "pytest", "-m", "browser", "-s", "tests/test_browser.py"]
+    command = [sys.executable, "-m", "pytest", "-m", "browser", "-s", "tests/test_browser.py", "tests/test_book_browser.py"]
     print("$ " + " ".join(command), flush=True)
     env = {k: v for k, v in os.environ.items() if k != "UANB_HEADLESS"}
     return subprocess.run(command, cwd=_repo_root(), env=env, check=False).returncode
@@ -280,7 +293,9 @@ def cmd_compare_outputs(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     """The ``python -m uanb`` argument parser."""
     parser = argparse.ArgumentParser(
-        prog="python -m uanb", description="uanb kit: bootstrap, reproduce, test, lab, bench, pretrain.")
+        prog="python -m uanb", description="uanb kit: bootstrap, reproduce, book, test, lab, bench, pretrain.")
+    parser.add_argument("--version", action="version", version=f"uanb {_version()}",
+                        help="print the kit's version and exit")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("bootstrap", help="create .venv and install the pinned environment")
@@ -304,6 +319,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="default: student/ (git-ignored); never inside notebooks/")
     p.add_argument("--force", action="store_true", help="overwrite student editions already in DIR")
     p.set_defaults(func=cmd_student)
+
+    p = sub.add_parser("book", help="render the executed notebooks as a static site in book/_build/")
+    p.add_argument("--student", action="store_true",
+                   help="the student edition (built from the student editions: no solutions)")
+    p.set_defaults(func=cmd_book)
 
     p = sub.add_parser("test", help="run the test suite and the notebooks (nbval)")
     p.add_argument("--workers", type=_positive_int, default=default_test_workers(), metavar="N",

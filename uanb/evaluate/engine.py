@@ -16,6 +16,7 @@ import pickle
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
+from .. import __version__
 from .._validate import check_seeds
 from ..artifacts import code_commit
 from .executors import Job, WorkerError, check_not_bootstrapping, run_inline, run_processes, run_ray
@@ -181,7 +182,8 @@ def evaluate(
                     rec.update(config_id=ids[(rec["task"], rec["method"])], policy=policy_name,
                                checkpoint_hash=policy_hash, synthetic=synthetic,
                                sim_version=sims[rec["task"]], id_formula=ID_FORMULA,
-                               code_commit=commit, **({"unregistered": True} if unregistered else {}))
+                               code_commit=commit, uanb_version=__version__,
+                               **({"unregistered": True} if unregistered else {}))
                 store.append(batch)
                 stored += len(batch)
                 if bar is not None:

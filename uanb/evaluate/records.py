@@ -11,7 +11,9 @@ keeps what the kit's tables and figures read, and nothing that can be recomputed
   significant digits: e.g. the PerAct-style head's errors against the expert's keyframe), and
   per head its chosen and greedy cell, confidence, entropy and neighbourhood mass (6
   significant digits);
-* ``distractors``: whether the task has distractor objects.
+* ``distractors``: whether the task has distractor objects;
+* what made it (version 2): the code commit, the id formula and, for episodes run since the kit
+  had a version, ``uanb_version``.
 
 :func:`expand` turns a compact record back into the shape :func:`~uanb.evaluate.summarize` and
 the analyses read (``step_records`` with ``outcome``, ``reward``, ``diagnostics`` and
@@ -79,6 +81,7 @@ def compact(record: Mapping[str, Any], distractors: bool | None = None) -> dict[
     formula = int(record.get("id_formula", 1))
     version = COMPACT_VERSION if formula >= 2 else 1
     kept = {"code_commit": record.get("code_commit"), "id_formula": formula,
+            **({"uanb_version": record["uanb_version"]} if record.get("uanb_version") else {}),
             **({"unregistered": True} if record.get("unregistered") else {})} if version >= 2 else {}
     return {"v": version, **kept,
             "task": task, "seed": int(record["seed"]), "method": record["method"],
@@ -108,7 +111,9 @@ def expand(row: Mapping[str, Any]) -> dict[str, Any]:
             "checkpoint_hash": row["checkpoint"], "reward": row["reward"], "success": row["success"],
             "steps": row["steps"], "truncated": row["truncated"], "distractors": row["distractors"],
             "step_records": steps, "record_version": row["v"], "id_formula": int(row.get("id_formula", 1)),
-            "code_commit": row.get("code_commit"), **({"unregistered": True} if row.get("unregistered") else {})}
+            "code_commit": row.get("code_commit"),
+            **({"uanb_version": row["uanb_version"]} if row.get("uanb_version") else {}),
+            **({"unregistered": True} if row.get("unregistered") else {})}
 
 
 def write_compact(path: str | os.PathLike[str], records: Iterable[Mapping[str, Any]]) -> Path:

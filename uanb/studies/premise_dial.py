@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from .. import __version__
 from ..artifacts import code_commit, repo_root, write_atomic
 from ..threads import torch_threads
 
@@ -373,7 +374,8 @@ def export_candidate(run: str, step: int, snapshot: Path, parent: str, config: A
               "architecture": info["architecture"],
               "vocabulary": info["vocabulary"], "parent": parent, "parent_sha256": info["file_sha256"],
               "config": config.to_dict(), "demonstrations": list(demo_records), "step": int(step),
-              "snapshot": dict(row), "code_commit": code_commit(), "torch": torch.__version__,
+              "snapshot": dict(row), "code_commit": code_commit(), "uanb_version": __version__,
+              "torch": torch.__version__,
               "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
     write_atomic(out_dir / f"{name}.json", json.dumps(record, indent=1) + "\n")
     return pt

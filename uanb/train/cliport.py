@@ -35,6 +35,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from .. import __version__
 from ..artifacts import code_commit, repo_root, write_atomic
 from ..heads.cliport import COLOR_MEAN, COLOR_STD, HEIGHT_MEAN, HEIGHT_STD, TRAIN_TASKS, CLIPortHead, state_dict_sha256
 from . import augment
@@ -293,6 +294,7 @@ def export(result: TrainResult, name: str | None = None, out_dir: Path | None = 
         "demonstrations": result.demo_records,
         "sim_version": SIM_VERSION,
         "code_commit": commit,
+        "uanb_version": __version__,
         "torch": torch.__version__,
         "best_step": result.best_step,
         "final_validation_loss": result.best_val,

@@ -28,6 +28,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from .. import __version__
 from ..artifacts import code_commit, repo_root, write_atomic
 from ..heads.frozen import state_dict_sha256
 from ..sim.rlbench.registry import task_names
@@ -216,7 +217,8 @@ def export(result: KeyframeTrainResult, name: str, out_dir: Path | None = None,
         "parameters": int(sum(p.numel() for p in result.head.parameters())),
         "architecture": result.head.architecture(), "vocabulary": list(result.head.vocabulary),
         "config": result.config.to_dict(), "demonstrations": result.demo_records,
-        "sim_version": RLBENCH_SIM_VERSION, "code_commit": commit, "torch": torch.__version__,
+        "sim_version": RLBENCH_SIM_VERSION, "code_commit": commit, "uanb_version": __version__,
+        "torch": torch.__version__,
         "best_step": loop.best_step, "final_validation_loss": loop.best_val, "curve": loop.curve,
         "wall_seconds": loop.wall_seconds, "cpu_seconds": loop.cpu_seconds, "stop_reason": loop.stop_reason,
         "probe": probe or {}, "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from ... import __version__
 from ...artifacts import code_commit, repo_root, write_atomic
 from ...conformal import check_alpha, conformal_quantile
 from . import pool as pl
@@ -145,7 +146,8 @@ def run(family: str, tasks: Sequence[str] | None = None, n_pool: int | None = No
         if task in body["tasks"]:
             log(f"{task}: stored, skipped")
             continue
-        body["tasks"][task] = {**score_task(study, setup, task, n, log), "code_commit": code_commit()}
+        body["tasks"][task] = {**score_task(study, setup, task, n, log), "code_commit": code_commit(),
+                             "uanb_version": __version__}
         write_atomic(path, json.dumps(body, sort_keys=True, separators=(",", ":")) + "\n")
         log(f"{task}: written to {path}")
     return path
