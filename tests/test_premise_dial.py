@@ -102,3 +102,36 @@ def test_the_cliport_run_is_registered_and_runnable_from_the_command_line():
     assert "cliport" in dial.RUNS and dial.registered("cliport")["family"] == "cliport"
     with pytest.raises(SystemExit):  # argparse exits on an unknown run
         dial.main(["--run", "nonsense"])
+
+
+def test_the_levels_of_the_committed_keyframe_runs_follow_the_rule_and_are_committed():
+    from uanb.studies import premise_dial_levels as levels
+
+    assert levels.level_steps("peract") == {1: 1000, 2: 2000, 3: 5000}
+    assert levels.level_steps("peract-control") == {3: 5000}  # the primary's top-level step
+    for run, steps in (("peract", (1, 2, 3)), ("peract-control", (3,))):
+        for level in steps:
+            step, stem = levels.level_weights(run, level)
+            assert stem.name == f"{run}-step-{step:06d}" and stem.with_suffix(".pt").is_file()
+    with pytest.raises(ValueError, match=r"run 'peract-control' has no level 1; its levels by the design's rule: \{3: 5000\}"):
+        levels.level_weights("peract-control", 1)
+    with pytest.raises(ValueError, match="validates the keyframe runs"):
+        levels.level_weights("cliport", 1)
+
+
+def test_the_level_sweep_is_the_one_the_design_registers():
+    from uanb.studies import premise_dial_levels as levels
+
+    sweep = json.loads(dial.design_path().read_text())["evaluation"]["tau_sweep"]["peract"]
+    family = levels.keyframe_family("peract")
+    assert list(family.taus) == [float(t) for t in sweep["tau_cm"]] == list(levels.KEYFRAME_TAUS_CM)
+    assert levels.KEYFRAME_SWEEP_SEEDS == sweep["seeds_per_task"]
+    assert [v.name for v in family.swept_variants] == ["sparse_T1", "sparse_cal", "exact_cal"]
+    assert [v.calibrated for v in family.variants] == [False, True, True]
+
+
+def test_a_smaller_level_sweep_never_writes_beside_the_registered_one():
+    from uanb.studies import premise_dial_levels as levels
+
+    with pytest.raises(ValueError, match="must name out_root"):
+        levels.validate_level("peract", 3, n_seeds=2)

@@ -137,7 +137,8 @@ BROWSER_PACKAGES = ("chromium", "chromium-driver")
 
 def _browser_tier() -> int:
     """Install Debian's Chromium with apt when it is missing (never a downloaded browser build),
-    then run the browser tests (``tests/test_browser.py``) with the widgets live."""
+    then run the browser tests with the widgets live: every notebook in JupyterLab
+    (``tests/test_browser.py``) and the course site opened from disk (``tests/test_book_browser.py``)."""
     if not (shutil.which("chromium") or shutil.which("chromium-browser")):
         apt = ["apt-get", "install", "-y", "--no-install-recommends", *BROWSER_PACKAGES]
         if os.geteuid() != 0:
@@ -150,7 +151,8 @@ def _browser_tier() -> int:
             print("uanb test --browser: FAILED: could not install chromium with apt (run the line above "
                   "as root, or install the packages chromium and chromium-driver).", file=sys.stderr)
             return 1
-    command = [sys.executable, "-m", "pytest", "-m", "browser", "-s", "tests/test_browser.py", "tests/test_book_browser.py"]
+    command = [sys.executable, "-m", "pytest", "-m", "browser", "-s", "tests/test_browser.py",
+               "tests/test_book_browser.py"]
     print("$ " + " ".join(command), flush=True)
     env = {k: v for k, v in os.environ.items() if k != "UANB_HEADLESS"}
     return subprocess.run(command, cwd=_repo_root(), env=env, check=False).returncode

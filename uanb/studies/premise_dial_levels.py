@@ -1,0 +1,157 @@
+"""The premise dial's validation stage: each level's snapshot through its family's pipeline.
+
+``python -m uanb.studies.premise_dial_levels --run peract --level 3`` (resumable: the episodes
+are stored in ``runs/dial-levels/<run>-L<level>/`` as they finish). For one level of one run of
+the design (``figures/paper/09_design.json``):
+
+1. the level's snapshot — the committed candidate the level rule picked from the run's
+   committed snapshot rows (:func:`uanb.studies.premise_dial.choose_levels`; the control run's
+   level is its snapshot at the primary's top-level step) — loaded after its sha256 checks;
+2. the family's temperatures fitted as its study fits them (PerAct-style: one T per task shared
+   by the six heads, on the first 25 calibration demonstrations);
+3. the τ sweep the design registers (PerAct-style: sparse Algorithm 2 at T = 1 and calibrated,
+   exact Algorithm 1 calibrated, τ ∈ {3, 4, 5, 6} cm, the first 20 seeds of the validation
+   sweep range of every task; greedy on the same seeds), τ per variant by mean validation
+   success (ties to the smaller τ), one-cell neighbourhoods refused;
+4. written to ``figures/paper/09_validation_<run>.json`` (one entry per level: snapshot, sha256,
+   temperatures, chosen τ, the sweep's rows, episodes and wall time, code commit, version) and
+   the level's episodes to ``figures/paper/09_<run>-L<level>_validation.jsonl.gz``.
+
+No test seed is touched here; the test stage reads these files through the pre-registration.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import __version__
+from ..artifacts import code_commit, repo_root, write_atomic
+from . import premise_dial as dial
+
+#: the keyframe runs' registered sweep (the design's ``evaluation.tau_sweep.peract``)
+KEYFRAME_VARIANTS: tuple[str, ...] = ("sparse_T1", "sparse_cal", "exact_cal")
+KEYFRAME_TAUS_CM: tuple[float, ...] = (3.0, 4.0, 5.0, 6.0)
+KEYFRAME_SWEEP_SEEDS = 20
+KEYFRAME_CALIBRATION_DEMOS = 25
+
+
+def level_steps(run: str) -> dict[int, int]:
+    """{level: snapshot step} of ``run`` by the design's rule, from the committed snapshot rows."""
+    if run == "peract-control":
+        return dial.control_level(run)
+    return dial.choose_levels(dial.read_rows(dial.snapshot_rows_path(run)))
+
+
+def level_weights(run: str, level: int) -> tuple[int, Path]:
+    """(step, path without suffix) of the committed candidate of ``run`` at ``level``;
+    ValueError naming what is missing."""
+    if run not in dial.KEYFRAME_RUNS:
+        raise ValueError(f"run {run!r}: this stage validates the keyframe runs {', '.join(dial.KEYFRAME_RUNS)}")
+    steps = level_steps(run)
+    if level not in steps:
+        raise ValueError(f"run {run!r} has no level {level}; its levels by the design's rule: "
+                         f"{dict(sorted(steps.items())) or 'none (no snapshot rows committed)'}")
+    step = steps[level]
+    stem = dial.candidates_dir() / f"{run}-step-{step:06d}"
+    if not stem.with_suffix(".pt").is_file() or not stem.with_suffix(".json").is_file():
+        raise ValueError(f"level {level} of {run!r} is the snapshot at step {step}, but {stem}.pt/.json "
+                         "is not committed")
+    return step, stem
+
+
+def keyframe_family(run: str) -> Any:
+    """The PerAct-style study family restricted to the design's swept variants and τ grid."""
+    from .keyframe.peract import PERACT
+
+    family = dial.registered(run)["family"]
+    if family != "peract":
+        raise ValueError(f"run {run!r} is of family {family!r}; only the PerAct-style runs are keyframe runs here")
+    variants = tuple(PERACT.variant(v) for v in KEYFRAME_VARIANTS)
+    return replace(PERACT, variants=variants, taus=KEYFRAME_TAUS_CM)
+
+
+def output_path(run: str, root: Path | None = None) -> Path:
+    return (root or repo_root() / "figures" / "paper") / f"09_validation_{run}.json"
+
+
+def records_path(run: str, level: int, root: Path | None = None) -> Path:
+    return (root or repo_root() / "figures" / "paper") / f"09_{run}-L{level}_validation.jsonl.gz"
+
+
+def validate_level(run: str, level: int, workers: int = 2, run_dir: Path | None = None,
+                   n_seeds: int = KEYFRAME_SWEEP_SEEDS, n_calibration: int = KEYFRAME_CALIBRATION_DEMOS,
+                   tasks: Sequence[str] | None = None, out_root: Path | None = None, log: Any = print) -> Path:
+    """Steps 1-4 of the module docstring for one level; returns the JSON it updated. ``n_seeds``,
+    ``n_calibration`` and ``tasks`` other than the design's write to ``out_root`` only (a
+    smaller run is never mistaken for the registered one)."""
+    from ..evaluate.records import write_compact
+    from .committed import unique_configurations
+    from .pipeline import Study
+
+    registered_run = (n_seeds == KEYFRAME_SWEEP_SEEDS and n_calibration == KEYFRAME_CALIBRATION_DEMOS
+                      and tasks is None)
+    if not registered_run and out_root is None:
+        raise ValueError("a sweep smaller than the design's (seeds, calibration demonstrations or tasks) must "
+                         "name out_root: figures/paper holds the registered run only")
+    step, stem = level_weights(run, level)
+    family = keyframe_family(run)
+    tasks = list(tasks or dial.registered(run)["config"]["tasks"])
+    run_dir = Path(run_dir or repo_root() / "runs" / "dial-levels" / f"{run}-L{level}")
+    study = Study(family, run_dir, weights=str(stem), workers=workers, bf16=False)
+    started = time.perf_counter()
+    temperatures, fits = study.temperatures(tasks, n_calibration)
+    median_t = float(np.median([temperatures[t]["translation"] for t in tasks]))
+    log(f"{run} level {level} (step {step}): median fitted T {median_t:.3f} over {len(tasks)} tasks")
+    chosen, rows = study.sweep(tasks, n_seeds, temperatures, KEYFRAME_TAUS_CM)
+    seconds = time.perf_counter() - started
+    checkpoint = study.policy.checkpoint_hash
+    records = [r for r in study.validation_store().records() if r.get("checkpoint_hash") == checkpoint]
+    path = output_path(run, out_root)
+    body = json.loads(path.read_text()) if path.is_file() else {"run": run, "design": dial.DESIGN_NAME, "levels": {}}
+    info = json.loads(stem.with_suffix(".json").read_text())
+    body["levels"][str(level)] = {
+        "level": level, "step": step, "weights": stem.name, "file_sha256": info["file_sha256"],
+        "checkpoint_hash": checkpoint, "tasks": tasks, "temperatures": temperatures,
+        "median_T": median_t, "snapshot_median_T": info["snapshot"]["median_T"],
+        "fit_seeds": {t: fits[t].get("seeds") for t in tasks if isinstance(fits.get(t), dict)},
+        "sweep": {"variants": list(KEYFRAME_VARIANTS), "taus_cm": list(KEYFRAME_TAUS_CM),
+                  "seeds_per_task": n_seeds, "chosen": chosen, "rows": rows},
+        "episodes": len(records), "wall_seconds": round(seconds, 1),
+        "code_commit": code_commit(), "uanb_version": __version__,
+    }
+    write_atomic(path, json.dumps(body, indent=1, sort_keys=True, default=float) + "\n")
+    write_compact(records_path(run, level, out_root), unique_configurations(records, "validation"))
+    log(f"{run} level {level}: τ {chosen}; {len(records)} episodes in {seconds / 60:.1f} min "
+        f"({len(records) / max(seconds, 1e-9):.2f} episodes/s); written to {path}")
+    return path
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m uanb.studies.premise_dial_levels",
+                                     description=__doc__.split("\n")[0])
+    parser.add_argument("--run", required=True, choices=dial.KEYFRAME_RUNS)
+    parser.add_argument("--level", required=True, type=int, help="1, 2 or 3 (the control run: its one level)")
+    parser.add_argument("--workers", type=int, default=2, help="episode processes (>= 1)")
+    args = parser.parse_args(argv)
+    if args.workers < 1:
+        print("error: --workers must be >= 1", file=sys.stderr)
+        return 2
+    try:
+        validate_level(args.run, args.level, args.workers)
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
