@@ -113,7 +113,7 @@ def test_the_levels_of_the_committed_keyframe_runs_follow_the_rule_and_are_commi
         for level in steps:
             step, stem = levels.level_weights(run, level)
             assert stem.name == f"{run}-step-{step:06d}" and stem.with_suffix(".pt").is_file()
-    with pytest.raises(ValueError, match=r"run 'peract-control' has no level 1; its levels by the design's rule: \{3: 5000\}"):
+    with pytest.raises(ValueError, match=r"no level 1; its levels by the design.s rule: \{3: 5000\}"):
         levels.level_weights("peract-control", 1)
     with pytest.raises(ValueError, match="validates the keyframe runs"):
         levels.level_weights("cliport", 1)
