@@ -115,19 +115,23 @@ def test_the_levels_of_the_committed_keyframe_runs_follow_the_rule_and_are_commi
             assert stem.name == f"{run}-step-{step:06d}" and stem.with_suffix(".pt").is_file()
     with pytest.raises(ValueError, match=r"no level 1; its levels by the design.s rule: \{3: 5000\}"):
         levels.level_weights("peract-control", 1)
-    with pytest.raises(ValueError, match="validates the keyframe runs"):
-        levels.level_weights("cliport", 1)
+    with pytest.raises(ValueError, match="unknown run 'rvt'; the design's runs: peract, peract-control, cliport"):
+        levels.level_weights("rvt", 1)
 
 
 def test_the_level_sweep_is_the_one_the_design_registers():
     from uanb.studies import premise_dial_levels as levels
+    from uanb.studies.cliport.family import MAIN_TASKS
 
-    sweep = json.loads(dial.design_path().read_text())["evaluation"]["tau_sweep"]["peract"]
-    family = levels.keyframe_family("peract")
-    assert list(family.taus) == [float(t) for t in sweep["tau_cm"]] == list(levels.KEYFRAME_TAUS_CM)
-    assert levels.KEYFRAME_SWEEP_SEEDS == sweep["seeds_per_task"]
-    assert [v.name for v in family.swept_variants] == ["sparse_T1", "sparse_cal", "exact_cal"]
-    assert [v.calibrated for v in family.variants] == [False, True, True]
+    design = json.loads(dial.design_path().read_text())["evaluation"]["tau_sweep"]
+    for run, unit, variants in (("peract", "cm", ["sparse_T1", "sparse_cal", "exact_cal"]),
+                                ("cliport", "px", ["ua_pick_T1", "ua_pick_cal"])):
+        family, sweep = levels.study_family(run), levels.sweeps()[run]
+        assert list(family.taus) == [float(t) for t in design[run][f"tau_{unit}"]] == list(sweep.taus)
+        assert sweep.seeds == design[run]["seeds_per_task"] and family.tau_unit == unit
+        assert [v.name for v in family.swept_variants] == variants == list(sweep.variants)
+        assert [v.calibrated for v in family.variants] == [False, True, True][:len(variants)]
+    assert levels.sweeps()["cliport"].tasks == tuple(MAIN_TASKS) and levels.sweeps()["peract"].calibration == 25
 
 
 def test_a_smaller_level_sweep_never_writes_beside_the_registered_one():

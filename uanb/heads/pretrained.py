@@ -127,9 +127,12 @@ def inference_bf16(bf16: bool | str | None, name: str, directory: str | os.PathL
 
 
 def cliport_policy(name: str = DEFAULT_CLIPORT, bf16: bool | str | None = None) -> CLIPortPolicy:
-    """A :class:`CLIPortPolicy` over the committed weights (picklable via this module function);
-    ``bf16`` None: this machine's precision, ``"trained"``: theirs (:func:`inference_bf16`)."""
-    return CLIPortPolicy(load_cliport(name), bf16=inference_bf16(bf16, name), name=f"CLIPort-style head ({name})")
+    """A :class:`CLIPortPolicy` over the committed weights ``name``, or over ``directory/name``
+    when ``name`` holds a folder (picklable via this module function); ``bf16`` None: this
+    machine's precision, ``"trained"``: theirs (:func:`inference_bf16`)."""
+    base, directory = split_weights_name(name)
+    return CLIPortPolicy(load_cliport(base, directory), bf16=inference_bf16(bf16, base, directory),
+                         name=f"CLIPort-style head ({base})")
 
 
 def _checked_file(name: str, directory: Path, info: dict[str, Any]) -> Path:

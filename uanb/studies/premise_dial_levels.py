@@ -8,11 +8,14 @@ the design (``figures/paper/09_design.json``):
    committed snapshot rows (:func:`uanb.studies.premise_dial.choose_levels`; the control run's
    level is its snapshot at the primary's top-level step) — loaded after its sha256 checks;
 2. the family's temperatures fitted as its study fits them (PerAct-style: one T per task shared
-   by the six heads, on the first 25 calibration demonstrations);
-3. the τ sweep the design registers (PerAct-style: sparse Algorithm 2 at T = 1 and calibrated,
-   exact Algorithm 1 calibrated, τ ∈ {3, 4, 5, 6} cm, the first 20 seeds of the validation
-   sweep range of every task; greedy on the same seeds), τ per variant by mean validation
-   success (ties to the smaller τ), one-cell neighbourhoods refused;
+   by the six heads, on the first 25 calibration demonstrations; CLIPort-style: pick and place
+   T per task on 100);
+3. the τ sweep the design registers (:func:`sweeps`; PerAct-style: sparse Algorithm 2 at T = 1
+   and calibrated, exact Algorithm 1 calibrated, τ ∈ {3, 4, 5, 6} cm, the first 20 seeds of the
+   validation sweep range of each of the eleven tasks; CLIPort-style: pick UA at T = 1 and
+   calibrated, τ ∈ {1, 2, 3, 5} px, 50 seeds of each of the four main tasks; greedy on the same
+   seeds), τ per variant by mean validation score (ties to the smaller τ), one-cell
+   neighbourhoods refused;
 4. written to ``figures/paper/09_validation_<run>.json`` (one entry per level: snapshot, sha256,
    temperatures, chosen τ, the sweep's rows, episodes and wall time, code commit, version) and
    the level's episodes to ``figures/paper/09_<run>-L<level>_validation.jsonl.gz``.
@@ -27,7 +30,7 @@ import json
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -37,15 +40,36 @@ from .. import __version__
 from ..artifacts import code_commit, repo_root, write_atomic
 from . import premise_dial as dial
 
-#: the keyframe runs' registered sweep (the design's ``evaluation.tau_sweep.peract``)
-KEYFRAME_VARIANTS: tuple[str, ...] = ("sparse_T1", "sparse_cal", "exact_cal")
-KEYFRAME_TAUS_CM: tuple[float, ...] = (3.0, 4.0, 5.0, 6.0)
-KEYFRAME_SWEEP_SEEDS = 20
-KEYFRAME_CALIBRATION_DEMOS = 25
+
+@dataclass(frozen=True)
+class LevelSweep:
+    """A family's registered validation of a level (the design's ``evaluation.tau_sweep``): the
+    swept variants, the τ grid (the family's unit: cm or px), sweep seeds per task, calibration
+    demonstrations per task, the head whose fitted T is the dial's, and the tasks (None: the
+    run's training tasks)."""
+
+    variants: tuple[str, ...]
+    taus: tuple[float, ...]
+    seeds: int
+    calibration: int
+    dial_head: str
+    tasks: tuple[str, ...] | None = None
+
+
+def sweeps() -> dict[str, LevelSweep]:
+    """{family: LevelSweep}, as the design registers them."""
+    from .cliport.family import MAIN_TASKS
+
+    return {"peract": LevelSweep(("sparse_T1", "sparse_cal", "exact_cal"), (3.0, 4.0, 5.0, 6.0), 20, 25,
+                                 "translation"),
+            "cliport": LevelSweep(("ua_pick_T1", "ua_pick_cal"), (1.0, 2.0, 3.0, 5.0), 50, 100, "pick",
+                                  tuple(MAIN_TASKS))}
 
 
 def level_steps(run: str) -> dict[int, int]:
     """{level: snapshot step} of ``run`` by the design's rule, from the committed snapshot rows."""
+    if run not in dial.RUNS:
+        raise ValueError(f"unknown run {run!r}; the design's runs: {', '.join(dial.RUNS)}")
     if run == "peract-control":
         return dial.control_level(run)
     return dial.choose_levels(dial.read_rows(dial.snapshot_rows_path(run)))
@@ -54,8 +78,6 @@ def level_steps(run: str) -> dict[int, int]:
 def level_weights(run: str, level: int) -> tuple[int, Path]:
     """(step, path without suffix) of the committed candidate of ``run`` at ``level``;
     ValueError naming what is missing."""
-    if run not in dial.KEYFRAME_RUNS:
-        raise ValueError(f"run {run!r}: this stage validates the keyframe runs {', '.join(dial.KEYFRAME_RUNS)}")
     steps = level_steps(run)
     if level not in steps:
         raise ValueError(f"run {run!r} has no level {level}; its levels by the design's rule: "
@@ -68,15 +90,15 @@ def level_weights(run: str, level: int) -> tuple[int, Path]:
     return step, stem
 
 
-def keyframe_family(run: str) -> Any:
-    """The PerAct-style study family restricted to the design's swept variants and τ grid."""
-    from .keyframe.peract import PERACT
-
+def study_family(run: str) -> Any:
+    """The run's study family restricted to the design's swept variants and τ grid."""
     family = dial.registered(run)["family"]
-    if family != "peract":
-        raise ValueError(f"run {run!r} is of family {family!r}; only the PerAct-style runs are keyframe runs here")
-    variants = tuple(PERACT.variant(v) for v in KEYFRAME_VARIANTS)
-    return replace(PERACT, variants=variants, taus=KEYFRAME_TAUS_CM)
+    if family == "peract":
+        from .keyframe.peract import PERACT as base
+    else:
+        from .cliport.family import CLIPORT as base
+    sweep = sweeps()[family]
+    return replace(base, variants=tuple(base.variant(v) for v in sweep.variants), taus=sweep.taus)
 
 
 def output_path(run: str, root: Path | None = None) -> Path:
@@ -88,7 +110,7 @@ def records_path(run: str, level: int, root: Path | None = None) -> Path:
 
 
 def validate_level(run: str, level: int, workers: int = 2, run_dir: Path | None = None,
-                   n_seeds: int = KEYFRAME_SWEEP_SEEDS, n_calibration: int = KEYFRAME_CALIBRATION_DEMOS,
+                   n_seeds: int | None = None, n_calibration: int | None = None,
                    tasks: Sequence[str] | None = None, out_root: Path | None = None, log: Any = print) -> Path:
     """Steps 1-4 of the module docstring for one level; returns the JSON it updated. ``n_seeds``,
     ``n_calibration`` and ``tasks`` other than the design's write to ``out_root`` only (a
@@ -97,21 +119,25 @@ def validate_level(run: str, level: int, workers: int = 2, run_dir: Path | None 
     from .committed import unique_configurations
     from .pipeline import Study
 
-    registered_run = (n_seeds == KEYFRAME_SWEEP_SEEDS and n_calibration == KEYFRAME_CALIBRATION_DEMOS
+    if run not in dial.RUNS:
+        raise ValueError(f"unknown run {run!r}; the design's runs: {', '.join(dial.RUNS)}")
+    sweep = sweeps()[dial.registered(run)["family"]]
+    registered_run = (n_seeds in (None, sweep.seeds) and n_calibration in (None, sweep.calibration)
                       and tasks is None)
+    n_seeds, n_calibration = int(n_seeds or sweep.seeds), int(n_calibration or sweep.calibration)
     if not registered_run and out_root is None:
         raise ValueError("a sweep smaller than the design's (seeds, calibration demonstrations or tasks) must "
                          "name out_root: figures/paper holds the registered run only")
     step, stem = level_weights(run, level)
-    family = keyframe_family(run)
-    tasks = list(tasks or dial.registered(run)["config"]["tasks"])
+    family = study_family(run)
+    tasks = list(tasks or sweep.tasks or dial.registered(run)["config"]["tasks"])
     run_dir = Path(run_dir or repo_root() / "runs" / "dial-levels" / f"{run}-L{level}")
     study = Study(family, run_dir, weights=str(stem), workers=workers, bf16=False)
     started = time.perf_counter()
     temperatures, fits = study.temperatures(tasks, n_calibration)
-    median_t = float(np.median([temperatures[t]["translation"] for t in tasks]))
+    median_t = float(np.median([temperatures[t][sweep.dial_head] for t in tasks]))
     log(f"{run} level {level} (step {step}): median fitted T {median_t:.3f} over {len(tasks)} tasks")
-    chosen, rows = study.sweep(tasks, n_seeds, temperatures, KEYFRAME_TAUS_CM)
+    chosen, rows = study.sweep(tasks, n_seeds, temperatures, sweep.taus)
     seconds = time.perf_counter() - started
     checkpoint = study.policy.checkpoint_hash
     records = [r for r in study.validation_store().records() if r.get("checkpoint_hash") == checkpoint]
@@ -123,8 +149,8 @@ def validate_level(run: str, level: int, workers: int = 2, run_dir: Path | None 
         "checkpoint_hash": checkpoint, "tasks": tasks, "temperatures": temperatures,
         "median_T": median_t, "snapshot_median_T": info["snapshot"]["median_T"],
         "fit_seeds": {t: fits[t].get("seeds") for t in tasks if isinstance(fits.get(t), dict)},
-        "sweep": {"variants": list(KEYFRAME_VARIANTS), "taus_cm": list(KEYFRAME_TAUS_CM),
-                  "seeds_per_task": n_seeds, "chosen": chosen, "rows": rows},
+        "sweep": {"variants": list(sweep.variants), f"taus_{family.tau_unit}": list(sweep.taus),
+                  "seeds_per_task": n_seeds, "calibration_demos": n_calibration, "chosen": chosen, "rows": rows},
         "episodes": len(records), "wall_seconds": round(seconds, 1),
         "code_commit": code_commit(), "uanb_version": __version__,
     }
@@ -138,7 +164,7 @@ def validate_level(run: str, level: int, workers: int = 2, run_dir: Path | None 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m uanb.studies.premise_dial_levels",
                                      description=__doc__.split("\n")[0])
-    parser.add_argument("--run", required=True, choices=dial.KEYFRAME_RUNS)
+    parser.add_argument("--run", required=True, choices=dial.RUNS)
     parser.add_argument("--level", required=True, type=int, help="1, 2 or 3 (the control run: its one level)")
     parser.add_argument("--workers", type=int, default=2, help="episode processes (>= 1)")
     args = parser.parse_args(argv)
