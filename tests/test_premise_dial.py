@@ -139,3 +139,31 @@ def test_a_smaller_level_sweep_never_writes_beside_the_registered_one():
 
     with pytest.raises(ValueError, match="must name out_root"):
         levels.validate_level("peract", 3, n_seeds=2)
+
+
+def test_the_colour_shift_report_names_the_colour_words_no_training_instruction_held():
+    from uanb.heads.language import Tokenizer
+    from uanb.sim.objects.palette import SEEN_COLORS, UNSEEN_COLORS
+    from uanb.studies import premise_dial_levels as levels
+
+    tokenizer = Tokenizer(tasks=["put-block-in-bowl-seen-colors"])  # templates hold every colour word
+    report = levels.colour_words(tokenizer, ["put-block-in-bowl-unseen-colors", "put-block-in-bowl-seen-colors"],
+                                 n_seeds=3)
+    unseen, seen = report["put-block-in-bowl-unseen-colors"], report["put-block-in-bowl-seen-colors"]
+    assert unseen["instructions"] == 3 and unseen["unknown_to_tokenizer"] == []
+    assert unseen["in_vocabulary_never_in_training"]
+    assert set(unseen["in_vocabulary_never_in_training"]) <= set(UNSEEN_COLORS) - set(SEEN_COLORS)
+    assert seen["in_vocabulary_never_in_training"] == []
+    narrow = Tokenizer(sentences=["put the blocks in a bowl"])
+    words = levels.colour_words(narrow, ["put-block-in-bowl-unseen-colors"], n_seeds=3)
+    assert words["put-block-in-bowl-unseen-colors"]["unknown_to_tokenizer"]  # colours become <unk>
+
+
+def test_the_level_command_line_takes_a_level_or_the_shift():
+    from uanb.studies import premise_dial_levels as levels
+
+    assert levels.main(["--run", "peract"]) == 2
+    assert levels.main(["--shift", "--run", "peract", "--level", "1"]) == 2
+    assert levels.main(["--run", "peract-control", "--level", "1"]) == 2  # no such level: a clear error
+    with pytest.raises(ValueError, match="must name out_root"):
+        levels.shift_stage(n_calibration=3)

@@ -161,18 +161,104 @@ def validate_level(run: str, level: int, workers: int = 2, run_dir: Path | None 
     return path
 
 
+#: the design's colour shift: each unseen-colours task beside its seen-colours counterpart
+SHIFT_PAIRS: dict[str, str] = {
+    "stack-block-pyramid-seq-unseen-colors": "stack-block-pyramid-seq-seen-colors",
+    "assembling-kits-seq-unseen-colors": "assembling-kits-seq-seen-colors",
+    "put-block-in-bowl-unseen-colors": "put-block-in-bowl-seen-colors",
+    "towers-of-hanoi-seq-unseen-colors": "towers-of-hanoi-seq-seen-colors",
+}
+SHIFT_CALIBRATION_DEMOS = 100
+#: validation sweep seeds whose instructions the colour-word report reads (no episode is run)
+SHIFT_WORD_SEEDS = 20
+
+
+def shift_path(root: Path | None = None) -> Path:
+    return (root or repo_root() / "figures" / "paper") / "09_shift_cliport.json"
+
+
+def colour_words(tokenizer: Any, tasks: Sequence[str], n_seeds: int = SHIFT_WORD_SEEDS) -> dict[str, Any]:
+    """What the text encoder receives under the colour shift, per task: the instructions of the
+    first ``n_seeds`` validation sweep seeds, the words ``tokenizer`` maps to ``<unk>``, and the
+    colour words in its vocabulary that no training instruction holds (training scenes use the
+    seen colours only): their embeddings were never trained."""
+    from ..sim import make, splits
+    from ..sim.objects.palette import SEEN_COLORS
+
+    out = {}
+    for task in tasks:
+        texts = []
+        with make(task) as env:
+            for seed in splits.validation_seeds("sweep", n_seeds):
+                obs, _ = env.reset(seed=int(seed))
+                texts.append(str(obs["instruction"]))
+        words = sorted({w for t in texts for w in t.split()})
+        unknown = sorted({w for t in texts for w in tokenizer.unknown(t)})
+        colours = [w.strip(".,") for w in words]
+        untrained = sorted({w for w in colours if w in tokenizer.index and w not in SEEN_COLORS
+                            and w in _colour_names()})
+        out[task] = {"instructions": len(texts), "examples": texts[:3], "unknown_to_tokenizer": unknown,
+                     "in_vocabulary_never_in_training": untrained}
+    return out
+
+
+def _colour_names() -> set[str]:
+    from ..sim.objects.palette import SEEN_COLORS, UNSEEN_COLORS
+
+    return set(SEEN_COLORS) | set(UNSEEN_COLORS)
+
+
+def shift_stage(workers: int = 2, run_dir: Path | None = None, n_calibration: int = SHIFT_CALIBRATION_DEMOS,
+                out_root: Path | None = None, log: Any = print) -> Path:
+    """The colour shift's calibration (no training, no episode): the committed CLIPort-style head's
+    pick and place T fitted on ``n_calibration`` calibration demonstrations of each unseen-colours
+    task and of its seen counterpart, with the fits' NLL before and after, and
+    :func:`colour_words`; written to ``figures/paper/09_shift_cliport.json``."""
+    from .cliport.study import CLIPortStudy
+
+    if n_calibration != SHIFT_CALIBRATION_DEMOS and out_root is None:
+        raise ValueError("a shift fit on other than the design's 100 demonstrations must name out_root")
+    run_dir = Path(run_dir or repo_root() / "runs" / "dial-levels" / "cliport-shift")
+    study = CLIPortStudy(run_dir, workers=workers, bf16=False)
+    tasks = [t for pair in SHIFT_PAIRS.items() for t in pair]
+    started = time.perf_counter()
+    temperatures, fits = study.temperatures(tasks, n_calibration)
+    above = [t for t in SHIFT_PAIRS if temperatures[t]["pick"] > 1.0]
+    body = {"design": dial.DESIGN_NAME, "weights": study.weights, "checkpoint_hash": study.policy.checkpoint_hash,
+            "calibration_demos": n_calibration, "pairs": SHIFT_PAIRS, "temperatures": temperatures, "fits": fits,
+            "unseen_pick_T_above_1": above,
+            "colour_words": colour_words(study.policy.head.tokenizer, list(SHIFT_PAIRS)),
+            "wall_seconds": round(time.perf_counter() - started, 1),
+            "code_commit": code_commit(), "uanb_version": __version__}
+    path = shift_path(out_root)
+    write_atomic(path, json.dumps(body, indent=1, sort_keys=True, default=float) + "\n")
+    for unseen, seen in SHIFT_PAIRS.items():
+        log(f"{unseen:<40} pick T {temperatures[unseen]['pick']:.2f} (seen {temperatures[seen]['pick']:.2f})")
+    log(f"pick T > 1 on {len(above)} of {len(SHIFT_PAIRS)} unseen-colours tasks; written to {path}")
+    return path
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m uanb.studies.premise_dial_levels",
                                      description=__doc__.split("\n")[0])
-    parser.add_argument("--run", required=True, choices=dial.RUNS)
-    parser.add_argument("--level", required=True, type=int, help="1, 2 or 3 (the control run: its one level)")
+    parser.add_argument("--run", choices=dial.RUNS)
+    parser.add_argument("--level", type=int, help="1, 2 or 3 (the control run: its one level)")
+    parser.add_argument("--shift", action="store_true",
+                        help="the CLIPort-style colour shift's temperature fits instead of a level")
     parser.add_argument("--workers", type=int, default=2, help="episode processes (>= 1)")
     args = parser.parse_args(argv)
     if args.workers < 1:
         print("error: --workers must be >= 1", file=sys.stderr)
         return 2
+    if args.shift == (args.run is not None or args.level is not None) or \
+            (not args.shift and (args.run is None or args.level is None)):
+        print("error: give --run and --level, or --shift alone", file=sys.stderr)
+        return 2
     try:
-        validate_level(args.run, args.level, args.workers)
+        if args.shift:
+            shift_stage(args.workers)
+        else:
+            validate_level(args.run, args.level, args.workers)
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
