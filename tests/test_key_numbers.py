@@ -145,6 +145,14 @@ EXPECTED: dict[str, dict[str, tuple[float, float]]] = {
         "claims_decided": (13, EXACT),
         "test_episodes_read": (48_100, EXACT),
     },
+    # a 20-demonstration pool scored live: counts, and the exact law's mean k / (n + 1) = 10 / 11
+    "10_conformal_ask_for_help": {
+        "pool_demonstrations": (20, EXACT),
+        "validity_rows": (8, EXACT),
+        "validity_rows_within_law": (8, EXACT),
+        "law_mean_alpha_0_1_n_10": (10 / 11, 1e-12),
+        "shift_rows": (0, EXACT),
+    },
 }
 
 

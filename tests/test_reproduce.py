@@ -377,7 +377,7 @@ def test_notebooks_sharing_a_study_cache_run_in_one_group_in_manifest_order() ->
     shared = {s.name: {"run_dir": "../runs/elsewhere"}
               for s in reproduce.MANIFEST if "run_dir" in s.parameters["quick"]}
     together = [[s.name for s in g] for g in reproduce.cache_groups(reproduce.MANIFEST, "quick", shared)]
-    assert ["04_cliport", "05_peract", "06_rvt", "07_distractors"] in together
+    assert ["04_cliport", "05_peract", "06_rvt", "07_distractors", "10_conformal_ask_for_help"] in together
 
 
 def test_a_parallel_reproduction_starts_the_longest_groups_first() -> None:

@@ -122,6 +122,15 @@ NOTEBOOK_PARAMETERS: dict[str, dict[str, dict[str, Any]]] = {
         mode: {"records_dir": "../figures/paper", "formats": formats, "distractor_search": 40}
         for mode, formats in (("quick", ["png"]), ("paper", ["png", "pdf"]))
     },
+    # quick: a 20-demonstration CLIPort-style pool scored live; paper: the committed pools of both
+    # families (figures/paper/10_conformal_pool_*.json), one demonstration spooled for the heatmap
+    "10_conformal_ask_for_help": {
+        "quick": {"pools_dir": "", "run_dir": "../runs/conformal-quick", "task": "stack-block-pyramid-seq-seen-colors",
+                  "n_pool": 20, "alphas": [0.1, 0.2], "n_splits": 200, "formats": ["png"]},
+        "paper": {"pools_dir": "../figures/paper", "run_dir": "../runs/conformal-map",
+                  "task": "stack-block-pyramid-seq-seen-colors", "n_pool": 20, "alphas": [0.05, 0.1, 0.2],
+                  "n_splits": 500, "formats": ["png", "pdf"]},
+    },
 }
 
 
@@ -141,11 +150,12 @@ def notebook_parameters(name: str, mode: str) -> dict[str, Any]:
 #: ``--set`` values against it before a notebook runs, and each notebook checks its parameters
 #: again (:func:`check_parameters`) for papermill users.
 PARAMETER_RANGES: dict[str, tuple[float, float]] = {
-    "brute_force_max_cells": (1, 10**7), "calibration_sizes": (1, 1000), "distractor_search": (1, 1000),
-    "frame_every": (1, 10**4),
+    "alphas": (1e-3, 0.999), "brute_force_max_cells": (1, 10**7), "calibration_sizes": (1, 1000),
+    "distractor_search": (1, 1000), "frame_every": (1, 10**4),
     "max_frames": (1, 100), "n_calibration": (1, 1000), "n_cases": (1, 100), "n_directions": (1, 360),
     "n_episodes": (1, 1000), "n_expert_seeds": (1, 1000), "n_greedy": (1, 1000), "n_heatmaps": (1, 10**5),
-    "n_holdout": (1, 1000), "n_kit_shapes": (1, 100), "n_simulations": (1, 10**6), "n_test": (1, 1000),
+    "n_holdout": (1, 1000), "n_kit_shapes": (1, 100), "n_pool": (4, 1000), "n_splits": (1, 10**5),
+    "n_simulations": (1, 10**6), "n_test": (1, 1000),
     "n_validation": (1, 1000), "seed": (0, 2**32 - 1), "speed_repeats": (1, 100), "speed_sides": (2, 1000),
     "taus_cm": (1e-3, 100), "taus_px": (1e-3, 1000), "workers": (1, 64),
 }

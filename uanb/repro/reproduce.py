@@ -301,6 +301,15 @@ MANIFEST: tuple[NotebookSpec, ...] = (
                      "claims_decided", "test_episodes_read"),
         paper_requires=tuple(f"figures/paper/{p}_preregistration.json" for p in ("04", "05", "06")),
     ),
+    NotebookSpec(
+        name="10_conformal_ask_for_help",
+        quick_seconds=60,
+        parameters=NOTEBOOK_PARAMETERS["10_conformal_ask_for_help"],
+        figures=("10_sets_on_one_map.png", "10_coverage.png", "10_efficiency.png"),
+        key_numbers=("pool_demonstrations", "validity_rows", "validity_rows_within_law", "law_mean_alpha_0_1_n_10",
+                     "shift_rows"),
+        paper_requires=("figures/paper/10_conformal_pool_cliport.json", "figures/paper/10_conformal_pool_peract.json"),
+    ),
 )
 
 
