@@ -145,6 +145,14 @@ EXPECTED: dict[str, dict[str, tuple[float, float]]] = {
         "claims_decided": (13, EXACT),
         "test_episodes_read": (48_100, EXACT),
     },
+    # the live continuation's row count; the rest from the committed, complete PerAct-style runs
+    "09_premise_dial": {
+        "quick_rows": (3, EXACT),
+        "peract_h1_rho": (1.0, 1e-12),
+        "peract_h1_p": (1 / 120, 1e-12),
+        "peract_top_level_step": (5000, EXACT),
+        "peract_control_median_T": (0.997414983452936, 1e-12),
+    },
     # a 20-demonstration pool scored live: counts, and the exact law's mean k / (n + 1) = 10 / 11
     "10_conformal_ask_for_help": {
         "pool_demonstrations": (20, EXACT),

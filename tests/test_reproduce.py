@@ -378,6 +378,7 @@ def test_notebooks_sharing_a_study_cache_run_in_one_group_in_manifest_order() ->
               for s in reproduce.MANIFEST if "run_dir" in s.parameters["quick"]}
     together = [[s.name for s in g] for g in reproduce.cache_groups(reproduce.MANIFEST, "quick", shared)]
     assert ["04_cliport", "05_peract", "06_rvt", "07_distractors", "10_conformal_ask_for_help"] in together
+    assert ["09_premise_dial"] in together  # its live run directory is quick_run_dir, not run_dir
 
 
 def test_a_parallel_reproduction_starts_the_longest_groups_first() -> None:

@@ -122,6 +122,13 @@ NOTEBOOK_PARAMETERS: dict[str, dict[str, dict[str, Any]]] = {
         mode: {"records_dir": "../figures/paper", "formats": formats, "distractor_search": 40}
         for mode, formats in (("quick", ["png"]), ("paper", ["png", "pdf"]))
     },
+    # quick: a 20-step CLIPort-style continuation on two demonstrations; both modes read the committed
+    # snapshot rows, levels and validation files of the premise dial (figures/paper/09_*)
+    "09_premise_dial": {
+        mode: {"quick_run_dir": run_dir, "quick_steps": 20, "task": "stack-block-pyramid-seq-seen-colors",
+               "formats": formats}
+        for mode, run_dir, formats in (("quick", "../runs/dial-quick", ["png"]), ("paper", "", ["png", "pdf"]))
+    },
     # quick: a 20-demonstration CLIPort-style pool scored live; paper: the committed pools of both
     # families (figures/paper/10_conformal_pool_*.json), one demonstration spooled for the heatmap
     "10_conformal_ask_for_help": {
@@ -155,7 +162,7 @@ PARAMETER_RANGES: dict[str, tuple[float, float]] = {
     "max_frames": (1, 100), "n_calibration": (1, 1000), "n_cases": (1, 100), "n_directions": (1, 360),
     "n_episodes": (1, 1000), "n_expert_seeds": (1, 1000), "n_greedy": (1, 1000), "n_heatmaps": (1, 10**5),
     "n_holdout": (1, 1000), "n_kit_shapes": (1, 100), "n_pool": (4, 1000), "n_splits": (1, 10**5),
-    "n_simulations": (1, 10**6), "n_test": (1, 1000),
+    "n_simulations": (1, 10**6), "n_test": (1, 1000), "quick_steps": (2, 10**4),
     "n_validation": (1, 1000), "seed": (0, 2**32 - 1), "speed_repeats": (1, 100), "speed_sides": (2, 1000),
     "taus_cm": (1e-3, 100), "taus_px": (1e-3, 1000), "workers": (1, 64),
 }

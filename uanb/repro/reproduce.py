@@ -302,6 +302,15 @@ MANIFEST: tuple[NotebookSpec, ...] = (
         paper_requires=tuple(f"figures/paper/{p}_preregistration.json" for p in ("04", "05", "06")),
     ),
     NotebookSpec(
+        name="09_premise_dial",
+        quick_seconds=70,
+        parameters=NOTEBOOK_PARAMETERS["09_premise_dial"],
+        figures=("09_dial_curves.png", "09_heatmaps.png"),
+        key_numbers=("quick_rows", "peract_h1_rho", "peract_h1_p", "peract_top_level_step", "peract_control_median_T"),
+        paper_requires=("figures/paper/09_design.json", "figures/paper/09_snapshots_peract.jsonl",
+                        "figures/paper/09_snapshots_peract-control.jsonl"),
+    ),
+    NotebookSpec(
         name="10_conformal_ask_for_help",
         quick_seconds=60,
         parameters=NOTEBOOK_PARAMETERS["10_conformal_ask_for_help"],
