@@ -110,3 +110,27 @@ def notebook_groups_first(items: list[pytest.Item]) -> list[pytest.Item]:
     timed = [i for i in items if group(i) in seconds]
     timed.sort(key=lambda i: -seconds[group(i)])  # stable: a group's items keep their order
     return timed + [i for i in items if group(i) not in seconds]
+
+
+def chromium_path() -> str:
+    """Debian's chromium for the browser tier (never a downloaded build); a failure, not a skip,
+    when it is missing."""
+    import shutil
+
+    for name in ("chromium", "chromium-browser"):
+        path = shutil.which(name)
+        if path:
+            return path
+    pytest.fail("Chromium is not installed: `make test-browser` installs Debian's chromium with apt")
+
+
+@pytest.fixture(scope="module")
+def browser():
+    """One Playwright Chromium per browser-tier test module (``tests/test_browser.py``,
+    ``tests/test_book_browser.py``)."""
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as pw:
+        b = pw.chromium.launch(executable_path=chromium_path(), args=["--no-sandbox"])
+        yield b
+        b.close()

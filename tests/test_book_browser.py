@@ -12,7 +12,6 @@ landing page and of notebook 01 go to ``runs/browser/``.
 from __future__ import annotations
 
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -29,13 +28,6 @@ SCREENSHOTS = REPO / "runs" / "browser"
 ECE_TEX = r"\mathrm{ECE} = \sum_{m=1}^{M}"
 
 
-def _chromium() -> str:
-    for name in ("chromium", "chromium-browser"):
-        path = shutil.which(name)
-        if path:
-            return path
-    pytest.fail("Chromium is not installed: `make test-browser` installs Debian's chromium with apt")
-
 
 @pytest.fixture(scope="module")
 def sites():
@@ -50,14 +42,6 @@ def sites():
     return out
 
 
-@pytest.fixture(scope="module")
-def browser():
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as pw:
-        b = pw.chromium.launch(executable_path=_chromium(), args=["--no-sandbox"])
-        yield b
-        b.close()
 
 
 def _pages(site: Path) -> list[Path]:

@@ -41,13 +41,6 @@ SLIDERS = {"01_calibration_and_ece.ipynb": 1, "02_uncertainty_aware_selection.ip
 RUN_TIMEOUT_S = 1500
 
 
-def _chromium() -> str:
-    for name in ("chromium", "chromium-browser"):
-        path = shutil.which(name)
-        if path:
-            return path
-    pytest.fail("Chromium is not installed: `make test-browser` installs Debian's chromium with apt")
-
 
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory):
@@ -102,14 +95,6 @@ def lab(tmp_path_factory):
         log.close()
 
 
-@pytest.fixture(scope="module")
-def browser():
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as pw:
-        b = pw.chromium.launch(executable_path=_chromium(), args=["--no-sandbox"])
-        yield b
-        b.close()
 
 
 def _kernel_states(lab) -> list[str]:
