@@ -482,8 +482,11 @@ def run_cliport_continuation(workers: int = 2, threads: int = 1, stop_after_seco
         keep_candidates("cliport", chosen)
 
     with torch_threads(int(threads)):
+        # as the keyframe runs: the state also goes to runs/resume/dial-cliport in committable
+        # parts, so a run cut off on one machine resumes on another
         out = cliport_train.train(config, repo_root() / "runs" / "dial" / "cliport", workers=workers, log=log,
-                                  stop_after_seconds=stop_after_seconds, on_snapshot=on_snapshot)
+                                  stop_after_seconds=stop_after_seconds, on_snapshot=on_snapshot,
+                                  resume_dir=repo_root() / "runs" / "resume" / "dial-cliport")
     log(f"cliport: {out.stop_reason} at {out.curve[-1]['step'] if out.curve else 0} steps, "
         f"{out.cpu_seconds / 3600:.2f} CPU-hours")
 

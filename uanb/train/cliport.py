@@ -232,9 +232,10 @@ def head_for(config: TrainConfig) -> CLIPortHead:
 def train(config: TrainConfig, run_dir: str | os.PathLike[str], cache: Path | None = None,
           workers: int = 1, progress: bool = True, log: Callable[[str], None] = print,
           stop_after_seconds: float | None = None,
-          on_snapshot: Callable[[int, Path], None] | None = None) -> TrainResult:
+          on_snapshot: Callable[[int, Path], None] | None = None,
+          resume_dir: Path | None = None) -> TrainResult:
     """Train (or resume) ``config`` in ``run_dir``; returns the best-validation weights
-    (``on_snapshot``: see :func:`uanb.train.loop.train_loop`).
+    (``on_snapshot``, ``resume_dir``: see :func:`uanb.train.loop.train_loop`).
 
     ``stop_after_seconds`` ends this call early (the checkpoint keeps the state; call again to
     go on): the budget itself is ``config.steps`` and does not depend on it.
@@ -255,7 +256,7 @@ def train(config: TrainConfig, run_dir: str | os.PathLike[str], cache: Path | No
 
     out = train_loop(config, head_for(config), run_dir, sample, terms,
                      lambda head: evaluate_loss(head, val_data, config.bf16), log, stop_after_seconds,
-                     on_snapshot=on_snapshot)
+                     resume_dir=resume_dir, on_snapshot=on_snapshot)
     return TrainResult(out.head, out.best_step, out.best_val, out.curve, out.wall_seconds, config,
                        train_records + val_records, out.stop_reason, out.cpu_seconds)
 
