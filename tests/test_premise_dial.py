@@ -167,3 +167,24 @@ def test_the_level_command_line_takes_a_level_or_the_shift():
     assert levels.main(["--run", "peract-control", "--level", "1"]) == 2  # no such level: a clear error
     with pytest.raises(ValueError, match="must name out_root"):
         levels.shift_stage(n_calibration=3)
+
+
+def test_h1_is_an_exact_one_sided_spearman_test_over_all_snapshots():
+    from uanb.studies import premise_dial_report as report
+
+    rising = report.h1_spearman(_rows([1.0, 2.0, 3.0, 4.0, 5.0]))
+    assert rising["rho"] == pytest.approx(1.0) and rising["p_one_sided"] == pytest.approx(1 / 120)
+    peaked = report.h1_spearman(_rows([5.27, 8.37, 17.18, 16.31, 15.30]))  # the CLIPort-style run's shape
+    assert peaked["rho"] == pytest.approx(0.6) and peaked["p_one_sided"] == pytest.approx(21 / 120)
+    assert report.h1_spearman(_rows([1.0, 2.0]))["rho"] is None
+
+
+def test_the_level_note_says_where_the_top_level_lies_against_the_papers_range():
+    from uanb.studies import premise_dial_report as report
+
+    def rows(temps):
+        return [{**r, "heldout_nll_T1": 1.0, "heldout_nll_fitted": 1.0, "gap": 0.0} for r in _rows(temps)]
+
+    assert "inside the paper's PerAct range" in report.level_rows("peract", rows([2.0, 3.0, 4.0]))[1]
+    assert "above the paper's PerAct range" in report.level_rows("cliport", rows([5.0, 9.0, 17.0]))[1]
+    assert "only partly reached" in report.level_rows("cliport", rows([1.1, 1.3, 2.0]))[1]

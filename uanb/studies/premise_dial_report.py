@@ -36,6 +36,8 @@ def snapshot_rows(runs: Sequence[str] = dial.RUNS) -> dict[str, list[dict[str, A
     return out
 
 
+#: the paper's fitted PerAct temperatures, lowest and highest over tasks
+PAPER_PERACT_T: tuple[float, float] = (2.6, 6.9)
 #: the committed study fits of each family's parent: (file, demonstrations per fit, the dial's head)
 PARENT_FITS: dict[str, tuple[str, int, str]] = {"peract": ("05_calibration.json", 25, "translation"),
                                                 "cliport": ("04_calibration.json", 100, "pick")}
@@ -110,7 +112,9 @@ def level_rows(run: str, rows: Sequence[Mapping[str, Any]]) -> tuple[list[dict[s
         note = (f"{run}: the cap ended before median T reached {dial.PREMISE_FLOOR}; the highest reached "
                 f"({top:.2f}) is the top level, so the premise's range is only partly reached")
     else:
-        note = f"{run}: the top level's median T is {top:.2f}, inside the paper's PerAct range (2.6-6.9)"
+        low, high = PAPER_PERACT_T
+        where = "inside" if top <= high else "above"
+        note = f"{run}: the top level's median T is {top:.2f}, {where} the paper's PerAct range ({low:g}-{high:g})"
     return out, note
 
 
