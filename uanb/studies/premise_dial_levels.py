@@ -109,6 +109,17 @@ def records_path(run: str, level: int, root: Path | None = None) -> Path:
     return (root or repo_root() / "figures" / "paper") / f"09_{run}-L{level}_validation.jsonl.gz"
 
 
+def _fit_seeds(study: Any, checkpoint: str, tasks: Sequence[str], n_demos: int) -> dict[str, list[int]]:
+    """{task: [first, last] calibration seed} of the fits of ``checkpoint`` on ``n_demos``
+    demonstrations, read from the study's calibration store."""
+    stored = json.loads(study.calibration_store.path.read_text()) if study.calibration_store.path.is_file() else {}
+    out = {}
+    for fit in stored.values():
+        if fit.get("checkpoint_hash") == checkpoint and fit.get("task") in tasks and fit.get("n_demos") == n_demos:
+            out[fit["task"]] = [min(fit["seeds"]), max(fit["seeds"])]
+    return out
+
+
 def validate_level(run: str, level: int, workers: int = 2, run_dir: Path | None = None,
                    n_seeds: int | None = None, n_calibration: int | None = None,
                    tasks: Sequence[str] | None = None, out_root: Path | None = None, log: Any = print) -> Path:
@@ -148,7 +159,7 @@ def validate_level(run: str, level: int, workers: int = 2, run_dir: Path | None 
         "level": level, "step": step, "weights": stem.name, "file_sha256": info["file_sha256"],
         "checkpoint_hash": checkpoint, "tasks": tasks, "temperatures": temperatures,
         "median_T": median_t, "snapshot_median_T": info["snapshot"]["median_T"],
-        "fit_seeds": {t: fits[t].get("seeds") for t in tasks if isinstance(fits.get(t), dict)},
+        "fit_seeds": _fit_seeds(study, checkpoint, tasks, n_calibration), "fits": fits,
         "sweep": {"variants": list(sweep.variants), f"taus_{family.tau_unit}": list(sweep.taus),
                   "seeds_per_task": n_seeds, "calibration_demos": n_calibration, "chosen": chosen, "rows": rows},
         "episodes": len(records), "wall_seconds": round(seconds, 1),
