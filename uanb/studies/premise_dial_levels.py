@@ -127,7 +127,7 @@ def validate_level(run: str, level: int, workers: int = 2, run_dir: Path | None 
     ``n_calibration`` and ``tasks`` other than the design's write to ``out_root`` only (a
     smaller run is never mistaken for the registered one)."""
     from ..evaluate.records import write_compact
-    from .committed import unique_configurations
+    from .committed import record_in_manifest, unique_configurations
     from .pipeline import Study
 
     if run not in dial.RUNS:
@@ -166,7 +166,9 @@ def validate_level(run: str, level: int, workers: int = 2, run_dir: Path | None 
         "code_commit": code_commit(), "uanb_version": __version__,
     }
     write_atomic(path, json.dumps(body, indent=1, sort_keys=True, default=float) + "\n")
-    write_compact(records_path(run, level, out_root), unique_configurations(records, "validation"))
+    written = write_compact(records_path(run, level, out_root), unique_configurations(records, "validation"))
+    if out_root is None:  # the committed records folder's checksum manifest lists every records file
+        record_in_manifest(written)
     log(f"{run} level {level}: τ {chosen}; {len(records)} episodes in {seconds / 60:.1f} min "
         f"({len(records) / max(seconds, 1e-9):.2f} episodes/s); written to {path}")
     return path
