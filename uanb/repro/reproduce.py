@@ -303,7 +303,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
     ),
     NotebookSpec(
         name="09_premise_dial",
-        quick_seconds=70,
+        quick_seconds=45,
         parameters=NOTEBOOK_PARAMETERS["09_premise_dial"],
         figures=("09_dial_curves.png", "09_heatmaps.png"),
         key_numbers=("quick_rows", "peract_h1_rho", "peract_h1_p", "peract_top_level_step", "peract_control_median_T"),
@@ -312,7 +312,7 @@ MANIFEST: tuple[NotebookSpec, ...] = (
     ),
     NotebookSpec(
         name="10_conformal_ask_for_help",
-        quick_seconds=60,
+        quick_seconds=50,
         parameters=NOTEBOOK_PARAMETERS["10_conformal_ask_for_help"],
         figures=("10_sets_on_one_map.png", "10_coverage.png", "10_efficiency.png"),
         key_numbers=("pool_demonstrations", "validity_rows", "validity_rows_within_law", "law_mean_alpha_0_1_n_10",

@@ -196,8 +196,9 @@ def colour_words(tokenizer: Any, tasks: Sequence[str], n_seeds: int = SHIFT_WORD
     colour words in its vocabulary that no training instruction holds (training scenes use the
     seen colours only): their embeddings were never trained."""
     from ..sim import make, splits
-    from ..sim.objects.palette import SEEN_COLORS
+    from ..sim.objects.palette import SEEN_COLORS, UNSEEN_COLORS
 
+    never_trained = set(UNSEEN_COLORS) - set(SEEN_COLORS)  # training scenes draw the seen colours only
     out = {}
     for task in tasks:
         texts = []
@@ -205,20 +206,12 @@ def colour_words(tokenizer: Any, tasks: Sequence[str], n_seeds: int = SHIFT_WORD
             for seed in splits.validation_seeds("sweep", n_seeds):
                 obs, _ = env.reset(seed=int(seed))
                 texts.append(str(obs["instruction"]))
-        words = sorted({w for t in texts for w in t.split()})
         unknown = sorted({w for t in texts for w in tokenizer.unknown(t)})
-        colours = [w.strip(".,") for w in words]
-        untrained = sorted({w for w in colours if w in tokenizer.index and w not in SEEN_COLORS
-                            and w in _colour_names()})
+        words = {w.strip(".,") for t in texts for w in t.split()}
+        untrained = sorted(w for w in words & never_trained if w in tokenizer.index)
         out[task] = {"instructions": len(texts), "examples": texts[:3], "unknown_to_tokenizer": unknown,
                      "in_vocabulary_never_in_training": untrained}
     return out
-
-
-def _colour_names() -> set[str]:
-    from ..sim.objects.palette import SEEN_COLORS, UNSEEN_COLORS
-
-    return set(SEEN_COLORS) | set(UNSEEN_COLORS)
 
 
 def shift_stage(workers: int = 2, run_dir: Path | None = None, n_calibration: int = SHIFT_CALIBRATION_DEMOS,
