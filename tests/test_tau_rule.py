@@ -1,0 +1,92 @@
+"""choose_tau: the offline hit rate of a UA arm on calibration steps, the τ it picks (ties to the
+smallest), the bootstrap of that choice, and the refusals (one-cell τ, unsorted grids)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from uanb.evaluate import ua
+from uanb.evaluate.tau_rule import StepsOfTask, choose_tau, offline_hits
+from uanb.geometry import Grid
+
+GRID = Grid.of((41, 41), spacing=0.01, units="m")
+
+
+def spike_and_blob(target: tuple[int, int], spike: tuple[int, int], blob_sigma: float = 3.0) -> np.ndarray:
+    """Logits whose argmax is an isolated spike (probability ≈ 0.2) at ``spike`` while most of the
+    mass is a blob around ``target``: greedy misses, UA with a wide enough τ hits."""
+    r, c = np.indices(GRID.shape)
+    blob = np.exp(-((r - target[0]) ** 2 + (c - target[1]) ** 2) / (2 * blob_sigma ** 2))
+    p = 0.8 * blob / blob.sum()
+    p[spike] = 0.2
+    return np.log(p + 1e-12)
+
+
+def task_steps(n_demos: int, hit_from_tau: bool, seed: int) -> StepsOfTask:
+    rng = np.random.default_rng(seed)
+    logits, targets, demo = [], [], []
+    for d in range(n_demos):
+        for _ in range(3):
+            target = tuple(int(v) for v in rng.integers(10, 21, size=2))
+            spike = (target[0] + 12, target[1]) if hit_from_tau else target
+            logits.append(spike_and_blob(target, spike))
+            targets.append(np.ravel_multi_index(target, GRID.shape))
+            demo.append(d)
+    return StepsOfTask(np.stack(logits), np.array(targets), np.array(demo))
+
+
+def method_for(tau: float):
+    return ua(tau, calibrated=True, heads=("pick",), metric="linf", closed=True)
+
+
+def test_ua_hits_where_greedy_misses_and_the_rule_takes_the_smallest_of_the_best():
+    data = {"a": task_steps(6, True, 0), "b": task_steps(5, True, 1)}
+    rule = choose_tau(data, "pick", GRID, method_for, (0.01, 0.02, 0.03), {"a": 1.0, "b": 1.0}, radius=0.0,
+                      resamples=200)
+    # τ = 1 cell: a 3 × 3 box holds ≈ 0.12 of the blob (σ = 3 cells), less than the spike's 0.2, so
+    # UA stays on the spike; from 2 cells (≈ 0.28) on, the box on the blob's centre wins every step
+    assert rule.hits == {"a": [0, 18, 18], "b": [0, 15, 15]}
+    assert rule.chosen == 0.02 and rule.chosen_per_task == {"a": 0.02, "b": 0.02}
+    assert rule.study_hit_rates[1] == 1.0
+    freq = rule.bootstrap["study"]
+    assert sum(freq.values()) == pytest.approx(1.0) and freq["0.02"] == 1.0
+    assert set(rule.bootstrap["per_task"]) == {"a", "b"}
+    assert rule.to_dict()["hit_rates"]["a"][2] == 1.0
+
+
+def test_when_every_tau_ties_the_smallest_is_chosen():
+    data = {"a": task_steps(4, False, 2)}  # the argmax is the target: every τ hits every step
+    rule = choose_tau(data, "pick", GRID, method_for, (0.01, 0.02, 0.05), {"a": 1.0}, radius=0.0, resamples=50)
+    assert rule.hits["a"] == [12, 12, 12] and rule.chosen == 0.01
+    assert rule.bootstrap["study"]["0.01"] == 1.0
+
+
+def test_the_success_radius_is_closed_and_in_the_grids_units():
+    s = task_steps(2, True, 3)
+    greedy_like = [ua(0.01, calibrated=True, heads=("pick",), metric="linf", closed=True)]
+    far = offline_hits(s, "pick", GRID, greedy_like, 1.0, radius=0.0, metric="linf")
+    near = offline_hits(s, "pick", GRID, greedy_like, 1.0, radius=0.12, metric="linf")  # the spike is 12 cells off
+    assert near.all() and near.sum() >= far.sum()
+
+
+def test_one_cell_and_badly_ordered_taus_are_refused_before_any_hit_is_counted():
+    data = {"a": task_steps(1, True, 4)}
+    open_ball = lambda tau: ua(tau, calibrated=True, heads=("pick",), metric="l2", closed=False)  # noqa: E731
+    with pytest.raises(ValueError, match="one-cell neighbourhood"):
+        choose_tau(data, "pick", GRID, open_ball, (0.01, 0.02), {"a": 1.0}, radius=0.0)
+    with pytest.raises(ValueError, match="increasing and distinct"):
+        choose_tau(data, "pick", GRID, method_for, (0.02, 0.01), {"a": 1.0}, radius=0.0)
+    with pytest.raises(ValueError, match="no temperature"):
+        choose_tau(data, "pick", GRID, method_for, (0.02,), {}, radius=0.0)
+    with pytest.raises(ValueError, match="one per step"):
+        StepsOfTask(np.zeros((3, 41, 41)), np.zeros(2), np.zeros(3))
+
+
+def test_the_bootstrap_is_reproducible_from_its_generator():
+    data = {"a": task_steps(5, True, 5)}
+    one = choose_tau(data, "pick", GRID, method_for, (0.01, 0.02), {"a": 1.0}, radius=0.0, resamples=100,
+                     rng=np.random.default_rng(7))
+    two = choose_tau(data, "pick", GRID, method_for, (0.01, 0.02), {"a": 1.0}, radius=0.0, resamples=100,
+                     rng=np.random.default_rng(7))
+    assert one.bootstrap == two.bootstrap
