@@ -292,6 +292,45 @@ def cmd_compare_outputs(args: argparse.Namespace) -> int:
     return output_diff.main(args.argv)
 
 
+def _report_error(run) -> int:
+    """Run ``run()``; a ValueError (bad input) becomes "error: ..." on stderr and exit code 2."""
+    try:
+        run()
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def cmd_calibrate_outputs(args: argparse.Namespace) -> int:
+    """Temperatures and a reliability report from a real model's recorded outputs."""
+    from uanb.outputs.calibrate import calibrate_outputs
+
+    out = args.out or (Path(args.outputs).parent / "calibration")
+    return _report_error(lambda: calibrate_outputs(Path(args.outputs), Path(args.demos), Path(out), args.family,
+                                                   args.task, args.checkpoint))
+
+
+def cmd_select_outputs(args: argparse.Namespace) -> int:
+    """Chosen actions (and conformal sets) for a real model's recorded outputs."""
+    from uanb.outputs.select import select_outputs
+
+    out = args.out or (Path(args.outputs).parent / "selections")
+    return _report_error(lambda: select_outputs(
+        Path(args.outputs), Path(args.calibration), Path(out), args.method, args.tau, args.sigma,
+        not args.t1, args.family, args.task, args.conformal,
+        Path(args.conformal_outputs) if args.conformal_outputs else None,
+        Path(args.conformal_demos) if args.conformal_demos else None))
+
+
+def cmd_export_native(args: argparse.Namespace) -> int:
+    """The kit's heads' outputs on expert demonstrations, in the real models' layouts."""
+    from uanb.outputs.export import export_native
+
+    return _report_error(lambda: export_native(args.family, args.task, args.demos, Path(args.out), args.split,
+                                               args.start, args.weights))
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``python -m uanb`` argument parser."""
     parser = argparse.ArgumentParser(
@@ -380,6 +419,41 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("refresh-outputs", help="store the outputs nbval checks in the notebooks")
     p.add_argument("names", nargs="*", metavar="NAME")
     p.set_defaults(func=cmd_refresh_outputs)
+
+    families = ("peract", "rvt", "cliport")
+    p = sub.add_parser("calibrate-outputs", help="fit temperatures to a real model's recorded outputs")
+    p.add_argument("--family", choices=families, help="checked against the outputs' layout.json")
+    p.add_argument("--outputs", required=True, help="recorded outputs: layout.json and *.npz (uanb.outputs.formats)")
+    p.add_argument("--demos", required=True, help="expert steps of the calibration demonstrations (*.jsonl)")
+    p.add_argument("--out", help="where calibration.json and the report go (default: OUTPUTS/../calibration)")
+    p.add_argument("--task", default="task", help="the task's name in the calibration file")
+    p.add_argument("--checkpoint", help="the model checkpoint's id (default: sha256 of layout.json)")
+    p.set_defaults(func=cmd_calibrate_outputs)
+
+    p = sub.add_parser("select-outputs", help="choose actions for a real model's recorded outputs")
+    p.add_argument("--family", choices=families, help="checked against the outputs' layout.json")
+    p.add_argument("--outputs", required=True, help="recorded outputs: layout.json and *.npz")
+    p.add_argument("--calibration", required=True, help="a calibrate-outputs calibration.json")
+    p.add_argument("--method", default="greedy", choices=("greedy", "ua", "sparse", "gaussian"))
+    p.add_argument("--tau", type=float, help="UA neighbourhood radius, metres (ua, sparse)")
+    p.add_argument("--sigma", type=float, help="Gaussian kernel width, metres (gaussian)")
+    p.add_argument("--t1", action="store_true", help="UA on probabilities at T = 1 instead of the fitted T")
+    p.add_argument("--task", help="which calibration of the file, when it holds several")
+    p.add_argument("--conformal", type=float, metavar="ALPHA", help="also conformal sets at miscoverage ALPHA")
+    p.add_argument("--conformal-outputs", help="outputs of the conformal calibration demonstrations")
+    p.add_argument("--conformal-demos", help="their expert steps (disjoint from the temperature fit's)")
+    p.add_argument("--out", help="where selections.jsonl goes (default: OUTPUTS/../selections)")
+    p.set_defaults(func=cmd_select_outputs)
+
+    p = sub.add_parser("export-native", help="write the kit's heads' outputs in PerAct's, RVT's or CLIPort's layout")
+    p.add_argument("--family", required=True, choices=families)
+    p.add_argument("--task", required=True)
+    p.add_argument("--demos", type=int, default=5, help="successful expert demonstrations to export")
+    p.add_argument("--split", default="calibration", help="the seed split (calibration, train, ...)")
+    p.add_argument("--start", type=int, default=0, help="skip this many seeds of the split")
+    p.add_argument("--weights", help="committed weights name (default: the family's committed head)")
+    p.add_argument("--out", required=True, help="writes OUT/outputs/ and OUT/demos/")
+    p.set_defaults(func=cmd_export_native)
     return parser
 
 
