@@ -90,3 +90,36 @@ def test_the_bootstrap_is_reproducible_from_its_generator():
     two = choose_tau(data, "pick", GRID, method_for, (0.01, 0.02), {"a": 1.0}, radius=0.0, resamples=100,
                      rng=np.random.default_rng(7))
     assert one.bootstrap == two.bootstrap
+
+
+def test_the_frozen_rule_names_every_familys_radius_metric_and_grid():
+    from uanb.studies.tau_rule_check import _family_rule, design
+
+    d = design()
+    assert d["tie_rule"].startswith("among the taus with the highest hit rate") and d["bootstrap"]["resamples"] == 1000
+    assert _family_rule("cliport") == {"radius": 0.0015, "metric": "l2", "head": "pick"}
+    assert _family_rule("peract") == {"radius": 0.02, "metric": "linf", "head": "translation"}
+    assert d["families"]["peract"]["taus_cm"] == [3, 4, 5, 6]  # no one-cell tau
+    assert d["test_trigger"]["seeds"].startswith("fresh test seeds 16000-16099")
+
+
+def test_validation_scores_average_the_sweeps_rows_over_tasks_per_tau():
+    from uanb.studies.tau_rule_check import validation_scores
+
+    rows = [{"method": "ua_pick_cal@1", "reward": 0.2, "task": "a"},
+            {"method": "ua_pick_cal@1", "reward": 0.4, "task": "b"},
+            {"method": "ua_pick_cal@2", "reward": 0.5, "task": "a"},
+            {"method": "greedy", "reward": 0.9, "task": "a"}]
+    scores = validation_scores(rows, "ua_pick_cal", (1.0, 2.0, 3.0), "reward")
+    assert scores["1"] == pytest.approx(0.3) and scores["2"] == 0.5 and np.isnan(scores["3"])
+
+
+def test_a_level_without_validation_is_refused_with_the_command_to_validate_it(monkeypatch, tmp_path):
+    import json
+
+    from uanb.studies import premise_dial_levels, tau_rule_check
+
+    (tmp_path / "v.json").write_text(json.dumps({"levels": {}}))
+    monkeypatch.setattr(premise_dial_levels, "output_path", lambda run, root=None: tmp_path / "v.json")
+    with pytest.raises(ValueError, match="premise_dial_levels --run cliport --level 2"):
+        tau_rule_check.check_level("cliport", 2)
