@@ -8,7 +8,8 @@ import sys
 BENCHMARKS = {"calibration": "uanb.bench.calibration", "selection": "uanb.bench.selection",
               "sim": "uanb.bench.sim", "sim-rlbench": "uanb.bench.sim_rlbench",
               "evaluate": "uanb.bench.evaluate", "cliport": "uanb.bench.cliport",
-              "store": "uanb.bench.store", "adapters": "uanb.bench.adapters", "episode": "uanb.bench.episode", "keyframe": "uanb.bench.keyframe"}
+              "store": "uanb.bench.store", "adapters": "uanb.bench.adapters",
+              "conformal": "uanb.bench.conformal", "episode": "uanb.bench.episode", "keyframe": "uanb.bench.keyframe"}
 
 
 def main(argv: list[str] | None = None) -> int:
