@@ -119,7 +119,7 @@ NOTEBOOK_PARAMETERS: dict[str, dict[str, dict[str, Any]]] = {
                for mode in ("quick", "paper")},
     # reads the committed files of 04-07 in both modes; paper mode adds the PDF exports
     "08_paper_tables_and_figures": {
-        mode: {"records_dir": "../figures/paper", "formats": formats, "distractor_search": 40}
+        mode: {"records_dir": "../figures/paper", "formats": formats, "distractor_search": 40, "byo_demos": 3}
         for mode, formats in (("quick", ["png"]), ("paper", ["png", "pdf"]))
     },
     # quick: a 20-step CLIPort-style continuation on two demonstrations; both modes read the committed
@@ -157,7 +157,7 @@ def notebook_parameters(name: str, mode: str) -> dict[str, Any]:
 #: ``--set`` values against it before a notebook runs, and each notebook checks its parameters
 #: again (:func:`check_parameters`) for papermill users.
 PARAMETER_RANGES: dict[str, tuple[float, float]] = {
-    "alphas": (1e-3, 0.999), "brute_force_max_cells": (1, 10**7), "calibration_sizes": (1, 1000),
+    "alphas": (1e-3, 0.999), "brute_force_max_cells": (1, 10**7), "byo_demos": (1, 100), "calibration_sizes": (1, 1000),
     "distractor_search": (1, 1000), "frame_every": (1, 10**4),
     "max_frames": (1, 100), "n_calibration": (1, 1000), "n_cases": (1, 100), "n_directions": (1, 360),
     "n_episodes": (1, 1000), "n_expert_seeds": (1, 1000), "n_greedy": (1, 1000), "n_heatmaps": (1, 10**5),

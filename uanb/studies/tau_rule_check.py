@@ -220,3 +220,34 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 if __name__ == "__main__":
     raise SystemExit(main())
+
+
+def committed_files(root: Path | None = None) -> list[Path]:
+    """The committed comparisons (``08_tau_rule_<name>.json``), studies first, then levels."""
+    root = root or repo_root() / "figures" / "paper"
+    files = sorted(p for p in root.glob("08_tau_rule_*.json") if p.name != DESIGN)
+    return sorted(files, key=lambda p: ("-L" in p.stem, p.stem))
+
+
+def summary_rows(root: Path | None = None) -> list[dict[str, Any]]:
+    """One row per (comparison, arm): the rule's τ, how often the bootstrap chose it, the swept
+    τ, their validation scores, the rule's hit rate at both, steps, and the seconds it took."""
+    rows = []
+    for path in committed_files(root):
+        body = json.loads(path.read_text())
+        name = f"study {body['study']} ({body['family']})" if "study" in body else \
+            f"{body['run']} level {body['level']}"
+        for arm, a in body["arms"].items():
+            r = a["rule"]
+            taus = [f"{t:g}" for t in r["taus"]]
+            rule, swept = f"{r['chosen']:g}", f"{a['swept_tau']:g}"
+            rates = dict(zip(taus, r["study_hit_rates"]))
+            rows.append({"comparison": name, "arm": arm, "unit": body["tau_unit"], "rule_tau": rule,
+                         "bootstrap_share": round(r["bootstrap"]["study"][rule], 3), "swept_tau": swept,
+                         "agree": a["agree"], "hit_rate_rule": round(rates[rule], 4),
+                         "hit_rate_swept": round(rates[swept], 4) if swept in rates else None,
+                         "validation_rule": round(a["validation_score"][rule], 4),
+                         "validation_swept": round(a["validation_score"][swept], 4)
+                         if swept in a["validation_score"] else None,
+                         "steps": int(sum(r["steps"].values())), "rule_seconds": r["seconds"]})
+    return rows
