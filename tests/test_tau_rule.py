@@ -123,3 +123,23 @@ def test_a_level_without_validation_is_refused_with_the_command_to_validate_it(m
     monkeypatch.setattr(premise_dial_levels, "output_path", lambda run, root=None: tmp_path / "v.json")
     with pytest.raises(ValueError, match="premise_dial_levels --run cliport --level 2"):
         tau_rule_check.check_level("cliport", 2)
+
+
+def test_the_rule_test_runs_the_committed_taus_on_its_own_fresh_seeds_only_after_its_preregistration(
+        monkeypatch, tmp_path):
+    from uanb.studies import tau_rule_test as t
+    from uanb.studies.preregistration import PreregistrationError
+
+    taus = t.taus()
+    assert taus == {"ua_pick_cal": 2.0, "ua_pick_cal_rule": 7.0}  # 08_tau_rule_cliport.json: swept 2, rule 7
+    methods = {m.name: m for m in t.family().final_methods({})}
+    assert set(methods) == {"greedy", "ua_pick_cal", "ua_pick_cal_rule"}
+    assert methods["ua_pick_cal_rule"].tau == pytest.approx(7 * 0.003125) and methods["ua_pick_cal"].closed
+    plan = t.study(run_dir=tmp_path).test_plan(t.tasks(), t.N_SEEDS, {}, t.temperatures(), split="test",
+                                               first_seed=t.first_seed())
+    assert all(s == list(range(16000, 16100)) for s in plan["seeds"].values())
+    monkeypatch.setattr(t, "preregistration_path", lambda: tmp_path / "missing.json")
+    monkeypatch.setattr(t, "study", lambda workers=2, run_dir=None: t.Study(
+        t.family(), tmp_path / "run", weights="cliport-ravens6-1000", workers=1, bf16=False))
+    with pytest.raises(PreregistrationError, match="no pre-registration"):
+        t.test(workers=1)
