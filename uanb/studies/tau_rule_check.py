@@ -225,7 +225,7 @@ if __name__ == "__main__":
 def committed_files(root: Path | None = None) -> list[Path]:
     """The committed comparisons (``08_tau_rule_<name>.json``), studies first, then levels."""
     root = root or repo_root() / "figures" / "paper"
-    files = sorted(p for p in root.glob("08_tau_rule_*.json") if p.name != DESIGN)
+    files = [p for p in root.glob("08_tau_rule_*.json") if p.name != DESIGN and "arms" in json.loads(p.read_text())]
     return sorted(files, key=lambda p: ("-L" in p.stem, p.stem))
 
 
