@@ -169,6 +169,12 @@ def report(log: Any = print) -> dict[str, Any]:
     return body
 
 
+def committed_report() -> dict[str, Any] | None:
+    """The committed ``08_tau_rule_test.json`` (the report stage's output), or None before the test ran."""
+    path = paper_dir() / "08_tau_rule_test.json"
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m uanb.studies.tau_rule_test", description=__doc__.split("\n")[0])
     parser.add_argument("--stage", choices=("preregister", "test", "report"), required=True)
