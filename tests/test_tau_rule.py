@@ -143,3 +143,19 @@ def test_the_rule_test_runs_the_committed_taus_on_its_own_fresh_seeds_only_after
         t.family(), tmp_path / "run", weights="cliport-ravens6-1000", workers=1, bf16=False))
     with pytest.raises(PreregistrationError, match="no pre-registration"):
         t.test(workers=1)
+
+
+def test_rvt_expert_candidates_are_recovered_from_the_per_view_gaussian_targets():
+    import torch
+
+    from uanb.heads.rvt import TARGET_SIGMA_PX, gaussian_target, translation_space
+    from uanb.sim.rlbench.geometry import voxel_to_world
+    from uanb.sim.rlbench.views import view_pixels
+    from uanb.studies.tau_rule_check import expert_candidates
+
+    space = translation_space()
+    voxels = [(10, 25, 3), (40, 7, 20)]
+    targets = [gaussian_target(torch.from_numpy(view_pixels(voxel_to_world(np.array(v)), 128)), 128,
+                               TARGET_SIGMA_PX).numpy().astype(np.float16) for v in voxels]
+    got = expert_candidates(targets, space)
+    assert [tuple(int(i) for i in np.unravel_index(g, (50, 50, 50))) for g in got] == voxels

@@ -131,7 +131,11 @@ def compare_arms(study: Any, family: Any, data: dict[str, StepsOfTask], tasks: S
 #: the committed studies the rule is compared with: (family module attribute, records prefix,
 #: the arms, the family key of the design file)
 COMMITTED = {"cliport": ("04", ("ua_pick_T1", "ua_pick_cal"), "cliport"),
-             "peract": ("05", ("sparse_T1", "sparse_cal"), "peract")}
+             "peract": ("05", ("sparse_T1", "sparse_cal"), "peract"),
+             "peract-exact": ("05b", ("exact_cal",), "peract-exact"),
+             "rvt": ("06", ("exact_cal",), "rvt")}
+#: the run directory whose spools a study reads (05b's calibration demonstrations are 05's, same head)
+SPOOL_DIRS = {"cliport": "cliport", "peract": "peract", "peract-exact": "peract", "rvt": "rvt"}
 
 
 def committed_family(name: str) -> Any:
@@ -139,9 +143,29 @@ def committed_family(name: str) -> Any:
         from .cliport.family import CLIPORT
 
         return CLIPORT
+    if name == "peract-exact":
+        from .keyframe.peract_exact import PERACT_EXACT
+
+        return PERACT_EXACT
+    if name == "rvt":
+        from .keyframe.rvt import RVT
+
+        return RVT
     from .keyframe.peract import PERACT
 
     return PERACT
+
+
+def expert_candidates(targets: Any, grid: Any) -> np.ndarray:
+    """The expert's candidate point (flat index) of each step of an RVT-style spool, whose
+    targets are per-view Gaussian heatmaps at the expert position's pixels: RVT's own recovery
+    applied to them (the candidate whose projections carry the most target mass on average;
+    within a voxel of the expert's position)."""
+    from ..selection.multiview import recover_point
+
+    shape = grid.candidates.shape
+    return np.array([np.ravel_multi_index(recover_point(np.asarray(t, dtype=np.float32), grid.sampler), shape)
+                     for t in targets], dtype=np.int64)
 
 
 def study_output_path(name: str, root: Path | None = None) -> Path:
@@ -170,14 +194,15 @@ def check_study(name: str, n_holdout: int = 0, workers: int = 2, run_dir: Path |
     committed = CommittedStudy(family, paper, prefix)
     swept, rows = committed.sweep(tasks, body["settings"]["n_validation"], all_temps,
                                   body["settings"][f"taus_{family.tau_unit}"])
-    study = Study(family, Path(run_dir or repo_root() / "runs" / "tau-rule" / name), weights=body["weights"],
-                  workers=workers, bf16=False)
+    study = Study(family, Path(run_dir or repo_root() / "runs" / "tau-rule" / SPOOL_DIRS[name]),
+                  weights=body["weights"], workers=workers, bf16=False)
     started = time.perf_counter()
     n_cal = int(body["settings"]["n_calibration"])
     data = {}
     for task in tasks:
         d = study.calibration_data(task, n_cal)[rule["head"]]
-        data[task] = StepsOfTask(d.logits, d.targets, d.demo)
+        targets = expert_candidates(d.targets, family.grids[rule["head"]]) if name == "rvt" else d.targets
+        data[task] = StepsOfTask(d.logits, targets, d.demo)
     spool_seconds = time.perf_counter() - started
     temperatures = {t: float(all_temps[t][rule["head"]]) for t in tasks}
     arms = compare_arms(study, family, data, tasks, temperatures, variants, taus, rows, swept, rule, n_holdout,
