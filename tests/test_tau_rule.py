@@ -138,8 +138,8 @@ def test_the_rule_test_runs_the_committed_taus_on_its_own_fresh_seeds_only_after
     plan = t.study(run_dir=tmp_path).test_plan(t.tasks(), t.N_SEEDS, {}, t.temperatures(), split="test",
                                                first_seed=t.first_seed())
     assert all(s == list(range(16000, 16100)) for s in plan["seeds"].values())
-    monkeypatch.setattr(t, "preregistration_path", lambda: tmp_path / "missing.json")
-    monkeypatch.setattr(t, "study", lambda workers=2, run_dir=None: t.Study(
+    monkeypatch.setattr(t, "preregistration_path", lambda name="cliport": tmp_path / "missing.json")
+    monkeypatch.setattr(t, "study", lambda workers=2, run_dir=None, name="cliport": t.Study(
         t.family(), tmp_path / "run", weights="cliport-ravens6-1000", workers=1, bf16=False))
     with pytest.raises(PreregistrationError, match="no pre-registration"):
         t.test(workers=1)
@@ -159,3 +159,16 @@ def test_rvt_expert_candidates_are_recovered_from_the_per_view_gaussian_targets(
                                TARGET_SIGMA_PX).numpy().astype(np.float16) for v in voxels]
     got = expert_candidates(targets, space)
     assert [tuple(int(i) for i in np.unravel_index(g, (50, 50, 50))) for g in got] == voxels
+
+
+def test_the_peract_style_rule_test_runs_sparse_algorithm_2_at_both_taus_on_every_task_of_study_05():
+    from uanb.studies import tau_rule_test as t
+
+    assert t.taus("peract") == {"sparse_cal": 5.0, "sparse_cal_rule": 4.0}  # 08_tau_rule_peract.json
+    methods = {m.name: m for m in t.family("peract").final_methods({})}
+    assert methods["sparse_cal_rule"].selector == methods["sparse_cal"].selector == "sparse"
+    assert methods["sparse_cal_rule"].tau == pytest.approx(0.04) and methods["sparse_cal"].tau == pytest.approx(0.05)
+    assert len(t.tasks("peract")) == 11 and "reach_target" not in t.primary_tasks("peract")
+    assert t.preregistration_path("peract").name == "08_tau_rule_peract_preregistration.json"
+    with pytest.raises(ValueError, match="study must be one of"):
+        t.spec("rvt")
