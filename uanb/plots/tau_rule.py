@@ -22,8 +22,12 @@ def tau_rule_figure(paths: Sequence[Path]):
         for arm, a in body["arms"].items():
             panels.append((f"{name}, {arm}", body["tau_unit"], a))
     with style.rc():
-        fig, axes = plt.subplots(1, max(1, len(panels)), figsize=(3.4 * max(1, len(panels)), 3.0), squeeze=False)
-        for ax, (title, unit, a) in zip(axes[0], panels):
+        cols = min(4, max(1, len(panels)))
+        rows = -(-max(1, len(panels)) // cols)
+        fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.0 * rows), squeeze=False)
+        for ax in axes.ravel()[len(panels):]:
+            ax.axis("off")
+        for ax, (title, unit, a) in zip(axes.ravel(), panels):
             taus = a["rule"]["taus"]
             ax.plot(taus, a["rule"]["study_hit_rates"], "o-", color="C0", label="offline hit rate")
             ax.set_xlabel(f"τ ({unit})")
