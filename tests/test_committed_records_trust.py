@@ -66,14 +66,23 @@ def test_duplicate_episodes_are_refused_even_under_the_same_configuration(tmp_pa
         committed.read_committed_records(path)
 
 
-def _registered_seeds(prefix: str) -> set[int]:
-    plan = json.loads((PAPER / f"{prefix}_preregistration.json").read_text())["plan"]
+def _preregistration_of(records: str) -> str:
+    """The pre-registration file of a committed test-records file: ``<prefix>_preregistration.json``,
+    or the tau rule tests' own (``uanb.studies.tau_rule_test.TESTS``)."""
+    from uanb.studies.tau_rule_test import TESTS
+
+    own = {t.records: t.preregistration for t in TESTS.values()}
+    return own.get(records, f"{records.split('_')[0]}_preregistration.json")
+
+
+def _registered_seeds(records: str) -> set[int]:
+    plan = json.loads((PAPER / _preregistration_of(records)).read_text())["plan"]
     return {int(s) for seeds in plan["seeds"].values() for s in seeds}
 
 
 @pytest.mark.parametrize("path", [p for p in RECORD_FILES if "_test." in p.name], ids=lambda p: p.name)
 def test_every_committed_test_seed_lies_in_the_range_its_preregistration_names(path):
-    registered = _registered_seeds(path.name.split("_")[0])
+    registered = _registered_seeds(path.name)
     seeds = {int(r["seed"]) for r in read_compact(path)}
     outside = sorted(seeds - registered)
     assert not outside, f"{path.name}: seeds outside its pre-registration: {outside[:5]}"
