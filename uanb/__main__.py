@@ -294,12 +294,9 @@ def cmd_compare_outputs(args: argparse.Namespace) -> int:
 
 def _report_error(run) -> int:
     """Run ``run()``; a ValueError (bad input) becomes "error: ..." on stderr and exit code 2."""
-    try:
-        run()
-    except ValueError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
-    return 0
+    from uanb._cli import exit_code
+
+    return exit_code(run)
 
 
 def cmd_calibrate_outputs(args: argparse.Namespace) -> int:

@@ -12,10 +12,10 @@ from __future__ import annotations
 import argparse
 import json
 import subprocess
-import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from .._cli import exit_code
 from ..artifacts import repo_root, write_atomic
 
 
@@ -63,12 +63,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("names", nargs="+", metavar="NAME.jsonl.gz")
     parser.add_argument("--preregistration", help="the pre-registration file of a test records file")
     args = parser.parse_args(argv)
-    try:
-        print(add(args.names, args.preregistration))
-    except ValueError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
-    return 0
+    return exit_code(lambda: print(add(args.names, args.preregistration)))
 
 
 if __name__ == "__main__":

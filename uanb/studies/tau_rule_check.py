@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from .._cli import exit_code
 from ..artifacts import code_commit, repo_root, write_atomic
 from ..evaluate.tau_rule import StepsOfTask, choose_tau, offline_hits
 from . import premise_dial as dial
@@ -232,19 +233,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if (args.study is None) == (args.run is None or args.level is None):
         print("error: give --run and --level, or --study", file=sys.stderr)
         return 2
-    try:
-        if args.study:
-            check_study(args.study, args.holdout, args.workers, args.run_dir)
-        else:
-            check_level(args.run, args.level, args.holdout, args.workers, args.run_dir)
-    except ValueError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
-    return 0
+    if args.study:
+        return exit_code(lambda: check_study(args.study, args.holdout, args.workers, args.run_dir))
+    return exit_code(lambda: check_level(args.run, args.level, args.holdout, args.workers, args.run_dir))
 
-
-if __name__ == "__main__":
-    raise SystemExit(main())
 
 
 def committed_files(root: Path | None = None) -> list[Path]:
@@ -276,3 +268,7 @@ def summary_rows(root: Path | None = None) -> list[dict[str, Any]]:
                          if swept in a["validation_score"] else None,
                          "steps": int(sum(r["steps"].values())), "rule_seconds": r["seconds"]})
     return rows
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -22,13 +22,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from .._cli import exit_code
 from ..artifacts import code_commit, repo_root, write_atomic
 from .pipeline import Study, StudyFamily, Variant
 
@@ -267,13 +267,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--study", choices=sorted(TESTS), default="cliport")
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args(argv)
-    try:
-        {"preregister": lambda: preregister(args.study), "test": lambda: test(args.workers, args.study),
-         "report": lambda: report(args.study)}[args.stage]()
-    except (ValueError, RuntimeError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
-    return 0
+    stages = {"preregister": lambda: preregister(args.study), "test": lambda: test(args.workers, args.study),
+              "report": lambda: report(args.study)}
+    return exit_code(stages[args.stage], (ValueError, RuntimeError))
 
 
 if __name__ == "__main__":
