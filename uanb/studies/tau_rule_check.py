@@ -192,9 +192,11 @@ def check_study(name: str, n_holdout: int = 0, workers: int = 2, run_dir: Path |
     taus = tuple(float(t) for t in design()["families"][key][f"taus_{family.tau_unit}"])
     tasks = list(body["taus"]["tasks"])
     all_temps = prereg["plan"]["temperatures"]
-    committed = CommittedStudy(family, paper, prefix)
-    swept, rows = committed.sweep(tasks, body["settings"]["n_validation"], all_temps,
-                                  body["settings"][f"taus_{family.tau_unit}"])
+    if "sweep_rows" in body:  # the exact arm (05b) stores its sweep's summary rows and choice itself
+        swept, rows = {k: float(v) for k, v in body["taus"]["chosen"].items()}, body["sweep_rows"]
+    else:  # the other studies' sweeps are recomputed from their validation records and checked
+        swept, rows = CommittedStudy(family, paper, prefix).sweep(tasks, body["settings"]["n_validation"], all_temps,
+                                                                  body["settings"][f"taus_{family.tau_unit}"])
     study = Study(family, Path(run_dir or repo_root() / "runs" / "tau-rule" / SPOOL_DIRS[name]),
                   weights=body["weights"], workers=workers, bf16=False)
     started = time.perf_counter()
