@@ -70,3 +70,27 @@ def test_an_existing_pre_registration_is_never_overwritten_with_another_analysis
     with pytest.raises(PreregistrationError, match="another analysis"):
         write_preregistration(path, _plan(), {"prefixes": [500]})
     assert path.read_bytes() == before
+
+
+def test_a_multi_part_pre_registration_gates_each_run_against_its_own_part(repo):
+    from uanb.studies.preregistration import registered_config_ids, registered_part, write_preregistrations
+
+    plans = {"peract-L1": _plan(tau=0.03), "peract-L3": _plan(tau=0.05, t_pick=2.5)}
+    path = write_preregistrations(repo / "prereg.json", plans, {"statistic": "slope over levels"})
+    _commit(repo, path)
+    one = require_preregistered(path, _plan(tau=0.03), part="peract-L1")
+    three = require_preregistered(path, _plan(tau=0.05, t_pick=2.5, seeds=(13000,)), part="peract-L3")
+    assert one.path.endswith("#peract-L1") and one.config_ids != three.config_ids
+    with pytest.raises(PreregistrationError, match="differs"):  # L1's plan is not L3's
+        require_preregistered(path, _plan(tau=0.03), part="peract-L3")
+    with pytest.raises(PreregistrationError, match="no part 'cliport-L1'; its parts: peract-L1, peract-L3"):
+        require_preregistered(path, _plan(), part="cliport-L1")
+    with pytest.raises(PreregistrationError, match="name the part"):
+        require_preregistered(path, _plan(tau=0.03))
+    import json
+
+    view = registered_part(json.loads(path.read_text()), "peract-L3", path)
+    assert set(registered_config_ids(path, view).values()) == set(three.config_ids)
+    with pytest.raises(PreregistrationError, match="not changed in place"):
+        write_preregistrations(path, {"peract-L1": _plan(tau=0.04)}, {"statistic": "slope over levels"})
+    assert write_preregistrations(path, plans, {"statistic": "slope over levels"}) == path  # the same: left as it is

@@ -77,6 +77,44 @@ def write_preregistration(path: str | Path, plan: Mapping[str, Any], analysis: M
     return write_atomic(path, json.dumps(body, indent=2, sort_keys=True) + "\n")
 
 
+def write_preregistrations(path: str | Path, plans: Mapping[str, Mapping[str, Any]], analysis: Mapping[str, Any]
+                           ) -> Path:
+    """One file that pre-registers several runs (``{"plans": {part: plan}, "analysis": ...}``, e.g.
+    the premise dial's levels, each its own checkpoint): each part is a plan as
+    :func:`write_preregistration` writes one, and the gate checks a run against its part
+    (:func:`require_preregistered` with ``part``). Never overwritten with other plans or analysis."""
+    path = Path(path)
+    if not plans:
+        raise ValueError("a multi-part pre-registration needs at least one plan")
+    for part, plan in plans.items():
+        missing = [f for f in PLAN_FIELDS if f not in plan]
+        if missing:
+            raise ValueError(f"plan {part!r} needs {', '.join(PLAN_FIELDS)}; missing {', '.join(missing)}")
+    body = {"plans": {k: dict(v) for k, v in sorted(plans.items())}, "analysis": dict(analysis)}
+    if path.is_file():
+        old = json.loads(path.read_text(encoding="utf-8"))
+        same = json.dumps(old, sort_keys=True) == json.dumps(json.loads(json.dumps(body)), sort_keys=True)
+        if not same:
+            raise PreregistrationError(f"{path} already pre-registers other plans or another analysis; it is not "
+                                       "changed in place (write a new file and say why)")
+        return path
+    return write_atomic(path, json.dumps(body, indent=2, sort_keys=True) + "\n")
+
+
+def registered_part(body: Mapping[str, Any], part: str | None, path: str | Path = "") -> dict[str, Any]:
+    """``{"plan", "analysis"}`` of one part of a multi-part pre-registration (``part`` None: the
+    single-plan file itself); PreregistrationError naming the parts for a wrong one."""
+    if part is None:
+        if "plan" not in body:
+            raise PreregistrationError(f"{path} pre-registers several parts ({', '.join(body.get('plans', {}))}); "
+                                       "name the part")
+        return dict(body)
+    plans = body.get("plans", {})
+    if part not in plans:
+        raise PreregistrationError(f"{path} pre-registers no part {part!r}; its parts: {', '.join(plans) or 'none'}")
+    return {"plan": plans[part], "analysis": body.get("analysis", {})}
+
+
 def _differences(registered: Mapping[str, Any], plan: Mapping[str, Any]) -> list[str]:
     out = []
     for field in PLAN_FIELDS:
@@ -164,13 +202,14 @@ def check_record_ids(records: Sequence[Mapping[str, Any]], path: str | Path,
                              "it was not made under the registered plan")
 
 
-def require_preregistered(path: str | Path, plan: Mapping[str, Any]) -> Registration:
+def require_preregistered(path: str | Path, plan: Mapping[str, Any], part: str | None = None) -> Registration:
     """Refuse (PreregistrationError) unless ``path`` is committed and pre-registers ``plan`` exactly;
     return the :class:`~uanb.evaluate.registration.Registration` the engine asks for before it
     runs a test-split seed.
 
     The test seeds of ``plan`` may be a prefix of the registered ones per task (a resumable run
-    stopped early); everything else must be equal.
+    stopped early); everything else must be equal. ``part``: the run's part of a multi-part
+    file (:func:`write_preregistrations`).
     """
     path = Path(path)
     if not path.is_file():
@@ -181,7 +220,8 @@ def require_preregistered(path: str | Path, plan: Mapping[str, Any]) -> Registra
     why = _is_committed(path)
     if why:
         raise PreregistrationError(f"pre-registration {path} cannot be used: {why}")
-    registered = json.loads(path.read_text(encoding="utf-8")).get("plan", {})
+    view = registered_part(json.loads(path.read_text(encoding="utf-8")), part, path)
+    registered = view.get("plan", {})
     wanted = dict(plan)
     reg_seeds = registered.get("seeds", {})
     prefix = {t: reg_seeds.get(t, [])[:len(s)] for t, s in wanted.get("seeds", {}).items()}
@@ -192,8 +232,8 @@ def require_preregistered(path: str | Path, plan: Mapping[str, Any]) -> Registra
         differ.append(f"inference ({plan.get('inference')!r} here, {plan_inference(path, registered)!r} registered)")
     if differ:
         raise PreregistrationError(f"the run differs from pre-registration {path} in: {', '.join(differ)}")
-    body = json.loads(path.read_text(encoding="utf-8"))
-    return Registration.of(str(path), plan.get("seeds", {}), registered_config_ids(path, body).values())
+    label = str(path) if part is None else f"{path}#{part}"
+    return Registration.of(label, plan.get("seeds", {}), registered_config_ids(path, view).values())
 
 
 def registered_comparisons(analysis: Mapping[str, Any]) -> list[tuple[str, str, str]]:

@@ -319,14 +319,15 @@ class Study:
     def test(self, tasks: Sequence[str], n_episodes: int, taus: dict[str, float],
              temperatures: dict[str, dict[str, float]], run_missing: bool = True,
              split: str = "development", preregistration: str | os.PathLike[str] | None = None,
-             first_seed: int | None = None) -> list[dict[str, Any]]:
+             first_seed: int | None = None, preregistration_part: str | None = None) -> list[dict[str, Any]]:
         """Records of the final methods on the first ``n_episodes`` seeds of ``split``
         (``splits.reported_split(mode)``: development for quick runs, test for paper mode);
         ``run_missing=False`` only reads the store (the longest complete seed-major prefix).
 
         Before a test-split episode runs, the committed ``preregistration`` file (default: the
         family's) must match the checkpoint, simulator, temperatures, methods with τ and seeds
-        (:func:`uanb.studies.preregistration.require_preregistered`)."""
+        (:func:`uanb.studies.preregistration.require_preregistered`; ``preregistration_part``: this
+        run's part of a multi-part file)."""
         from ..preregistration import require_preregistered
 
         if split not in ("development", "test"):
@@ -337,7 +338,7 @@ class Study:
         if split == "test":  # reading test records needs the committed plan as much as running them
             registration = require_preregistered(preregistration or self.family.preregistration,
                                                  self.test_plan(tasks, n_episodes, taus, temperatures, split,
-                                                                first_seed))
+                                                                first_seed), preregistration_part)
         if not run_missing:
             from ...evaluate.engine import config_ids
 
