@@ -188,3 +188,27 @@ def test_the_level_note_says_where_the_top_level_lies_against_the_papers_range()
     assert "inside the paper's PerAct range" in report.level_rows("peract", rows([2.0, 3.0, 4.0]))[1]
     assert "above the paper's PerAct range" in report.level_rows("cliport", rows([5.0, 9.0, 17.0]))[1]
     assert "only partly reached" in report.level_rows("cliport", rows([1.1, 1.3, 2.0]))[1]
+
+
+def test_the_pre_registration_waits_for_every_level_and_each_part_plans_its_own_fresh_seeds(monkeypatch, tmp_path):
+    from uanb.studies import premise_dial_test as t
+
+    parts = t.level_parts()
+    assert [t.part_name(r, lv) for r, lv in parts] == ["peract-L1", "peract-L2", "peract-L3", "peract-control-L3",
+                                                         "cliport-L1", "cliport-L2", "cliport-L3"]
+    missing = t.missing_validations()
+    if missing:  # committed validations so far: the gate-keeping refusal names what is left
+        with pytest.raises(ValueError, match="every level is validated before the pre-registration; not yet: "
+                                             + missing[0]):
+            t.preregister()
+    study = t.level_study("cliport", 1, runs=tmp_path)
+    v = t.validation("cliport", 1)
+    plan = t.level_plan("cliport", 1, study, dict(v["temperatures"]))
+    taus = {m["name"]: m["tau"] for m in plan["methods"]}
+    assert taus["greedy"] is None
+    assert taus["ua_pick_cal"] == pytest.approx(v["sweep"]["chosen"]["ua_pick_cal"] * 0.003125)
+    assert all(s == list(range(14000, 14200)) for s in plan["seeds"].values()) and plan["inference"] == "fp32"
+    with pytest.raises(ValueError, match="has no temperatures for"):
+        t.level_temperatures("cliport", 1, study, fit_missing=False)  # the distractor task is fitted at registration
+    shift = t.shift_plan(t.shift_study())
+    assert len(shift["seeds"]) == 8 and {m["name"] for m in shift["methods"]} == {"greedy", "ua_pick_T1", "ua_pick_cal"}
