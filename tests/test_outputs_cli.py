@@ -129,3 +129,49 @@ def test_the_exported_peract_files_give_the_kits_keyframe_targets(tmp_path):
     np.testing.assert_array_equal(j["data"]["collision"][1], 1 - kit["collision"][1])  # PerAct: 1 = ignore
     np.testing.assert_array_equal(j["data"]["translation"][0].reshape(len(kit["translation"][0]), -1),
                                   kit["translation"][0].reshape(len(kit["translation"][0]), -1))
+
+
+def test_expert_steps_outside_the_layout_and_non_boolean_flags_are_refused_not_clipped():
+    from uanb.adapters import CLIPortLayout, PerActLayout
+    from uanb.outputs.formats import Recorded, expert_cells
+
+    peract = Recorded("peract", PerActLayout())
+    step = {"demo": 0, "step": 0, "euler_deg": [0, 0, 0], "gripper_open": True, "ignore_collisions": False}
+    assert expert_cells({**step, "position": [0.2, 0.0, 1.0]}, peract)["translation"] >= 0
+    with pytest.raises(ValueError, match="outside the scene bounds"):
+        expert_cells({**step, "position": [200.0, 0.0, 1000.0]}, peract)  # millimetres, not metres
+    with pytest.raises(ValueError, match=r"outside \[0, 100\)"):
+        expert_cells({**step, "voxel": [500, -1, 3]}, peract)
+    with pytest.raises(ValueError, match="must be true or false"):
+        expert_cells({**step, "position": [0.2, 0.0, 1.0], "gripper_open": "no"}, peract)
+    cliport = Recorded("cliport", CLIPortLayout())
+    with pytest.raises(ValueError, match="outside the heightmap"):
+        expert_cells({"demo": 0, "step": 0, "pick": [0.9, 0.0]}, cliport)
+    with pytest.raises(ValueError, match="needs 'place_theta'"):
+        expert_cells({"demo": 0, "step": 0, "pick": [0.5, 0.0], "place": [0.5, 0.1]}, cliport)
+
+
+def test_decode_refuses_cells_outside_a_small_heads_range_and_yaw_stays_in_half_open_pi():
+    from uanb.adapters import CLIPortLayout, PerActLayout
+
+    cells = {"translation": (1, 2, 3), "rot_x": (0,), "rot_y": (0,), "rot_z": (0,), "gripper": (1,), "collision": (0,)}
+    with pytest.raises(ValueError, match=r"rot_x: a cell is one integer in \[0, 72\)"):
+        PerActLayout().decode({**cells, "rot_x": (80,)})
+    with pytest.raises(ValueError, match=r"gripper: a cell is one integer in \[0, 2\)"):
+        PerActLayout().decode({**cells, "gripper": (2,)})
+    assert CLIPortLayout().decode((0, 0), (18, 0, 0))["place_yaw"] == pytest.approx(np.pi)
+
+
+def test_select_outputs_refuses_a_calibration_of_other_outputs(cliport_export, tmp_path, capsys):
+    import shutil
+
+    cal = tmp_path / "cal"
+    main(["calibrate-outputs", "--outputs", str(cliport_export / "cal" / "outputs"),
+          "--demos", str(cliport_export / "cal" / "demos"), "--out", str(cal)])
+    other = tmp_path / "other"
+    shutil.copytree(cliport_export / "cal" / "outputs", other)
+    layout = json.loads((other / "layout.json").read_text())
+    (other / "layout.json").write_text(json.dumps({**layout, "pixel_origin": "corner"}))
+    assert main(["select-outputs", "--outputs", str(other), "--calibration", str(cal / "calibration.json"),
+                 "--out", str(tmp_path / "s")]) == 2
+    assert "was fitted for checkpoint" in capsys.readouterr().err

@@ -317,7 +317,7 @@ def cmd_select_outputs(args: argparse.Namespace) -> int:
         Path(args.outputs), Path(args.calibration), Path(out), args.method, args.tau, args.sigma,
         not args.t1, args.family, args.task, args.conformal,
         Path(args.conformal_outputs) if args.conformal_outputs else None,
-        Path(args.conformal_demos) if args.conformal_demos else None))
+        Path(args.conformal_demos) if args.conformal_demos else None, args.checkpoint))
 
 
 def cmd_export_native(args: argparse.Namespace) -> int:
@@ -439,6 +439,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--conformal", type=float, metavar="ALPHA", help="also conformal sets at miscoverage ALPHA")
     p.add_argument("--conformal-outputs", help="outputs of the conformal calibration demonstrations")
     p.add_argument("--conformal-demos", help="their expert steps (disjoint from the temperature fit's)")
+    p.add_argument("--checkpoint",
+                   help="the checkpoint id calibrate-outputs was given (default: sha256 of layout.json)")
     p.add_argument("--out", help="where selections.jsonl goes (default: OUTPUTS/../selections)")
     p.set_defaults(func=cmd_select_outputs)
 

@@ -62,7 +62,8 @@ def as_logits(values: np.ndarray, probabilities: bool, name: str, event_axes: tu
             raise ValueError(f"{name} was declared probabilities (probabilities=True) but its values are not a "
                              f"distribution: min {float(values.min()):.3g}, sums {np.round(sums, 4).ravel()[:5]} "
                              "(expected ≥ 0, summing to 1); pass probabilities=False for logits")
-        return np.log(np.maximum(values, PROBABILITY_FLOOR)).astype(values.dtype, copy=False)
+        wide = values.astype(np.float32) if values.dtype.itemsize < 4 else values  # float16 has no 1e-38
+        return np.log(np.maximum(wide, PROBABILITY_FLOOR))
     if looks_like_probabilities:
         raise ValueError(f"{name} was declared logits (probabilities=False) but every value is ≥ 0 and each map "
                          "sums to 1: these are probabilities (e.g. a model called with softmax=True); pass "
@@ -70,10 +71,13 @@ def as_logits(values: np.ndarray, probabilities: bool, name: str, event_axes: tu
     return values
 
 
-def check_bounds(bounds: Any, name: str = "bounds") -> np.ndarray:
+def check_bounds(bounds: Any, name: str = "bounds", flat: bool = True) -> np.ndarray:
     """(3, 2) float64 [[x_min, x_max], [y_min, y_max], [z_min, z_max]] in metres from either
-    that shape or PerAct's / RVT's flat ``[x_min, y_min, z_min, x_max, y_max, z_max]``."""
+    that shape or (``flat``) PerAct's / RVT's flat ``[x_min, y_min, z_min, x_max, y_max, z_max]``."""
     b = np.asarray(bounds, dtype=np.float64)
+    if b.shape == (6,) and not flat:
+        raise ValueError(f"{name} must be [[x_min, x_max], [y_min, y_max], [z_min, z_max]] in metres (CLIPort's "
+                         f"layout), got a flat {b.tolist()}")
     if b.shape == (6,):
         b = np.stack([b[:3], b[3:]], axis=1)
     if b.shape != (3, 2) or not np.isfinite(b).all() or not np.all(b[:, 1] > b[:, 0]):
@@ -105,3 +109,11 @@ def batch_of(arr: np.ndarray, name: str, expected: str) -> int:
     if arr.ndim == 0 or arr.shape[0] < 1:
         raise layout_error(name, expected, arr)
     return int(arr.shape[0])
+
+
+def check_cell(cell: Any, n: int, name: str) -> int:
+    """The one entry of a chosen cell of an n-cell head; ValueError for another length or range."""
+    c = np.atleast_1d(np.asarray(cell))
+    if c.shape != (1,) or c.dtype.kind not in "iu" or not 0 <= int(c[0]) < n:
+        raise ValueError(f"{name}: a cell is one integer in [0, {n}), got {cell!r}")
+    return int(c[0])

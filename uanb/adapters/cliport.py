@@ -47,7 +47,7 @@ class CLIPortLayout:
     pixel_origin: str = "corner"
 
     def __post_init__(self) -> None:
-        b = check_bounds(self.bounds)
+        b = check_bounds(self.bounds, flat=False)
         object.__setattr__(self, "bounds", tuple(tuple(float(v) for v in row) for row in b))
         s = float(self.pixel_size)
         if not (np.isfinite(s) and s > 0):
@@ -126,6 +126,22 @@ class CLIPortLayout:
         b, s = self.bounds, float(self.pixel_size)
         return float(b[0][0] + (v + half) * s), float(b[1][0] + (u + half) * s)
 
+    def pixel(self, xy: Sequence[float]) -> tuple[int, int]:
+        """The pixel (u, v) of a world (x, y) in metres: CLIPort's ``xyz_to_pix`` (round) with
+        ``pixel_origin="corner"``, the pixel holding it (floor) with ``"centre"``; ValueError for a
+        point outside the image (by more than half a pixel with "corner")."""
+        b, s = np.asarray(self.bounds), float(self.pixel_size)
+        rounding = np.round if self.pixel_origin == "corner" else np.floor
+        u = int(rounding((float(xy[1]) - b[1, 0]) / s))
+        v = int(rounding((float(xy[0]) - b[0, 0]) / s))
+        h, w = self.image_shape
+        if self.pixel_origin == "centre":  # a point on the far edge belongs to the last pixel
+            u, v = min(u, h) - (u == h), min(v, w) - (v == w)
+        if not (0 <= u < h and 0 <= v < w):
+            raise ValueError(f"point (x, y) = ({float(xy[0]):.4f}, {float(xy[1]):.4f}) m is outside the heightmap's "
+                             f"bounds x {tuple(b[0])}, y {tuple(b[1])} m: give metres in the workspace's frame")
+        return u, v
+
     def theta(self, rotation_bin: int) -> float:
         """θ = k·2π / R in radians of place bin k (the executed yaw is −θ)."""
         k = int(rotation_bin)
@@ -137,6 +153,7 @@ class CLIPortLayout:
         """The pick-and-place of a pick cell (row, col) and a place cell (k, row, col):
         pick and place (x, y) in metres, θ and the executed yaw −θ (radians, in (−π, π])."""
         k, u, v = (int(c) for c in place_cell)
-        yaw = float(np.angle(np.exp(-1j * self.theta(k))))
+        yaw = -self.theta(k) % (2 * np.pi)
+        yaw = float(yaw - 2 * np.pi if yaw > np.pi else yaw)  # in (−π, π]
         return {"pick_xy": self.xy(pick_cell), "place_xy": self.xy((u, v)), "theta": self.theta(k),
                 "place_yaw": yaw, "cells": {"pick": tuple(int(c) for c in pick_cell), "place": (k, u, v)}}

@@ -32,6 +32,7 @@ from ._common import (
     as_logits,
     batch_of,
     check_bounds,
+    check_cell,
     check_shape,
     real_array,
     rotation_bins,
@@ -42,6 +43,16 @@ from ._common import (
 HEADS: tuple[str, ...] = ("translation", "rot_x", "rot_y", "rot_z", "gripper", "collision")
 #: PerAct's SCENE_BOUNDS (``conf/config.yaml``): [x_min, y_min, z_min, x_max, y_max, z_max] in metres
 PERACT_SCENE_BOUNDS: tuple[float, ...] = (-0.3, -0.5, 0.6, 0.7, 0.5, 1.6)
+
+
+def decoded_cells(cells: Mapping[str, Sequence[int]], rotation_bins: int) -> dict[str, tuple[int, ...]]:
+    """The chosen cells as index tuples, each small head's one entry checked against its size."""
+    out = {"translation": tuple(int(v) for v in np.atleast_1d(cells["translation"]))}
+    for h in ("rot_x", "rot_y", "rot_z"):
+        out[h] = (check_cell(cells[h], rotation_bins, h),)
+    for h in ("gripper", "collision"):
+        out[h] = (check_cell(cells[h], 2, h),)
+    return out
 
 
 @dataclass(frozen=True)
@@ -123,7 +134,8 @@ class PerActLayout:
         out = []
         for i in range(b):
             maps = {"translation": as_logits(q[i, 0], False, "q_trans", (0, 1, 2)),
-                    "rot_x": r[i, :n], "rot_y": r[i, n:2 * n], "rot_z": r[i, 2 * n:3 * n],
+                    **{h: as_logits(r[i, k * n:(k + 1) * n], False, "rot_grip_q", (0,))
+                       for k, h in enumerate(("rot_x", "rot_y", "rot_z"))},
                     "gripper": r[i, 3 * n:], "collision": c[i]}
             out.append({h: HeadMap(np.ascontiguousarray(maps[h]), grids[h]) for h in HEADS})
         return out
@@ -146,7 +158,7 @@ class PerActLayout:
         missing = [h for h in HEADS if h not in cells]
         if missing:
             raise ValueError(f"decode needs a cell for every head {HEADS}; missing {missing}")
-        c = {h: tuple(int(v) for v in np.atleast_1d(cells[h])) for h in HEADS}
+        c = decoded_cells(cells, self.rotation_bins)
         return PerActAction(self.position(c["translation"]),
                             self.euler_deg((c["rot_x"][0], c["rot_y"][0], c["rot_z"][0])),
                             c["gripper"][0] == 1, c["collision"][0] == 1, c)

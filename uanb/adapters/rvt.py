@@ -37,7 +37,7 @@ import numpy as np
 from ..geometry import Grid
 from ..selection.multiview import MultiViewGrid, ViewSampler
 from ._common import TWO_STATES, HeadMap, as_logits, batch_of, check_shape, real_array, rotation_bins, rotation_grid
-from .peract import HEADS, PerActAction
+from .peract import HEADS, PerActAction, decoded_cells
 
 RVT_VIEWS: tuple[str, ...] = ("top", "front", "back", "left", "right")
 
@@ -149,7 +149,8 @@ class RVTLayout:
             grids = {"translation": self.translation_grid(cube), "rot_x": rot, "rot_y": rot, "rot_z": rot,
                      "gripper": TWO_STATES, "collision": TWO_STATES}
             maps = {"translation": as_logits(t[i], False, "trans", (1, 2)),
-                    "rot_x": f[i, :n], "rot_y": f[i, n:2 * n], "rot_z": f[i, 2 * n:3 * n],
+                    **{h: as_logits(f[i, k * n:(k + 1) * n], False, "feat", (0,))
+                       for k, h in enumerate(("rot_x", "rot_y", "rot_z"))},
                     "gripper": f[i, 3 * n:3 * n + 2], "collision": f[i, 3 * n + 2:]}
             out.append({h: HeadMap(np.ascontiguousarray(maps[h]), grids[h]) for h in HEADS})
         return out
@@ -168,7 +169,7 @@ class RVTLayout:
         missing = [h for h in HEADS if h not in cells]
         if missing:
             raise ValueError(f"decode needs a cell for every head {HEADS}; missing {missing}")
-        c = {h: tuple(int(v) for v in np.atleast_1d(cells[h])) for h in HEADS}
+        c = decoded_cells(cells, self.rotation_bins)
         euler = tuple(float(c[h][0] * self.rotation_resolution - 180.0) for h in ("rot_x", "rot_y", "rot_z"))
         return PerActAction(self.position(c["translation"], cube), euler, c["gripper"][0] == 1,
                             c["collision"][0] == 1, c)

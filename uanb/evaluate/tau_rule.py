@@ -22,9 +22,9 @@ from typing import Any
 
 import numpy as np
 
-from ..geometry import Grid, check_metric
+from ..geometry import Grid, check_metric, check_not_one_cell
 from ..selection.multiview import MultiViewGrid
-from .decoding import Decoder, check_neighbourhood
+from .decoding import Decoder
 from .methods import Method
 
 
@@ -82,6 +82,18 @@ def _distance_grid(grid: Grid | MultiViewGrid) -> Grid:
     return grid.candidates if isinstance(grid, MultiViewGrid) else grid
 
 
+def refuse_one_cell(method: Method, head: str, grid: Grid | MultiViewGrid) -> None:
+    """ValueError when ``method``'s neighbourhood on ``grid`` is the cell alone — with no
+    exemption (the engine replays the committed one-cell arms; the rule never picks one)."""
+    if method.selector not in ("ua", "sparse") or not method.applies_to(head):
+        return
+    sparse = method.selector == "sparse"
+    try:
+        check_not_one_cell(_distance_grid(grid), float(method.tau), method.closed and not sparse, closable=not sparse)
+    except ValueError as err:
+        raise ValueError(f"method {method.name!r} on head {head!r}: {err}") from None
+
+
 def offline_hits(steps: StepsOfTask, head: str, grid: Grid | MultiViewGrid, methods: Sequence[Method],
                  temperature: float, radius: float, metric: str = "l2") -> np.ndarray:
     """(len(methods), N) bool: whether each method's choice at each step lies within
@@ -93,7 +105,7 @@ def offline_hits(steps: StepsOfTask, head: str, grid: Grid | MultiViewGrid, meth
     experts = np.stack(np.unravel_index(steps.targets, cells.shape), axis=-1)
     out = np.zeros((len(methods), len(steps.targets)), dtype=bool)
     for m, method in enumerate(methods):
-        check_neighbourhood(method, head, grid)
+        refuse_one_cell(method, head, grid)
         decoder = Decoder(method, {head: float(temperature)})
         for i in range(len(steps.targets)):
             chosen = decoder.choose(head, np.asarray(steps.logits[i]), grid).index
@@ -131,7 +143,7 @@ def choose_tau(data: Mapping[str, StepsOfTask], head: str, grids: Mapping[str, G
     for task, s in data.items():
         grid = grids if isinstance(grids, (Grid, MultiViewGrid)) else grids[task]
         for m in methods:  # refuse a degenerate τ before computing any hit rate
-            check_neighbourhood(m, head, grid)
+            refuse_one_cell(m, head, grid)
         h = offline_hits(s, head, grid, methods, temperatures[task], radius, metric)
         hits[task] = [int(v) for v in h.sum(axis=1)]
         steps[task] = int(h.shape[1])

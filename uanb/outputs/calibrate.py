@@ -34,14 +34,18 @@ def layout_hash(outputs: Path) -> str:
 
 
 def joined(outputs: Path, demos: Path, family: str | None = None) -> tuple[Any, dict[str, Any]]:
-    """(the recorded layout, {head: (logits (N, …), targets (N, …))}, demo per row, rows) of the
-    keyframes that have an expert step; ValueError listing rows without one."""
+    """(the recorded layout, {"data": {head: (logits (N, …), targets (N, …))}, "demo": (N,)}) of
+    the keyframes that have an expert step; ValueError listing rows without one, or rows without
+    the ``demo`` and ``step`` arrays that pair them with their expert steps."""
     recorded = read_layout(outputs, family)
     entries = read_demos(demos)
     logits: dict[str, list[np.ndarray]] = {}
     targets: dict[str, list[Any]] = {}
     demo, missing = [], []
     for row in read_rows(outputs, recorded):
+        if row.demo < 0:
+            raise ValueError(f"{row.file}: calibration outputs need 'demo' and 'step' arrays naming each row's "
+                             "demonstration and step (uanb.outputs.formats)")
         entry = entries.get((row.demo, row.step))
         if entry is None:
             missing.append(f"{row.file}[{row.row}] (demo {row.demo}, step {row.step})")

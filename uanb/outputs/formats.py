@@ -14,7 +14,7 @@ the expert actions of calibration demonstrations.
   B = 1; one stacked file: B = all) of the model's native arrays with the batch axis first —
   PerAct ``q_trans`` (B, 1, V, V, V), ``rot_grip_q`` (B, 3·N + 2), ``collision_q`` (B, 2); RVT
   ``trans`` (B, V, H, W), ``feat`` (B, 3·N + 4) and optionally ``cube_centre`` (B, 3) m and
-  ``cube_scale`` (B,) 1/m (RVT's ``place_pc_in_cube``); CLIPort ``attention`` (B, H·W) or
+  ``cube_scale`` (B,) 1/m (RVT's ``place_pc_in_cube``; required); CLIPort ``attention`` (B, H·W) or
   (B, H, W, 1) and ``transport`` (B, R, H, W) or (B, H, W, R) (computed around the *expert's*
   pick for calibration) — and ``demo`` (B,) and ``step`` (B,) integers naming each row's
   demonstration and step (optional for ``select-outputs``: rows are numbered then).
@@ -30,8 +30,12 @@ the expert actions of calibration demonstrations.
   view, the pixel holding the position's projection (one-hot per view).
 * CLIPort: ``"pick": [x, y]`` (m) or ``"pick_pixel": [u, v]``; ``"place": [x, y]`` and
   ``"place_theta"`` (radians, CLIPort's θ: bin = round(θ / (2π / R)) mod R) or
-  ``"place_cell": [k, u, v]``. A point's pixel is CLIPort's ``xyz_to_pix`` (round) with
-  ``pixel_origin="corner"``, the pixel holding it (floor) with ``"centre"``.
+  ``"place_cell": [k, u, v]``. θ is what CLIPort's transport bin k stands for, k·2π / R, whose
+  executed place yaw is −θ (not the yaw itself). A point's pixel is CLIPort's ``xyz_to_pix``
+  (round) with ``pixel_origin="corner"``, the pixel holding it (floor) with ``"centre"``.
+
+A position, voxel or pixel outside the layout's bounds is refused (never clipped onto the edge),
+and so are flags that are not JSON booleans.
 """
 
 from __future__ import annotations
@@ -148,7 +152,11 @@ def _heads_of(a: Mapping[str, np.ndarray], i: int, recorded: Recorded) -> tuple[
     if recorded.family == "peract":
         return layout.heads(a["q_trans"][i:i + 1], a["rot_grip_q"][i:i + 1], a["collision_q"][i:i + 1])[0], None
     if recorded.family == "rvt":
-        cube = RVTCube(tuple(a["cube_centre"][i]), float(a["cube_scale"][i])) if "cube_centre" in a else RVTCube()
+        if "cube_centre" not in a or "cube_scale" not in a:
+            raise ValueError("RVT outputs need cube_centre (B, 3) and cube_scale (B,): where RVT's normalised cube "
+                             "sat in the world for each keyframe (place_pc_in_cube); without them positions are not "
+                             "metres")
+        cube = RVTCube(tuple(a["cube_centre"][i]), float(a["cube_scale"][i]))
         return layout.heads(a["trans"][i:i + 1], a["feat"][i:i + 1], cube)[0], cube
     attention = a["attention"]
     pick = attention[i:i + 1] if attention.ndim == 2 else attention[i]
@@ -177,6 +185,15 @@ def read_demos(demos: Path) -> dict[tuple[int, int], dict[str, Any]]:
     return out
 
 
+def _flag(entry: Mapping[str, Any], name: str) -> bool:
+    """A JSON boolean (or 0 / 1) of an expert step; ValueError for a string or anything else."""
+    v = entry.get(name)
+    if isinstance(v, bool) or (isinstance(v, int) and v in (0, 1)):
+        return bool(v)
+    raise ValueError(f"demonstration {entry.get('demo')} step {entry.get('step')}: {name!r} must be true or false, "
+                     f"got {v!r}")
+
+
 def _fields(entry: Mapping[str, Any], *names: str) -> str:
     found = [n for n in names if n in entry]
     if len(found) != 1:
@@ -196,15 +213,21 @@ def expert_cells(entry: Mapping[str, Any], recorded: Recorded, cube: RVTCube | N
         else:
             bins = np.asarray(entry["rotation_bins"], int)
         out: dict[str, Any] = {h: int(b) for h, b in zip(("rot_x", "rot_y", "rot_z"), bins)}
-        out["gripper"] = int(bool(entry["gripper_open"]))
-        out["collision"] = int(bool(entry["ignore_collisions"]))
+        out["gripper"] = int(_flag(entry, "gripper_open"))
+        out["collision"] = int(_flag(entry, "ignore_collisions"))
         if family == "peract":
             if _fields(entry, "position", "voxel") == "position":
                 b = layout.bounds
-                ijk = np.floor((np.asarray(entry["position"], float) - b[:, 0]) / layout.voxel_size).astype(int)
+                p = np.asarray(entry["position"], float)
+                if p.shape != (3,) or np.any(p < b[:, 0]) or np.any(p > b[:, 1]):
+                    raise ValueError(f"demonstration {entry.get('demo')} step {entry.get('step')}: position "
+                                     f"{entry['position']} is outside the scene bounds {b.tolist()} m")
+                ijk = np.minimum(np.floor((p - b[:, 0]) / layout.voxel_size).astype(int), layout.voxels - 1)
             else:
                 ijk = np.asarray(entry["voxel"], int)
-            ijk = np.clip(ijk, 0, layout.voxels - 1)
+                if ijk.shape != (3,) or np.any(ijk < 0) or np.any(ijk >= layout.voxels):
+                    raise ValueError(f"demonstration {entry.get('demo')} step {entry.get('step')}: voxel "
+                                     f"{entry['voxel']} is outside [0, {layout.voxels})^3")
             out["translation"] = int(np.ravel_multi_index(tuple(ijk), (layout.voxels,) * 3))
         else:
             if "position" not in entry:
@@ -212,22 +235,21 @@ def expert_cells(entry: Mapping[str, Any], recorded: Recorded, cube: RVTCube | N
             normalised = (np.asarray(entry["position"], float) - np.asarray((cube or RVTCube()).centre)) * \
                 (cube or RVTCube()).scale
             pix = layout.pixels(normalised)  # (V, 2)
-            cell = np.clip(np.floor(pix + 0.5).astype(int), 0, layout.image_size - 1)
+            cell = np.floor(pix + 0.5).astype(int)
+            if np.any(cell < 0) or np.any(cell >= layout.image_size):
+                raise ValueError(f"demonstration {entry.get('demo')} step {entry.get('step')}: position "
+                                 f"{entry['position']} projects outside a view: not in the keyframe's cube")
             out["translation"] = cell[:, 0] * layout.image_size + cell[:, 1]
         return out
     h, w = layout.image_shape
-    rounding = np.round if layout.pixel_origin == "corner" else np.floor
-
-    def pixel(xy: Any) -> tuple[int, int]:
-        b, s = np.asarray(layout.bounds), float(layout.pixel_size)
-        u = int(rounding((float(xy[1]) - b[1, 0]) / s))
-        v = int(rounding((float(xy[0]) - b[0, 0]) / s))
-        return int(np.clip(u, 0, h - 1)), int(np.clip(v, 0, w - 1))
-
+    pixel = layout.pixel
     pick = pixel(entry["pick"]) if _fields(entry, "pick", "pick_pixel") == "pick" else tuple(entry["pick_pixel"])
     out = {"pick": int(np.ravel_multi_index(pick, (h, w)))}
     if "place" in entry or "place_cell" in entry:
         if _fields(entry, "place", "place_cell") == "place":
+            if "place_theta" not in entry:
+                raise ValueError(f"demonstration {entry.get('demo')} step {entry.get('step')}: a 'place' needs "
+                                 "'place_theta' (radians, CLIPort's theta: the executed place yaw is -theta)")
             k = int(np.round(float(entry["place_theta"]) / (2 * np.pi / layout.rotations))) % layout.rotations
             cell = (k, *pixel(entry["place"]))
         else:

@@ -11,7 +11,8 @@ it ran; a different pick here would need the transport recomputed, so it is repo
 (``pick_changed``) and the place is chosen on the recorded map.
 
 ``--conformal ALPHA``: split conformal sets of the UA head (LAC score, one score per
-demonstration: the maximum over its steps) fitted on ``--conformal-outputs`` /
+demonstration: the maximum over its steps; the map at the fitted T whatever the method's T)
+fitted on ``--conformal-outputs`` /
 ``--conformal-demos``, demonstrations disjoint from those the temperatures were fitted on
 (checked by their demo ids); a keyframe asks for help when its set, dilated by one cell, is not
 one connected piece.
@@ -96,13 +97,23 @@ def _conformal(family: str, outputs: Path, demos: Path, alpha: float, temperatur
 def select_outputs(outputs: Path, calibration: Path, out: Path, method: str = "greedy", tau: float | None = None,
                    sigma: float | None = None, calibrated: bool = True, family: str | None = None,
                    task: str | None = None, conformal: float | None = None, conformal_outputs: Path | None = None,
-                   conformal_demos: Path | None = None, log: Any = print) -> Path:
+                   conformal_demos: Path | None = None, checkpoint: str | None = None, log: Any = print) -> Path:
     """Write ``out/selections.jsonl`` (one line per recorded keyframe) and return its path."""
     from ..conformal import is_unambiguous
 
     started = time.perf_counter()
     recorded = read_layout(Path(outputs), family)
     cal = read_calibration(Path(calibration), task)
+    from .calibrate import layout_hash
+
+    expected = checkpoint or layout_hash(Path(outputs))
+    if cal.checkpoint_hash != expected:
+        raise ValueError(f"{calibration} was fitted for checkpoint {cal.checkpoint_hash[:16]}…, these outputs are "
+                         f"{expected[:16]}… ({'--checkpoint' if checkpoint else 'the sha256 of their layout.json'}): "
+                         "calibrate the same model's outputs, or name its checkpoint with --checkpoint")
+    absent = [h for h in FAMILY_HEADS[recorded.family] if h not in cal.temperatures_ and h != "place"]
+    if absent:
+        raise ValueError(f"{calibration} holds no temperature for {absent}")
     m = make_method(recorded.family, method, tau, sigma, calibrated)
     sets = None
     if conformal is not None:

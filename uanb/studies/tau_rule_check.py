@@ -47,6 +47,12 @@ def _family_rule(family: str) -> dict[str, Any]:
             "head": rule["head"]}
 
 
+def _design_arms(key: str) -> tuple[str, ...]:
+    """The arms the design file names for ``key`` (a study's one arm; the premise dial's per family)."""
+    rule = design()["families"][key]
+    return (rule["arm"],) if "arm" in rule else ()
+
+
 def validation_scores(rows: Sequence[dict[str, Any]], variant: str, taus: Sequence[float], metric: str
                       ) -> dict[str, float]:
     """{τ: mean over tasks of the sweep's ``metric``} of ``variant`` (its rows ``variant@τ``)."""
@@ -83,6 +89,7 @@ def check_level(run: str, level: int, n_holdout: int = 0, workers: int = 2, run_
         d = study.calibration_data(task, sweep.calibration)[rule["head"]]
         data[task] = StepsOfTask(d.logits, d.targets, d.demo)
     spool_seconds = time.perf_counter() - started
+    rule = {**rule, "arms": tuple(design()["families"]["premise-dial"]["arms"][family_name])}
     arms = compare_arms(study, family, data, tasks, temperatures, sweep.variants, tuple(sweep.taus),
                         validated["sweep"]["rows"], validated["sweep"]["chosen"], rule, n_holdout,
                         f"{run} level {level}", log)
@@ -104,12 +111,14 @@ def compare_arms(study: Any, family: Any, data: dict[str, StepsOfTask], tasks: S
     """Per arm: the rule on ``data`` against the sweep's τ and its validation score per τ, and
     (``n_holdout`` > 0) the hit rates on held-out demonstrations."""
     grid = family.grids[rule["head"]]
+    design_arms = set(rule.get("arms", ()))
     arms = {}
     for variant in variants:
         temps = temperatures if variant.endswith("cal") else dict.fromkeys(tasks, 1.0)
         outcome = choose_tau(data, rule["head"], grid, lambda t, v=variant: family.ua_method(v, t), taus, temps,
                              rule["radius"], rule["metric"], progress=lambda msg, v=variant: log(f"  {v} {msg}"))
         entry = {"rule": outcome.to_dict(), "swept_tau": float(swept[variant]),
+                 "design_arm": variant in design_arms,
                  "validation_score": validation_scores(rows, variant, taus, family.metric),
                  "agree": bool(outcome.chosen == float(swept[variant]))}
         if n_holdout:
@@ -201,6 +210,11 @@ def check_study(name: str, n_holdout: int = 0, workers: int = 2, run_dir: Path |
                   weights=body["weights"], workers=workers, bf16=False)
     started = time.perf_counter()
     n_cal = int(body["settings"]["n_calibration"])
+    registered_n = int(design()["families"][key]["calibration_demos_per_task"])
+    if n_cal != registered_n:
+        raise ValueError(f"study {prefix} fitted on {n_cal} calibration demonstrations per task, the design names "
+                         f"{registered_n}")
+    rule = {**rule, "arms": _design_arms(key)}
     data = {}
     for task in tasks:
         d = study.calibration_data(task, n_cal)[rule["head"]]
@@ -261,7 +275,8 @@ def summary_rows(root: Path | None = None) -> list[dict[str, Any]]:
             taus = [f"{t:g}" for t in r["taus"]]
             rule, swept = f"{r['chosen']:g}", f"{a['swept_tau']:g}"
             rates = dict(zip(taus, r["study_hit_rates"]))
-            rows.append({"comparison": name, "arm": arm, "unit": body["tau_unit"], "rule_tau": rule,
+            rows.append({"comparison": name, "arm": arm, "design_arm": a.get("design_arm"), "unit": body["tau_unit"],
+                         "rule_tau": rule,
                          "bootstrap_share": round(r["bootstrap"]["study"][rule], 3), "swept_tau": swept,
                          "agree": a["agree"], "hit_rate_rule": round(rates[rule], 4),
                          "hit_rate_swept": round(rates[swept], 4) if swept in rates else None,

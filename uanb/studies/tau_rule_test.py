@@ -201,6 +201,10 @@ def _analysis(name: str) -> dict[str, Any]:
 def preregister(name: str = "cliport", log: Any = print) -> Path:
     from .preregistration import write_preregistration
 
+    comparison = json.loads((paper_dir() / f"08_tau_rule_{name}.json").read_text())["arms"][spec(name).swept_arm]
+    if comparison["agree"]:
+        raise ValueError(f"the rule agrees with study {spec(name).prefix}'s sweep ({comparison['swept_tau']:g}): the "
+                         "design's trigger does not fire, there is nothing to test")
     s = study(name=name)
     plan = s.test_plan(tasks(name), N_SEEDS, {}, temperatures(name), split="test", first_seed=first_seed())
     out = write_preregistration(preregistration_path(name), plan, _analysis(name))
