@@ -270,12 +270,14 @@ def summary_rows(root: Path | None = None) -> list[dict[str, Any]]:
         body = json.loads(path.read_text())
         name = f"study {body['study']} ({body['family']})" if "study" in body else \
             f"{body['run']} level {body['level']}"
+        named = _design_arms(COMMITTED[body["family"]][2]) if "study" in body else \
+            tuple(design()["families"]["premise-dial"]["arms"][body["family"]])
         for arm, a in body["arms"].items():
             r = a["rule"]
             taus = [f"{t:g}" for t in r["taus"]]
             rule, swept = f"{r['chosen']:g}", f"{a['swept_tau']:g}"
             rates = dict(zip(taus, r["study_hit_rates"]))
-            rows.append({"comparison": name, "arm": arm, "design_arm": a.get("design_arm"), "unit": body["tau_unit"],
+            rows.append({"comparison": name, "arm": arm, "design_arm": arm in named, "unit": body["tau_unit"],
                          "rule_tau": rule,
                          "bootstrap_share": round(r["bootstrap"]["study"][rule], 3), "swept_tau": swept,
                          "agree": a["agree"], "hit_rate_rule": round(rates[rule], 4),
