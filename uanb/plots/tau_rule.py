@@ -1,11 +1,14 @@
 """The τ rule's figure: per comparison and arm, the offline hit rate per τ (calibration
-demonstrations, no episode) beside the validation score per τ of the committed sweep."""
+demonstrations, no episode; dotted: held-out demonstrations where computed) beside the
+validation score per τ of the committed sweep."""
 
 from __future__ import annotations
 
 import json
 from collections.abc import Sequence
 from pathlib import Path
+
+import numpy as np
 
 from . import style
 
@@ -29,7 +32,11 @@ def tau_rule_figure(paths: Sequence[Path]):
             ax.axis("off")
         for ax, (title, unit, a) in zip(axes.ravel(), panels):
             taus = a["rule"]["taus"]
-            ax.plot(taus, a["rule"]["study_hit_rates"], "o-", color="C0", label="offline hit rate")
+            ax.plot(taus, a["rule"]["study_hit_rates"], "o-", color="C0", label="hit rate, calibration")
+            if a.get("heldout_hit_rates"):  # held-out demonstrations, the mean over tasks
+                held = np.mean(list(a["heldout_hit_rates"].values()), axis=0)
+                ax.plot(taus, held, "o:", color="C0", alpha=0.6, label="hit rate, held out")
+                ax.legend(fontsize=6, loc="lower left")
             ax.set_xlabel(f"τ ({unit})")
             ax.set_ylabel("hit rate (calibration steps)", color="C0")
             twin = ax.twinx()
