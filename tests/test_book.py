@@ -148,8 +148,10 @@ def test_citation_file_cites_the_kit_at_its_version_and_the_paper_it_reproduces(
 
 def test_the_changelog_starts_with_this_version():
     lines = (REPO / "CHANGELOG.md").read_text().splitlines()
-    first = next(ln for ln in lines if ln.startswith("## "))
-    assert first.startswith(f"## {uanb.__version__} ")
+    headings = [ln for ln in lines if ln.startswith("## ")]
+    if headings and headings[0] == "## Unreleased":  # what came since the version, above it
+        headings = headings[1:]
+    assert headings and headings[0].startswith(f"## {uanb.__version__} ")
 
 
 def test_provenance_names_the_version_beside_the_commit():
