@@ -130,11 +130,16 @@ def shift_study(workers: int = 2) -> Any:
                  ["weights"], workers=workers, bf16=False)
 
 
+def shift_taus() -> dict[str, float]:
+    """τ (px) of the shift's UA arms: the ones study 04 chose for pick UA at T = 1 and calibrated."""
+    registered = json.loads((repo_root() / "figures" / "paper" / "04_preregistration.json").read_text())
+    return {k: float(v) for k, v in registered["analysis"]["choices"]["taus_px"].items()
+            if k in ("ua_pick_T1", "ua_pick_cal")}
+
+
 def shift_plan(study: Any) -> dict[str, Any]:
     body = json.loads(levels.shift_path().read_text())
-    registered = json.loads((repo_root() / "figures" / "paper" / "04_preregistration.json").read_text())
-    taus = {k: float(v) for k, v in registered["analysis"]["choices"]["taus_px"].items()
-            if k in ("ua_pick_T1", "ua_pick_cal")}
+    taus = shift_taus()
     temps = {t: body["temperatures"][t] for t in sorted(body["temperatures"])}
     return study.test_plan(list(temps), TEST_SEEDS["cliport"], taus, temps, split="test", first_seed=FIRST_SEED)
 
@@ -191,10 +196,7 @@ def _part_setup(part: str, workers: int) -> tuple[Any, list[str], int, dict[str,
         raise ValueError(f"no part {part!r} in {preregistration_path().name}; parts: {', '.join(registered)}")
     plan = registered[part]
     if part == SHIFT_PART:
-        study = shift_study(workers)
-        body = json.loads((repo_root() / "figures" / "paper" / "04_preregistration.json").read_text())
-        taus = {k: float(v) for k, v in body["analysis"]["choices"]["taus_px"].items()
-                if k in ("ua_pick_T1", "ua_pick_cal")}
+        study, taus = shift_study(workers), shift_taus()
     else:
         run, level = part.rsplit("-L", 1)
         study = level_study(run, int(level), workers)

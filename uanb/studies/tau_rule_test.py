@@ -157,45 +157,41 @@ def _analysis(name: str) -> dict[str, Any]:
     t = spec(name)
     arm_taus = taus(name)
     rule, swept, unit = arm_taus[t.rule_arm], arm_taus[t.swept_arm], t.unit
-    if name == "cliport":
-        return {
-            "design": "08_tau_rule_design.json", "comparison": "08_tau_rule_cliport.json",
-            "why": f"the rule chose {rule:g} px for study 04's primary arm (ua_pick_cal), its sweep {swept:g} px",
-            "arms": {"greedy": "argmax", t.swept_arm: f"calibrated pick UA at the swept {swept:g} px",
-                     t.rule_arm: f"calibrated pick UA at the rule's {rule:g} px"},
-            "taus_px": arm_taus, "metric": "reward",
-            "temperatures": "study 04's pre-registered temperatures (one per head and task, first 100 calibration "
-                            "demonstrations); the head in fp32",
-            "primary": {"method": t.rule_arm, "baseline": t.swept_arm, "tasks": primary_tasks(name), "alpha": 0.05,
-                        "statistic": "paired difference of the four-task mean reward: per seed the mean over the four "
-                                     "main tasks of (rule - swept), mean +- SE over seeds, two-sided paired t-test"},
-            "secondary": [{"method": t.rule_arm, "baseline": "greedy"}, {"method": t.swept_arm, "baseline": "greedy"}],
-            "reporting_prefixes": [N_SEEDS],
-            "reporting_rule": "every comparison is reported whatever its outcome; the rule is not changed after it",
-            "compute_caps_hours": {"test": 1.0},
-            "test_seeds": {"first": first_seed(), "count": N_SEEDS, "range": "tau-rule"},
-        }
-    return {
+    shared = {  # every triggered test registers these the same way
         "design": "08_tau_rule_design.json", "comparison": f"08_tau_rule_{name}.json",
-        "why": f"the rule chose {rule:g} {unit} for study {t.prefix}'s primary arm ({t.swept_arm}), its sweep "
-               f"{swept:g} {unit}",
-        "arms": {"greedy": "argmax",
-                 t.swept_arm: f"the paper's sparse Algorithm 2, calibrated, at the swept {swept:g} cm",
-                 t.rule_arm: f"the same at the rule's {rule:g} cm"},
-        f"taus_{unit}": arm_taus, "metric": "success",
-        "temperatures": f"study {t.prefix}'s pre-registered temperatures (one per task shared by the six heads, first "
-                        "25 calibration demonstrations); the head in fp32",
-        "test_tasks": "every task study 05 tested",
-        "primary": {"method": t.rule_arm, "baseline": t.swept_arm, "tasks": primary_tasks(name), "alpha": 0.05,
-                    "statistic": "paired difference of the mean success over study 05's primary tasks: per seed "
-                                 "the mean over the tasks of (rule - swept), mean +- SE over seeds, two-sided paired "
-                                 "t-test"},
         "secondary": [{"method": t.rule_arm, "baseline": "greedy"}, {"method": t.swept_arm, "baseline": "greedy"}],
         "reporting_prefixes": [N_SEEDS],
         "reporting_rule": "every comparison is reported whatever its outcome; the rule is not changed after it",
-        "compute_caps_hours": {"test": 1.5},
         "test_seeds": {"first": first_seed(), "count": N_SEEDS, "range": "tau-rule"},
+        f"taus_{unit}": arm_taus,
     }
+    primary = {"method": t.rule_arm, "baseline": t.swept_arm, "tasks": primary_tasks(name), "alpha": 0.05}
+    if name == "cliport":
+        return {**shared,
+                "why": f"the rule chose {rule:g} px for study 04's primary arm (ua_pick_cal), its sweep {swept:g} px",
+                "arms": {"greedy": "argmax", t.swept_arm: f"calibrated pick UA at the swept {swept:g} px",
+                         t.rule_arm: f"calibrated pick UA at the rule's {rule:g} px"},
+                "metric": "reward",
+                "temperatures": "study 04's pre-registered temperatures (one per head and task, first 100 "
+                                "calibration demonstrations); the head in fp32",
+                "primary": {**primary, "statistic": "paired difference of the four-task mean reward: per seed the "
+                                                    "mean over the four main tasks of (rule - swept), mean +- SE over "
+                                                    "seeds, two-sided paired t-test"},
+                "compute_caps_hours": {"test": 1.0}}
+    return {**shared,
+            "why": f"the rule chose {rule:g} {unit} for study {t.prefix}'s primary arm ({t.swept_arm}), its sweep "
+                   f"{swept:g} {unit}",
+            "arms": {"greedy": "argmax",
+                     t.swept_arm: f"the paper's sparse Algorithm 2, calibrated, at the swept {swept:g} cm",
+                     t.rule_arm: f"the same at the rule's {rule:g} cm"},
+            "metric": "success",
+            "temperatures": f"study {t.prefix}'s pre-registered temperatures (one per task shared by the six heads, "
+                            "first 25 calibration demonstrations); the head in fp32",
+            "test_tasks": "every task study 05 tested",
+            "primary": {**primary, "statistic": "paired difference of the mean success over study 05's primary tasks: "
+                                                "per seed the mean over the tasks of (rule - swept), mean +- SE over "
+                                                "seeds, two-sided paired t-test"},
+            "compute_caps_hours": {"test": 1.5}}
 
 
 def preregister(name: str = "cliport", log: Any = print) -> Path:
